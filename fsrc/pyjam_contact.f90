@@ -1,0 +1,195 @@
+!> Perram-Wertheim contact function of two ellipses in 2D.
+!!
+!! With semi-axis shape matrices
+!!     A = (a_i/2)^2 u_i u_i^T + (b_i/2)^2 v_i v_i^T   (u = major axis, v = J u)
+!! and B likewise for particle j, the contact function is
+!!     F(lambda) = lambda (1 - lambda) r^T M(lambda)^-1 r,
+!!     M(lambda) = (1 - lambda) A + lambda B,          0 < lambda < 1,
+!! strictly concave in lambda. Its maximum F* = max F gives
+!!     r / sigma_ij = sqrt(F*)
+!! (the seed's Eqs. 8-11 rewritten; REFERENCE.md). In 2D
+!!     F = N / D,  N = lambda (1 - lambda) n(lambda),
+!!     n(lambda) = r^T adj(M) r = (1 - lambda) n_a + lambda n_b   (linear),
+!!     D(lambda) = det M = (1 - lambda)^2 d_a + lambda^2 d_b
+!!                 + lambda (1 - lambda) c_ab                       (quadratic),
+!! so dF/dlambda = 0 is the quartic P = N' D - N D' = 0, solved here by a
+!! safeguarded Newton iteration that keeps a bracket [lo, hi] of the root
+!! (P > 0 left of it, P < 0 right of it) and bisects whenever a Newton step
+!! would leave the bracket. It can never leave (0, 1) nor diverge.
+!!
+!! Accuracy: every coefficient (n_a, n_b, d_a, d_b, c_ab) is a sum of
+!! non-negative terms written in the particles' body frames, so none of them
+!! suffers cancellation, for alpha = 1 exactly as for alpha = 100; and P, P'
+!! and F are evaluated from N, D and their derivatives at lambda directly,
+!! never through expanded monomial coefficients. No quantity is 0/0 at
+!! alpha = 1 (the seed's chi and beta are not used).
+!!
+!! Convergence criterion: the iteration stops when the last update of lambda
+!! is at most `tol` in absolute value (lambda is in (0, 1)), or after `maxit`
+!! updates (then `iters = maxit + 1` flags it). Newton converges
+!! quadratically, so the remaining error is of order tol^2 * |P''/P'|;
+!! sigma depends on lambda only to second order and the gradient to first.
+module pyjam_contact
+    use pyjam_kinds, only: dp
+    implicit none
+    private
+    public :: pw_coefficients, pw_maximize, pw_gradient
+
+contains
+
+    !> Body-frame coefficients of the PW function for separation r = r_i - r_j.
+    pure subroutine pw_coefficients(rx, ry, ci, si, ai, bi, cj, sj, aj, bj, &
+            na, nb, da, db, cab, lam0)
+        real(dp), intent(in) :: rx, ry            !! separation r_i - r_j
+        real(dp), intent(in) :: ci, si, cj, sj    !! cos and sin of theta_i, theta_j
+        real(dp), intent(in) :: ai, bi, aj, bj    !! FULL major and minor axes
+        real(dp), intent(out) :: na, nb           !! r^T adj(A) r, r^T adj(B) r
+        real(dp), intent(out) :: da, db           !! det A, det B
+        real(dp), intent(out) :: cab              !! tr(adj(A) B)
+        real(dp), intent(out) :: lam0             !! starting guess for lambda
+        real(dp) :: ai2, bi2, aj2, bj2, rui, rvi, ruj, rvj, cd2, sd2, hi, hj
+
+        ai2 = 0.25_dp * ai * ai
+        bi2 = 0.25_dp * bi * bi
+        aj2 = 0.25_dp * aj * aj
+        bj2 = 0.25_dp * bj * bj
+        rui = rx * ci + ry * si
+        rvi = ry * ci - rx * si
+        ruj = rx * cj + ry * sj
+        rvj = ry * cj - rx * sj
+        na = bi2 * rui * rui + ai2 * rvi * rvi
+        nb = bj2 * ruj * ruj + aj2 * rvj * rvj
+        da = ai2 * bi2
+        db = aj2 * bj2
+        cd2 = (ci * cj + si * sj)**2
+        sd2 = (si * cj - ci * sj)**2
+        cab = bi2 * (aj2 * cd2 + bj2 * sd2) + ai2 * (aj2 * sd2 + bj2 * cd2)
+        ! support functions along r: the exact optimum for two disks
+        hi = sqrt(ai2 * rui * rui + bi2 * rvi * rvi)
+        hj = sqrt(aj2 * ruj * ruj + bj2 * rvj * rvj)
+        if (hi + hj > 0.0_dp) then
+            lam0 = hi / (hi + hj)
+        else
+            lam0 = 0.5_dp
+        end if
+    end subroutine pw_coefficients
+
+    !> Maximize F(lambda) by safeguarded Newton on P = N'D - ND'.
+    !!
+    !! If `fmin > 0` and already F(lam0) >= fmin, the routine returns at once
+    !! with `fstar` = F(lam0) (a lower bound on max F, so max F >= fmin too)
+    !! and `iters = 0`. The energy loop uses fmin = 1: such a pair is surely
+    !! not overlapping (r >= sigma), decided after one evaluation.
+    pure subroutine pw_maximize(na, nb, da, db, cab, lam0, tol, maxit, fmin, &
+            lam, fstar, iters)
+        real(dp), intent(in) :: na, nb, da, db, cab   !! from pw_coefficients
+        real(dp), intent(in) :: lam0                  !! starting point in (0, 1)
+        real(dp), intent(in) :: tol                   !! |delta lambda| criterion
+        integer, intent(in) :: maxit                  !! maximum Newton updates
+        real(dp), intent(in) :: fmin                  !! early-rejection level (<= 0: none)
+        real(dp), intent(out) :: lam                  !! optimal lambda
+        real(dp), intent(out) :: fstar                !! max F = (r / sigma)^2
+        integer, intent(out) :: iters                 !! updates used
+        real(dp) :: lo, hi, p, dp_, nl, dn, d, d1, d2, w, n0, n1, n2, step
+        real(dp) :: lnew
+        integer :: k
+        logical :: converged
+
+        lo = 0.0_dp
+        hi = 1.0_dp
+        lam = lam0
+        dn = nb - na
+        d2 = 2.0_dp * (da + db - cab)
+        iters = 0
+        converged = .false.
+        do k = 1, maxit + 1
+            w = lam * (1.0_dp - lam)
+            nl = na + lam * dn
+            n0 = w * nl
+            n1 = (1.0_dp - 2.0_dp * lam) * nl + w * dn
+            n2 = -2.0_dp * nl + 2.0_dp * (1.0_dp - 2.0_dp * lam) * dn
+            d = da * (1.0_dp - lam)**2 + db * lam * lam + cab * w
+            d1 = -2.0_dp * da * (1.0_dp - lam) + 2.0_dp * db * lam &
+                + cab * (1.0_dp - 2.0_dp * lam)
+            p = n1 * d - n0 * d1
+            if (k == 1 .and. fmin > 0.0_dp) then
+                ! F(lam0) is a lower bound on max F: if it already reaches
+                ! fmin the pair is surely apart (r >= sigma for fmin = 1)
+                if (n0 >= fmin * d) then
+                    fstar = n0 / d
+                    return
+                end if
+            end if
+            if (k > maxit) exit
+            dp_ = n2 * d - n0 * d2
+            if (p > 0.0_dp) then
+                lo = lam
+            else if (p < 0.0_dp) then
+                hi = lam
+            else
+                converged = .true.
+                exit
+            end if
+            lnew = -1.0_dp
+            if (dp_ < 0.0_dp) then
+                step = -p / dp_
+                lnew = lam + step
+            end if
+            if (.not. (lnew > lo .and. lnew < hi)) lnew = 0.5_dp * (lo + hi)
+            iters = k
+            if (abs(lnew - lam) <= tol) then
+                lam = lnew
+                converged = .true.
+                exit
+            end if
+            lam = lnew
+        end do
+        if (.not. converged) iters = maxit + 1
+        w = lam * (1.0_dp - lam)
+        d = da * (1.0_dp - lam)**2 + db * lam * lam + cab * w
+        fstar = w * (na + lam * dn) / d
+    end subroutine pw_maximize
+
+    !> Partial derivatives of F at fixed lambda (envelope theorem), and the
+    !! vector w = M^-1 r that also locates the contact point:
+    !! the effective contact point of the seed's Appendix D is
+    !! r_i - (1 - lambda) A w, equivalently r_j + lambda B w.
+    pure subroutine pw_gradient(rx, ry, ci, si, ai, bi, cj, sj, aj, bj, lam, &
+            dfdr, dfdti, dfdtj, wx, wy)
+        real(dp), intent(in) :: rx, ry, ci, si, ai, bi, cj, sj, aj, bj, lam
+        real(dp), intent(out) :: dfdr(2)      !! dF/d r (r = r_i - r_j)
+        real(dp), intent(out) :: dfdti, dfdtj !! dF/d theta_i, dF/d theta_j
+        real(dp), intent(out) :: wx, wy       !! w = M^-1 r
+        real(dp) :: ai2, bi2, aj2, bj2, rui, rvi, ruj, rvj, d, om, cd2, sd2, cab
+        real(dp) :: wui, wvi, wuj, wvj, ll
+
+        ai2 = 0.25_dp * ai * ai
+        bi2 = 0.25_dp * bi * bi
+        aj2 = 0.25_dp * aj * aj
+        bj2 = 0.25_dp * bj * bj
+        rui = rx * ci + ry * si
+        rvi = ry * ci - rx * si
+        ruj = rx * cj + ry * sj
+        rvj = ry * cj - rx * sj
+        om = 1.0_dp - lam
+        cd2 = (ci * cj + si * sj)**2
+        sd2 = (si * cj - ci * sj)**2
+        cab = bi2 * (aj2 * cd2 + bj2 * sd2) + ai2 * (aj2 * sd2 + bj2 * cd2)
+        d = ai2 * bi2 * om * om + aj2 * bj2 * lam * lam + cab * lam * om
+        ! adj(M) r = (1-lam) [bi2 (r.u_i) u_i + ai2 (r.v_i) v_i] + lam [same for j]
+        wx = (om * (bi2 * rui * ci - ai2 * rvi * si) &
+            + lam * (bj2 * ruj * cj - aj2 * rvj * sj)) / d
+        wy = (om * (bi2 * rui * si + ai2 * rvi * ci) &
+            + lam * (bj2 * ruj * sj + aj2 * rvj * cj)) / d
+        ll = lam * om
+        dfdr(1) = 2.0_dp * ll * wx
+        dfdr(2) = 2.0_dp * ll * wy
+        wui = wx * ci + wy * si
+        wvi = wy * ci - wx * si
+        wuj = wx * cj + wy * sj
+        wvj = wy * cj - wx * sj
+        dfdti = -2.0_dp * ll * om * (ai2 - bi2) * wui * wvi
+        dfdtj = -2.0_dp * ll * lam * (aj2 - bj2) * wuj * wvj
+    end subroutine pw_gradient
+
+end module pyjam_contact

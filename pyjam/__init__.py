@@ -1,0 +1,38 @@
+"""pyjam: jammed packings of frictionless 2D ellipses, rigid dimers and disks.
+
+The numerical core (contact distances, energy, forces and torques, neighbour
+lists, FIRE) is modern Fortran wrapped with f2py (``pyjam._core``); the
+protocols and measurements are Python. Conventions (full axes, counter-
+clockwise angles, Lees-Edwards sign, stress sign) are those of
+``docs/conventions.md``.
+"""
+try:
+    from . import _core  # noqa: F401  (compiled extension; absent in the source tree)
+except ImportError as exc:  # pragma: no cover - depends on how pyjam was installed
+    raise ImportError(
+        "pyjam's compiled core (pyjam._core) could not be imported. If you are "
+        "running from the source tree, Python imported the un-built 'pyjam/' "
+        "directory: install the package (`python -m pip install .`) and run "
+        "from elsewhere, or with `python -P` / the `pytest` console script, or "
+        "use an editable install (see README)."
+    ) from exc
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
+try:
+    __version__ = _version("pyjam")
+except PackageNotFoundError:  # pragma: no cover
+    __version__ = "0+unknown"
+
+from .geometry import contact_distance, particle_area, SHAPES
+from .packing import Packing, random_packing, bidisperse_sizes
+
+__all__ = [
+    "__version__",
+    "contact_distance",
+    "particle_area",
+    "SHAPES",
+    "Packing",
+    "random_packing",
+    "bidisperse_sizes",
+]

@@ -1,0 +1,5 @@
+"""``python -m pyjam`` runs the command-line tool."""
+from .cli import main
+
+if __name__ == "__main__":
+    raise SystemExit(main())
