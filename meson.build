@@ -20,6 +20,7 @@ fcore_src = files(
   'fsrc/pyjam_contact.f90',
   'fsrc/pyjam_neighbours.f90',
   'fsrc/pyjam_interactions.f90',
+  'fsrc/pyjam_fire.f90',
   'fsrc/pyjam_api.f90',
 )
 core_wrap = custom_target('_core_f2py',
@@ -48,6 +49,10 @@ py.install_sources([
     'pyjam/packing.py',
     'pyjam/energy.py',
     'pyjam/cli.py',
+    'pyjam/minimize.py',
+    'pyjam/protocol.py',
+    'pyjam/io.py',
+    'pyjam/plot.py',
   ],
   subdir: 'pyjam',
 )

@@ -11,9 +11,10 @@ module pyjam_api
     use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
     use pyjam_neighbours, only: update_pairs
     use pyjam_interactions, only: system_energy, system_contacts, n_contact_reals
+    use pyjam_fire, only: fire_relax
     implicit none
     private
-    public :: contact_distance, energy_gradient, contacts, contact_record_size
+    public :: contact_distance, energy_gradient, contacts, contact_record_size, fire
 
 contains
 
@@ -113,5 +114,24 @@ contains
             state(1), pairs, want_points /= 0, maxc, nc, cint, creal)
         if (nc > maxc) info = 2
     end subroutine contacts
+
+    !> FIRE minimization in place (see pyjam_fire::fire_relax for the rules).
+    !! q and v are updated in place; info 0 converged (force), 1 energy
+    !! below etol, 2 step cap, 3 pair list too small (state(3) = pairs needed).
+    subroutine fire(shape_id, nd, n, q, v, rot_len, a, b, box, g, skin, tol, &
+            maxit, ref, g_ref, maxp, pairs, state, work, stats, ftol, etol, &
+            max_steps, dt_start, dt_max, energy, fmax, steps, nevals, info)
+        integer(c_int), intent(in) :: shape_id, nd, n, maxit, maxp, max_steps
+        real(c_double), intent(inout) :: q(nd, n), v(nd, n)
+        real(c_double), intent(in) :: rot_len(n), a(n), b(n), box, g, skin, tol
+        real(c_double), intent(inout) :: ref(2, n), g_ref(1), work(2, n)
+        integer(c_int), intent(inout) :: pairs(2, maxp), state(3), stats(3)
+        real(c_double), intent(in) :: ftol, etol, dt_start, dt_max
+        real(c_double), intent(out) :: energy, fmax
+        integer(c_int), intent(out) :: steps, nevals, info
+        call fire_relax(shape_id, nd, n, q, v, rot_len, a, b, box, g, skin, tol, &
+            maxit, ref, g_ref, maxp, pairs, state, work, stats, ftol, etol, &
+            max_steps, dt_start, dt_max, energy, fmax, steps, nevals, info)
+    end subroutine fire
 
 end module pyjam_api

@@ -104,7 +104,7 @@ contains
         converged = .false.
         do k = 1, maxit + 1
             w = lam * (1.0_dp - lam)
-            nl = na + lam * dn
+            nl = (1.0_dp - lam) * na + lam * nb
             n0 = w * nl
             n1 = (1.0_dp - 2.0_dp * lam) * nl + w * dn
             n2 = -2.0_dp * nl + 2.0_dp * (1.0_dp - 2.0_dp * lam) * dn
@@ -147,7 +147,7 @@ contains
         if (.not. converged) iters = maxit + 1
         w = lam * (1.0_dp - lam)
         d = da * (1.0_dp - lam)**2 + db * lam * lam + cab * w
-        fstar = w * (na + lam * dn) / d
+        fstar = w * ((1.0_dp - lam) * na + lam * nb) / d
     end subroutine pw_maximize
 
     !> Partial derivatives of F at fixed lambda (envelope theorem), and the

@@ -25,7 +25,11 @@ except PackageNotFoundError:  # pragma: no cover
     __version__ = "0+unknown"
 
 from .geometry import contact_distance, particle_area, SHAPES
-from .packing import Packing, random_packing, bidisperse_sizes
+from .packing import Packing, Contacts, random_packing, bidisperse_sizes
+from .minimize import minimize, MinimizeResult
+from .protocol import jam, rescale_to
+from .io import save, load
+from .plot import draw_packing
 
 __all__ = [
     "__version__",
@@ -33,6 +37,14 @@ __all__ = [
     "particle_area",
     "SHAPES",
     "Packing",
+    "Contacts",
+    "minimize",
+    "MinimizeResult",
+    "jam",
+    "rescale_to",
+    "save",
+    "load",
+    "draw_packing",
     "random_packing",
     "bidisperse_sizes",
 ]
