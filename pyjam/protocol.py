@@ -38,6 +38,8 @@ DEFAULTS = {
     "accelerate": False,
     "max_protocol_steps": 20000,
     "min_dphi": 1e-14,
+    "verify": True,
+    "verify_factor": 1e-2,
 }
 
 
@@ -66,7 +68,7 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
         method=DEFAULTS["method"], ftol=None, ftol_factor=DEFAULTS["ftol_factor"],
         early_exit=DEFAULTS["early_exit"], accelerate=DEFAULTS["accelerate"],
         max_protocol_steps=DEFAULTS["max_protocol_steps"], min_dphi=DEFAULTS["min_dphi"],
-        sizes=None, packing=None, progress=None, minimize_options=None, **packing_options):
+        verify=DEFAULTS["verify"], verify_factor=DEFAULTS["verify_factor"], sizes=None, packing=None, progress=None, minimize_options=None, **packing_options):
     """Generate a static packing at jamming onset.
 
     Parameters
@@ -101,6 +103,13 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
         Cap on compress/decompress steps.
     min_dphi : float
         Give up (not converged) once the increment falls below this.
+    verify : bool
+        When a step lands in the band, minimize once more with
+        ``verify_factor * ftol`` (floored at 1e-15) and early exit below
+        ``vtol``. A state on a slow floppy descent (seen for disks at
+        vtol = 1e-16: one contact short of isostatic, the energy still
+        decaying) then drops below the band and the protocol goes on
+        compressing instead of reporting a false jammed state.
     sizes : array_like, optional
         Minor axes (default: the 2:1 mixture of 1 and 1.4).
     packing : Packing, optional
@@ -136,6 +145,7 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
         "vtol": vtol, "phi0": phi0, "dphi": dphi, "method": method, "ftol": ftol_used,
         "early_exit": bool(early_exit), "accelerate": bool(accelerate),
         "max_protocol_steps": int(max_protocol_steps), "min_dphi": float(min_dphi),
+        "verify": bool(verify), "verify_factor": float(verify_factor),
         "minimize_options": dict(minimize_options or {}), "seed": seed,
     }
     if packing is None:
@@ -168,6 +178,19 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
             message = (f"minimization did not converge at step {step} (phi = {phi:.10f}): {res.message}; "
                        "the state is neither jammed nor unjammed")
             break
+        if vtol <= vpn <= 2.0 * vtol and res.stop == "force" and verify:
+            ftol_v = max(verify_factor * ftol_used, 1e-15)
+            p, res_v = _relax(p, method, ftol_v, vtol, mopts)
+            total_evals += res_v.evaluations
+            rec["verify"] = {"ftol": ftol_v, "stop": res_v.stop, "v_per_n": res_v.energy_per_particle,
+                             "evaluations": res_v.evaluations, "converged": res_v.converged}
+            if not res_v.converged:
+                message = (f"verification minimization did not converge at step {step} (phi = {phi:.10f}): "
+                           f"{res_v.message}")
+                break
+            vpn = res_v.energy_per_particle
+            rec["v_per_n"] = vpn
+            rec["evaluations"] += res_v.evaluations
         if vtol <= vpn <= 2.0 * vtol and res.stop == "force":
             converged, message = True, f"V/N = {vpn:.3e} in [{vtol:.1e}, {2 * vtol:.1e}] after {step + 1} steps"
             break
