@@ -134,6 +134,14 @@ contains
             if (dp_ < 0.0_dp) then
                 step = -p / dp_
                 lnew = lam + step
+                if (abs(step) <= tol) then
+                    ! converged: accept the step unless it is below one ulp of
+                    ! lam or outside the bracket (then lam is already as close)
+                    if (lnew > lo .and. lnew < hi) lam = lnew
+                    iters = k
+                    converged = .true.
+                    exit
+                end if
             end if
             if (.not. (lnew > lo .and. lnew < hi)) lnew = 0.5_dp * (lo + hi)
             iters = k

@@ -148,6 +148,10 @@ class Packing:
     @box.setter
     def box(self, value):
         value = check_positive_scalar("box", value)
+        amax = self.alpha * float(np.max(self._sizes))
+        if not amax < 0.5 * value:
+            raise ValueError(f"box = {value:.6g} is too small: it must exceed twice the largest "
+                             f"particle length ({2 * amax:.6g}) for the minimum-image convention")
         if self._model is not None:
             self._model.box = value
         self._box = value

@@ -1,0 +1,699 @@
+"""Tests of the harmonic contact energy, its gradient, contacts and stress.
+
+Model (CONVENTIONS.md): ``V = (1/2) sum_pairs (1 - r_ij/sigma_ij)^2`` for
+``r_ij < sigma_ij``, ``eps = 1``; disks ``sigma = (b_i + b_j)/2``; dimers
+every monomer against every monomer (monomers at ``r +- d u``,
+``d = b (alpha - 1)/2``); ellipses ``sigma`` from Perram-Wertheim.
+``r_ij = r_i - r_j`` is the Lees-Edwards minimum image: at strain gamma the
+image of (x, y) across the top boundary is (x + gamma L, y + L).
+``Packing.gradient()`` is (N, 3): dV/dx, dV/dy, dV/dtheta.
+
+Tolerances: "rounding" checks use a few hundred ulp of the natural scale of
+the quantity (max |gradient|, sum of |F||r|); finite differences use
+h = 1e-6, whose error (eps V / h + h^2 V''') is ~1e-9 of max |grad|.
+"""
+
+import itertools
+import pickle
+
+import numpy as np
+import pytest
+
+import pyjam
+
+from geometry_oracle import contact_distance_minkowski
+
+# --------------------------------------------------------------------------
+# configurations and helpers
+# --------------------------------------------------------------------------
+
+STRAINS = [0.37, 1.3]
+SHAPE_ALPHAS = (
+    [("disk", 1.0)]
+    + [("dimer", a) for a in (1.0, 1.002, 1.5, 2.0)]
+    + [("ellipse", a) for a in (1.0, 1.0 + 1e-9, 1.002, 1.01, 1.5, 2.0, 3.0)]
+)
+# a representative subset for the (more numerous) exact-symmetry tests
+SYMMETRY_CASES = [("disk", 1.0), ("dimer", 1.0), ("dimer", 1.5), ("dimer", 2.0),
+                  ("ellipse", 1.0), ("ellipse", 1.01), ("ellipse", 1.5), ("ellipse", 3.0)]
+
+FD_STEP = 1e-6
+FD_RTOL = 1e-7          # of max |grad|; measured error ~1e-9
+ROUND_RTOL = 1e-12      # exact identities, relative to the natural scale
+# Perram-Wertheim Newton tolerance used where a test checks an exact symmetry of
+# the *model* rather than the solver (see test_default_newton_tol_gives_converged_gradient).
+TIGHT_NEWTON_TOL = 1e-14
+
+
+def case_id(case):
+    shape, alpha = case
+    return f"{shape}-{alpha!r}"
+
+
+def dense(shape, alpha, strain=0.37, seed=7, n=30, phi=0.9, **kw):
+    """Random packing with many deep and shallow overlaps (2:1 mixture of b = 1, 1.4)."""
+    p = pyjam.random_packing(shape, alpha, n, phi, seed, **kw)
+    p.strain = strain
+    return p
+
+
+def exact_kw(shape):
+    """Packing kwargs for exact-symmetry tests: a converged PW solve for ellipses."""
+    return {"newton_tol": TIGHT_NEWTON_TOL} if shape == "ellipse" else {}
+
+
+def fd_gradient(p, h=FD_STEP):
+    """Central-difference gradient (N, 3) of p.energy() in x, y and theta."""
+    g = np.zeros((p.n, 3))
+    for i in range(p.n):
+        for k in range(3):
+            arr, idx = (p.positions, (i, k)) if k < 2 else (p.angles, (i,))
+            x0 = arr[idx]
+            arr[idx] = x0 + h
+            ep = p.energy()
+            arr[idx] = x0 - h
+            em = p.energy()
+            arr[idx] = x0
+            g[i, k] = (ep - em) / (2.0 * h)
+    return g
+
+
+def le_min_image(d, box, strain):
+    """NumPy Lees-Edwards minimum image of separations d (..., 2)."""
+    d = np.array(d, dtype=float)
+    ny = np.round(d[..., 1] / box)
+    d[..., 1] -= ny * box
+    d[..., 0] -= ny * strain * box
+    d[..., 0] -= np.round(d[..., 0] / box) * box
+    return d
+
+
+def harmonic(r, sigma):
+    h = np.where(r < sigma, 1.0 - r / sigma, 0.0)
+    return 0.5 * h * h
+
+
+def disk_energy_numpy(pos, b, box, strain):
+    """All-pairs disk energy, no neighbour list (rows in chunks to bound memory)."""
+    n = len(b)
+    total = 0.0
+    for start in range(0, n, 256):
+        rows = np.arange(start, min(start + 256, n))
+        d = le_min_image(pos[rows, None, :] - pos[None, :, :], box, strain)
+        r = np.sqrt(np.sum(d * d, axis=-1))
+        sig = 0.5 * (b[rows, None] + b[None, :])
+        upper = np.arange(n)[None, :] > rows[:, None]
+        total += float(np.sum(harmonic(r, sig)[upper]))
+    return total
+
+
+def dimer_energy_numpy(pos, ang, b, alpha, box, strain):
+    """All-pairs dimer energy, min image taken on each monomer-monomer separation."""
+    d = 0.5 * b * (alpha - 1.0)
+    u = np.column_stack([np.cos(ang), np.sin(ang)])
+    total = 0.0
+    for si, sj in itertools.product((1.0, -1.0), repeat=2):
+        mi = pos + si * d[:, None] * u
+        mj = pos + sj * d[:, None] * u
+        sep = le_min_image(mi[:, None, :] - mj[None, :, :], box, strain)
+        r = np.sqrt(np.sum(sep * sep, axis=-1))
+        sig = 0.5 * (b[:, None] + b[None, :])
+        total += float(np.sum(np.triu(harmonic(r, sig), k=1)))
+    return total
+
+
+def accumulate(p, c):
+    """Per-particle (Fx, Fy, torque) summed from the contact records."""
+    out = np.zeros((p.n, 3))
+    for col, comp in ((0, c.force[:, 0]), (1, c.force[:, 1])):
+        np.add.at(out[:, col], c.i, comp)
+        np.add.at(out[:, col], c.j, -comp)
+    np.add.at(out[:, 2], c.i, c.torque_i)
+    np.add.at(out[:, 2], c.j, c.torque_j)
+    return out
+
+
+def affine_energy(p, dgamma):
+    """V after x_i -> x_i + dgamma y_i, strain -> strain + dgamma, orientations fixed."""
+    q = p.copy()
+    q.positions[:, 0] += dgamma * q.positions[:, 1]
+    q.strain = p.strain + dgamma
+    return q.energy()
+
+
+def pair(shape, alpha, ri, rj, ti=0.0, tj=0.0, bi=1.0, bj=1.0, box=40.0, strain=0.0, **kw):
+    return pyjam.Packing(shape, alpha, [ri, rj], [ti, tj], [bi, bj], box, strain, **kw)
+
+
+# --------------------------------------------------------------------------
+# gradient = d energy
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("strain", STRAINS)
+@pytest.mark.parametrize("case", SHAPE_ALPHAS, ids=case_id)
+def test_gradient_matches_central_differences(case, strain):
+    shape, alpha = case
+    p = dense(shape, alpha, strain)
+    g = p.gradient()
+    gmax = np.max(np.abs(g))
+    # fail-capable: a dense packing has O(1) forces in x and y ...
+    assert gmax > 0.1
+    assert np.max(np.abs(g[:, 0])) > 0.1 * gmax and np.max(np.abs(g[:, 1])) > 0.1 * gmax
+    # ... and torques exactly when the particle is anisotropic
+    if shape == "disk" or alpha == 1.0:
+        assert np.all(g[:, 2] == 0.0)
+    else:
+        assert np.max(np.abs(g[:, 2])) > 1e-3 * (alpha - 1.0) * gmax
+    np.testing.assert_allclose(g, fd_gradient(p), rtol=0, atol=FD_RTOL * gmax)
+
+
+@pytest.mark.parametrize("alpha", [1.5, 2.0, 3.0])
+def test_default_newton_tol_gives_converged_gradient(alpha):
+    """The PW solve at the default tolerance must give the gradient to rounding.
+
+    The docs promise quadratic convergence (remaining lambda error ~ tol^2),
+    so the default tol = 1e-10 must agree with a much tighter solve to ~1e-15;
+    the gradient is first order in the lambda error.
+    """
+    p = dense("ellipse", alpha, 0.37, seed=5)
+    q = dense("ellipse", alpha, 0.37, seed=5, newton_tol=TIGHT_NEWTON_TOL)
+    gq = q.gradient()
+    assert q.model().stats[2] == 0  # no tight solve hit maxit
+    np.testing.assert_allclose(p.energy(), q.energy(), rtol=1e-14)
+    np.testing.assert_allclose(p.gradient(), gq, rtol=0, atol=ROUND_RTOL * np.max(np.abs(gq)))
+
+
+# --------------------------------------------------------------------------
+# symmetries: Newton's third law, translations, periodic images, head-tail,
+# relabelling
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_newtons_third_law(case):
+    p = dense(*case)
+    g = p.gradient()
+    scale = np.sum(np.abs(g[:, :2]))
+    assert scale > 1.0
+    np.testing.assert_allclose(g[:, :2].sum(axis=0), 0.0, rtol=0, atol=ROUND_RTOL * scale)
+
+
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_translation_invariance(case, rng):
+    shape, alpha = case
+    p = dense(shape, alpha, **exact_kw(shape))
+    e, g = p.energy(), p.gradient()
+    q = p.copy()
+    q.positions += rng.uniform(-3.0, 3.0, size=2) * p.box
+    np.testing.assert_allclose(q.energy(), e, rtol=ROUND_RTOL)
+    np.testing.assert_allclose(q.gradient(), g, rtol=0, atol=ROUND_RTOL * np.max(np.abs(g)))
+
+
+def busiest_particle(p):
+    c = p.contacts()
+    return int(np.argmax(np.bincount(np.concatenate([c.i, c.j]), minlength=p.n)))
+
+
+@pytest.mark.parametrize("strain", STRAINS)
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_lees_edwards_images(case, strain):
+    """(x, y) and (x + gamma L, y + L), (x + L, y) are the same particle; (x, y + L) is not."""
+    shape, alpha = case
+    p = dense(shape, alpha, strain, **exact_kw(shape))
+    e, g = p.energy(), p.gradient()
+    atol = ROUND_RTOL * np.max(np.abs(g))
+    k = busiest_particle(p)
+    L = p.box
+    for shift in [(L, 0.0), (-2 * L, 0.0), (strain * L, L), (-strain * L, -L),
+                  (3 * strain * L + 2 * L, 3 * L)]:
+        q = p.copy()
+        q.positions[k] += shift
+        np.testing.assert_allclose(q.energy(), e, rtol=ROUND_RTOL, err_msg=str(shift))
+        np.testing.assert_allclose(q.gradient(), g, rtol=0, atol=atol, err_msg=str(shift))
+    # a plain vertical shift puts the particle gamma L away from its image
+    q = p.copy()
+    q.positions[k] += (0.0, L)
+    assert abs(q.energy() - e) > 1e-4 * e
+    assert np.max(np.abs(q.gradient() - g)) > 1e-2 * np.max(np.abs(g))
+
+
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_vertical_image_at_integer_strain(case):
+    shape, alpha = case
+    p = dense(shape, alpha, 2.0, **exact_kw(shape))
+    e, g = p.energy(), p.gradient()
+    q = p.copy()
+    q.positions[busiest_particle(p)] += (0.0, p.box)
+    np.testing.assert_allclose(q.energy(), e, rtol=ROUND_RTOL)
+    np.testing.assert_allclose(q.gradient(), g, rtol=0, atol=ROUND_RTOL * np.max(np.abs(g)))
+
+
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_strain_has_period_one(case):
+    shape, alpha = case
+    p = dense(shape, alpha, 0.37, **exact_kw(shape))
+    e, g = p.energy(), p.gradient()
+    for strain in (1.37, -0.63, 3.37):
+        q = p.copy()
+        q.strain = strain
+        assert q.strain == strain  # reported unwrapped
+        np.testing.assert_allclose(q.energy(), e, rtol=ROUND_RTOL)
+        np.testing.assert_allclose(q.gradient(), g, rtol=0, atol=ROUND_RTOL * np.max(np.abs(g)))
+    # and the strain does matter
+    q = p.copy()
+    q.strain = 0.5
+    assert abs(q.energy() - e) > 1e-4 * e
+
+
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_head_tail_symmetry(case, rng):
+    """theta and theta + pi are the same state (for one particle or several)."""
+    shape, alpha = case
+    p = dense(shape, alpha, **exact_kw(shape))
+    e, g = p.energy(), p.gradient()
+    atol = ROUND_RTOL * np.max(np.abs(g))
+    for flip in ([busiest_particle(p)], rng.choice(p.n, 10, replace=False), np.arange(p.n)):
+        q = p.copy()
+        q.angles[flip] += rng.choice([np.pi, -np.pi, 3 * np.pi], size=len(flip))
+        np.testing.assert_allclose(q.energy(), e, rtol=ROUND_RTOL)
+        np.testing.assert_allclose(q.gradient(), g, rtol=0, atol=atol)
+
+
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_relabelling_permutes_gradient(case, rng):
+    shape, alpha = case
+    p = dense(shape, alpha, **exact_kw(shape))
+    e, g = p.energy(), p.gradient()
+    perm = rng.permutation(p.n)
+    q = pyjam.Packing(shape, alpha, p.positions[perm], p.angles[perm], p.sizes[perm],
+                      p.box, p.strain, **exact_kw(shape))
+    np.testing.assert_allclose(q.energy(), e, rtol=ROUND_RTOL)
+    np.testing.assert_allclose(q.gradient(), g[perm], rtol=0, atol=ROUND_RTOL * np.max(np.abs(g)))
+
+
+@pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.6), ("ellipse", 1.8)])
+def test_pair_energy_is_rotation_invariant(shape, alpha, rng):
+    """A rigid rotation of an isolated pair (centres and axes) leaves V unchanged.
+
+    This is the symmetry behind the torque identity below.
+    """
+    kw = exact_kw(shape)
+    for _ in range(5):
+        ti, tj = rng.uniform(0, np.pi, 2)
+        rij = rng.uniform(0.2, 0.5) * alpha * np.array([np.cos(ti + 0.4), np.sin(ti + 0.4)])
+        centre = np.array([20.0, 20.0])
+        p = pair(shape, alpha, centre + 0.5 * rij, centre - 0.5 * rij, ti, tj, 1.0, 1.4, **kw)
+        e = p.energy()
+        assert e > 1e-4
+        phi = rng.uniform(-np.pi, np.pi)
+        rot = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+        q = pair(shape, alpha, centre + 0.5 * rot @ rij, centre - 0.5 * rot @ rij,
+                 ti + phi, tj + phi, 1.0, 1.4, **kw)
+        np.testing.assert_allclose(q.energy(), e, rtol=ROUND_RTOL)
+
+
+# --------------------------------------------------------------------------
+# contacts: torque identity, per-contact reconstruction, stress
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_torque_identity(case):
+    """sum_i dV/dtheta_i = sum_contacts (r_x F_y - r_y F_x), F the force on i, r = r_ij.
+
+    Sign from rotation invariance of each pair term V(r_ij, theta_i, theta_j):
+    d/dphi V(R_phi r, theta_i + phi, theta_j + phi) = 0 gives
+    dV/dtheta_i + dV/dtheta_j = -(dV/dr) . (z x r) = F . (-r_y, r_x).
+    """
+    p = dense(*case)
+    c = p.contacts()
+    g = p.gradient()
+    cross = c.rij[:, 0] * c.force[:, 1] - c.rij[:, 1] * c.force[:, 0]
+    scale = np.sum(np.linalg.norm(c.rij, axis=1) * np.linalg.norm(c.force, axis=1))
+    assert scale > 1.0
+    shape, alpha = case
+    if shape == "disk" or alpha == 1.0:
+        # central forces: no torque on any particle and no antisymmetric virial
+        np.testing.assert_allclose(np.sum(cross), 0.0, rtol=0, atol=ROUND_RTOL * scale)
+    else:
+        assert abs(np.sum(g[:, 2])) > 1e-3 * (alpha - 1.0) * scale  # the identity is not 0 = 0
+    np.testing.assert_allclose(np.sum(g[:, 2]), np.sum(cross), rtol=1e-10, atol=ROUND_RTOL * scale)
+
+
+@pytest.mark.parametrize("strain", STRAINS)
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_contacts_reconstruct_gradient(case, strain):
+    """Forces and torques summed over contacts (several per dimer pair) = -gradient."""
+    p = dense(*case, strain=strain)
+    c = p.contacts()
+    g = p.gradient()
+    np.testing.assert_allclose(accumulate(p, c), -g, rtol=0, atol=ROUND_RTOL * np.max(np.abs(g)))
+    # records are well formed
+    assert np.all(c.i < c.j)
+    assert np.all((c.overlap > 0) & (c.overlap <= 1))
+    np.testing.assert_allclose(p.energy(), 0.5 * np.sum(c.overlap**2), rtol=ROUND_RTOL)
+    np.testing.assert_allclose(c.rij, le_min_image(p.positions[c.i] - p.positions[c.j], p.box, strain),
+                               rtol=0, atol=1e-13 * p.box)
+    if case[0] == "dimer":
+        assert set(np.unique(c.k_i)) <= {0, 1} and set(np.unique(c.k_j)) <= {0, 1}
+        _, counts = np.unique(np.column_stack([c.i, c.j]), axis=0, return_counts=True)
+        assert counts.max() > 1  # dense dimers: several monomer contacts per pair
+        assert len(np.unique(np.column_stack([c.i, c.j, c.k_i, c.k_j]), axis=0)) == len(c)
+    else:
+        assert np.all(c.k_i == -1) and np.all(c.k_j == -1)
+
+
+@pytest.mark.parametrize("strain", STRAINS)
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_nonsymmetric_virial_is_strain_derivative(case, strain):
+    """-(1/L^2) sum F_x r_y = (1/L^2) dV/dgamma (affine centres, fixed axes), any configuration.
+
+    The symmetrized stress then satisfies
+    L^2 Sigma_xy = dV/dgamma - (1/2) sum_i dV/dtheta_i (torque identity),
+    which is the convention's L^-2 dV/dgamma at torque balance.
+    """
+    p = dense(*case, strain=strain)
+    L2 = p.box**2
+    c = p.contacts()
+    fxry = c.force[:, 0] * c.rij[:, 1]
+    scale = np.sum(np.abs(fxry))
+    dv = (affine_energy(p, FD_STEP) - affine_energy(p, -FD_STEP)) / (2 * FD_STEP)
+    np.testing.assert_allclose(-np.sum(fxry), dv, rtol=0, atol=FD_RTOL * scale)
+    s = p.stress()
+    np.testing.assert_array_equal(s, s.T)
+    g = p.gradient()
+    np.testing.assert_allclose(L2 * s[0, 1], dv - 0.5 * np.sum(g[:, 2]), rtol=0, atol=FD_RTOL * scale)
+    if case[0] == "disk" or case[1] == 1.0:
+        np.testing.assert_allclose(L2 * s[0, 1], dv, rtol=0, atol=FD_RTOL * scale)
+
+
+@pytest.mark.parametrize("strain", STRAINS)
+@pytest.mark.parametrize("case", SYMMETRY_CASES, ids=case_id)
+def test_love_equals_virial(case, strain):
+    """Both particles use one contact point, so p_i - p_j = -r_ij and the two stresses agree."""
+    p = dense(*case, strain=strain)
+    c = p.contacts(points=True)
+    rnorm = np.linalg.norm(c.rij, axis=1)
+    np.testing.assert_allclose(c.p_i - c.p_j, -c.rij, rtol=0, atol=4e-15 * np.max(rnorm))
+    sv, sl = p.stress("virial"), p.stress("love")
+    np.testing.assert_allclose(sl, sv, rtol=0, atol=1e-12 * np.max(np.abs(sv)))
+    assert np.max(np.abs(sv)) > 1e-3
+    # the contact points lie between the centres (inside both particles' reach)
+    assert np.all(np.linalg.norm(c.p_i, axis=1) <= 0.5 * p.major_axes[c.i] * (1 + 1e-12))
+    assert np.all(np.linalg.norm(c.p_j, axis=1) <= 0.5 * p.major_axes[c.j] * (1 + 1e-12))
+    with pytest.raises(ValueError, match="kind"):
+        p.stress("cauchy")
+
+
+def test_disk_contact_point_on_centre_line():
+    """For disks the contact point is at b_i/2 * (r/sigma) from i towards j."""
+    p = dense("disk", 1.0)
+    c = p.contacts(points=True)
+    b = p.sizes
+    r = np.linalg.norm(c.rij, axis=1)
+    sigma = 0.5 * (b[c.i] + b[c.j])
+    expect_i = -(0.5 * b[c.i] * r / sigma)[:, None] * c.rij / r[:, None]
+    expect_j = (0.5 * b[c.j] * r / sigma)[:, None] * c.rij / r[:, None]
+    np.testing.assert_allclose(c.p_i, expect_i, rtol=0, atol=1e-15 * p.box)
+    np.testing.assert_allclose(c.p_j, expect_j, rtol=0, atol=1e-15 * p.box)
+    assert c.p_j is not None and p.contacts().p_i is None
+
+
+# --------------------------------------------------------------------------
+# energy values
+# --------------------------------------------------------------------------
+
+def test_two_disks_exact_energy():
+    p = pair("disk", 1.0, (5.0, 5.0), (6.0, 5.0), bi=1.0, bj=1.4)
+    expect = 0.5 * (1.0 - 1.0 / 1.2) ** 2
+    np.testing.assert_allclose(p.energy(), expect, rtol=1e-14)
+    # force on i pushes it away from j (-x), |dV/dr| = h / sigma
+    g = p.gradient()
+    np.testing.assert_allclose(g[0], [(1.0 - 1.0 / 1.2) / 1.2, 0.0, 0.0], rtol=1e-14, atol=0)
+    np.testing.assert_allclose(g[1], -g[0], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("sep,theta_j,sigma", [
+    ((1.4, 0.0), 0.0, 1.5),               # tip to tip: a
+    ((0.0, 0.9), 0.0, 1.0),               # side by side: b
+    ((1.1, 0.0), np.pi / 2, 1.25),        # T: (a_i + b_j)/2
+    ((-1.4, 0.0), np.pi, 1.5),            # head-tail equivalent of tip to tip
+])
+def test_two_ellipses_exact_energy(sep, theta_j, sigma):
+    p = pair("ellipse", 1.5, (5.0, 5.0), (5.0 + sep[0], 5.0 + sep[1]), 0.0, theta_j)
+    r = np.hypot(*sep)
+    np.testing.assert_allclose(p.energy(), 0.5 * (1.0 - r / sigma) ** 2, rtol=1e-12)
+    # symmetric configurations: no torque
+    np.testing.assert_allclose(p.gradient()[:, 2], 0.0, rtol=0, atol=1e-15)
+
+
+def test_ellipse_packing_energy_matches_minkowski_oracle():
+    """Whole-packing energy with sigma from the independent Minkowski construction."""
+    p = dense("ellipse", 1.7, 0.37, seed=3, n=12, phi=0.8)
+    a, b = p.major_axes, p.sizes
+    total = 0.0
+    for i, j in itertools.combinations(range(p.n), 2):
+        rij = le_min_image(p.positions[i] - p.positions[j], p.box, p.strain)
+        r = np.hypot(*rij)
+        if r >= 0.5 * (a[i] + a[j]):
+            continue
+        sig = contact_distance_minkowski(rij, p.angles[i], p.angles[j], a[i], b[i], a[j], b[j])
+        total += float(harmonic(r, sig))
+    assert total > 0.1
+    np.testing.assert_allclose(p.energy(), total, rtol=1e-11)
+
+
+def test_two_dimers_exact_energies():
+    # side by side at 0.9: monomer pairs ++ and -- at 0.9, +- at sqrt(0.5^2 + 0.9^2) > 1
+    p = pair("dimer", 1.5, (5.0, 5.0), (5.0, 5.9))
+    np.testing.assert_allclose(p.energy(), 2 * 0.5 * 0.1**2, rtol=1e-13)
+    assert len(p.contacts()) == 2
+    # tip to tip at 1.4: the facing monomers at 0.9
+    p = pair("dimer", 1.5, (5.0, 5.0), (6.4, 5.0))
+    np.testing.assert_allclose(p.energy(), 0.5 * 0.1**2, rtol=1e-13)
+    c = p.contacts()
+    assert len(c) == 1 and (c.k_i[0], c.k_j[0]) == (0, 1)  # i's +d u monomer meets j's -d u
+    # crossed (T): only the monomer of j nearest i, at 0.95 from i's +d u monomer
+    p = pair("dimer", 2.0, (5.0, 5.0), (5.0 + 1.45, 5.0 + 0.5), 0.0, np.pi / 2)
+    np.testing.assert_allclose(p.energy(), 0.5 * 0.05**2, rtol=1e-12)
+
+
+def test_dimer_energy_matches_numpy_reference(rng):
+    """Fortran vs a slow NumPy reference (each monomer pair, its own minimum image)."""
+    for trial in range(200):
+        alpha = rng.choice([1.0, 2.0]) if trial < 10 else rng.uniform(1.0, 2.0)
+        b = rng.choice([1.0, 1.4], size=2)
+        box = 5.0 * alpha * 1.4
+        strain = rng.uniform(-2.0, 2.0)
+        # centres near a boundary so that images matter
+        ri = rng.uniform(-0.5, 0.5, 2) + rng.choice([0.0, box], size=2)
+        psi = rng.uniform(0, 2 * np.pi)
+        rij = rng.uniform(0.0, 0.5 * alpha * (b[0] + b[1])) * np.array([np.cos(psi), np.sin(psi)])
+        pos = np.array([ri, ri - rij])
+        ang = rng.uniform(-np.pi, np.pi, 2)
+        p = pyjam.Packing("dimer", alpha, pos, ang, b, box, strain)
+        ref = dimer_energy_numpy(pos, ang, b, alpha, box, strain)
+        np.testing.assert_allclose(p.energy(), ref, rtol=1e-13, atol=1e-300)
+    # and a whole dense packing
+    p = dense("dimer", 1.37, 1.3)
+    ref = dimer_energy_numpy(p.positions, p.angles, p.sizes, 1.37, p.box, 1.3)
+    np.testing.assert_allclose(p.energy(), ref, rtol=1e-13)
+
+
+@pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 3.0)])
+def test_no_overlap_zero_energy_and_gradient(shape, alpha):
+    # square lattice with spacing just above the largest particle length
+    n_side = 6
+    spacing = alpha * 1.4 * (1 + 1e-12)
+    xy = np.array([(i, j) for i in range(n_side) for j in range(n_side)], float) * spacing + 0.1
+    sizes = np.where(np.arange(n_side**2) % 3 == 0, 1.4, 1.0)
+    p = pyjam.Packing(shape, alpha, xy, np.zeros(n_side**2), sizes, n_side * spacing, 0.21)
+    assert p.energy() == 0.0
+    assert np.all(p.gradient() == 0.0)
+    assert len(p.contacts()) == 0
+    assert np.all(p.stress() == 0.0)
+
+
+# --------------------------------------------------------------------------
+# limits alpha -> 1
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("strain", STRAINS)
+def test_ellipses_at_alpha_one_are_disks(strain):
+    d = dense("disk", 1.0, strain)
+    e = dense("ellipse", 1.0, strain)
+    np.testing.assert_array_equal(e.positions, d.positions)  # same configuration
+    gd, ge = d.gradient(), e.gradient()
+    np.testing.assert_allclose(e.energy(), d.energy(), rtol=1e-13)
+    np.testing.assert_allclose(ge[:, :2], gd[:, :2], rtol=0, atol=1e-13 * np.max(np.abs(gd)))
+    assert np.all(ge[:, 2] == 0.0)
+    # alpha = 1 + 1e-9: within ~1e-8 of the disks
+    e9 = dense("ellipse", 1.0 + 1e-9, strain)
+    np.testing.assert_allclose(e9.energy(), d.energy(), rtol=1e-8)
+    np.testing.assert_allclose(e9.gradient()[:, :2], gd[:, :2], rtol=0, atol=1e-8 * np.max(np.abs(gd)))
+    assert np.max(np.abs(e9.gradient()[:, 2])) < 1e-8
+
+
+@pytest.mark.parametrize("strain", STRAINS)
+def test_dimers_at_alpha_one_are_four_coincident_disks(strain):
+    """At alpha = 1 a dimer is two coincident disks, and V counts every monomer pair.
+
+    So a dimer pair is 4 coincident disk pairs: V_dimer = 4 V_disk, gradient
+    4x, no torque, 4 contacts per overlapping pair. This is the continuous
+    limit alpha -> 1+ of the dimer model (checked at alpha = 1 + 1e-12), not
+    the single-disk model.
+    """
+    d = dense("disk", 1.0, strain)
+    m = dense("dimer", 1.0, strain)
+    gd, gm = d.gradient(), m.gradient()
+    np.testing.assert_allclose(m.energy(), 4.0 * d.energy(), rtol=1e-13)
+    np.testing.assert_allclose(gm[:, :2], 4.0 * gd[:, :2], rtol=0, atol=1e-13 * np.max(np.abs(gm)))
+    assert np.all(gm[:, 2] == 0.0)
+    assert len(m.contacts()) == 4 * len(d.contacts())
+    np.testing.assert_allclose(m.packing_fraction(), d.packing_fraction(), rtol=1e-15)
+    m12 = dense("dimer", 1.0 + 1e-12, strain)
+    np.testing.assert_allclose(m12.energy(), m.energy(), rtol=1e-10)
+
+
+# --------------------------------------------------------------------------
+# pair list, pickling, re-entrancy
+# --------------------------------------------------------------------------
+
+def test_large_packing_matches_all_pairs_and_survives_moves(rng):
+    p = pyjam.random_packing("disk", 1.0, 1920, 0.88, seed=11)
+    p.strain = 0.23
+    e = p.energy()
+    np.testing.assert_allclose(e, disk_energy_numpy(p.positions, p.sizes, p.box, 0.23), rtol=1e-12)
+    builds = p.model().n_builds
+    # move every particle by much more than the skin, in random directions
+    p.positions += rng.normal(scale=0.5, size=p.positions.shape)
+    p.strain = 0.61
+    e2 = p.energy()
+    assert p.model().n_builds > builds
+    assert abs(e2 - e) > 1e-3 * e
+    np.testing.assert_allclose(e2, disk_energy_numpy(p.positions, p.sizes, p.box, 0.61), rtol=1e-12)
+    # a small move within the skin keeps the list and is still exact
+    builds = p.model().n_builds
+    p.positions[:5] += 0.01
+    np.testing.assert_allclose(p.energy(), disk_energy_numpy(p.positions, p.sizes, p.box, 0.61),
+                               rtol=1e-12)
+    assert p.model().n_builds == builds
+
+
+@pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 2.0)])
+def test_pickle_round_trip(shape, alpha):
+    p = dense(shape, alpha, 1.3)
+    e, g = p.energy(), p.gradient()
+    q = pickle.loads(pickle.dumps(p))
+    assert q.energy() == e
+    np.testing.assert_array_equal(q.gradient(), g)
+    assert q.strain == 1.3 and q.box == p.box and q.shape == shape and q.alpha == alpha
+    # unpickling a never-evaluated packing works too
+    r = pickle.loads(pickle.dumps(dense(shape, alpha, 1.3)))
+    assert r.energy() == e
+
+
+def test_interleaved_packings_are_independent():
+    """No global state: two live packings evaluated alternately give fresh-object answers."""
+    a = dense("ellipse", 1.5, 0.37, seed=1)
+    b = dense("ellipse", 2.0, 1.3, seed=2, n=60)
+    c = dense("dimer", 1.5, 0.1, seed=3)
+    fresh = lambda p: (p.copy().energy(), p.copy().gradient())  # noqa: E731
+    for step in range(4):
+        for p in (a, b, c):
+            e, g = p.energy(), p.gradient()
+            e0, g0 = fresh(p)
+            assert e == e0
+            np.testing.assert_array_equal(g, g0)
+        a.positions += 0.4          # beyond the skin: a rebuilds its list
+        b.positions[3] += 0.05      # within the skin
+        c.strain += 0.2
+
+
+# --------------------------------------------------------------------------
+# extreme cases
+# --------------------------------------------------------------------------
+
+def test_very_different_sizes():
+    """b = 1 against b = 100 (alpha = 2): energy from the contact distance, gradient by FD."""
+    ti, tj = 0.3, 1.1
+    rij = np.array([-50.2, 3.0])
+    sig = contact_distance_minkowski(rij, ti, tj, 2.0, 1.0, 200.0, 100.0)
+    r = np.hypot(*rij)
+    # centres near the origin keep the position ulp (and so the FD error) small
+    p = pair("ellipse", 2.0, (0.0, 0.0), -rij, ti, tj, 1.0, 100.0, box=500.0)
+    e = p.energy()
+    assert 1e-4 < e < 0.5
+    np.testing.assert_allclose(e, 0.5 * (1 - r / sig) ** 2, rtol=1e-10)
+    g = p.gradient()
+    np.testing.assert_allclose(g, fd_gradient(p), rtol=0, atol=FD_RTOL * np.max(np.abs(g)))
+    np.testing.assert_allclose(g[0, :2], -g[1, :2], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("shape,alpha,ti,tj,direction", [
+    ("disk", 1.0, 0.0, 0.0, (1.0, 0.0)),
+    ("dimer", 1.5, 0.0, 0.0, (1.0, 0.0)),
+    ("ellipse", 1.5, 0.3, 1.1, (np.cos(0.7), np.sin(0.7))),
+])
+def test_near_zero_overlap(shape, alpha, ti, tj, direction):
+    """Separation sigma (1 - 1e-10): V = 0.5 (1e-10)^2 to the rounding of r (~1e-16 / 1e-10)."""
+    u = np.array(direction)
+    if shape == "disk":
+        sigma, sigma_mono = 1.2, 1.2
+    elif shape == "dimer":   # tip to tip: centres a_i/2 + a_j/2 - ... ; monomers sigma 1.2 apart
+        sigma, sigma_mono = 1.2 + 0.25 + 0.35, 1.2
+    else:
+        sigma = float(pyjam.contact_distance(u, ti, tj, 1.5, 1.0, 2.1, 1.4))
+    h = 1e-10
+    sep = sigma - h * (sigma_mono if shape != "ellipse" else sigma)
+    p = pair(shape, alpha, sep * u, (0.0, 0.0), ti, tj, 1.0, 1.4)
+    e = p.energy()
+    np.testing.assert_allclose(e, 0.5 * h * h, rtol=1e-4)
+    g = p.gradient()
+    assert np.all(np.isfinite(g))
+    if shape != "ellipse":
+        # |dV/dr| = h / sigma_monomer along u, pushing i away from j
+        np.testing.assert_allclose(g[0, :2], -h / sigma_mono * u, rtol=1e-4, atol=1e-25)
+    # consistent with the energy: step well inside the overlap, energy is quadratic there
+    step = 1e-12
+    q = p.copy()
+    q.positions[0] += step * u
+    ep = q.energy()
+    q.positions[0] -= 2 * step * u
+    em = q.energy()
+    np.testing.assert_allclose((ep - em) / (2 * step), g[0, :2] @ u, rtol=1e-3)
+    # slightly apart: exactly nothing
+    q = pair(shape, alpha, (sigma + 1e-10) * u, (0.0, 0.0), ti, tj, 1.0, 1.4)
+    assert q.energy() == 0.0 and np.all(q.gradient() == 0.0)
+
+
+@pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5)])
+def test_deep_overlap(shape, alpha):
+    """Centres 1e-3 sigma apart: finite, FD-consistent gradient."""
+    u = np.array([np.cos(0.4), np.sin(0.4)])
+    p = pair(shape, alpha, (10.0, 10.0) + 1.2e-3 * u, (10.0, 10.0), 0.2, 1.0, 1.0, 1.4)
+    e, g = p.energy(), p.gradient()
+    assert np.all(np.isfinite(g)) and np.isfinite(e)
+    if shape == "disk":
+        np.testing.assert_allclose(e, 0.5 * (1 - 1e-3) ** 2, rtol=1e-13)
+    if shape == "dimer":
+        ref = dimer_energy_numpy(p.positions, p.angles, p.sizes, alpha, p.box, 0.0)
+        np.testing.assert_allclose(e, ref, rtol=1e-13)
+    np.testing.assert_allclose(g, fd_gradient(p, h=1e-7), rtol=0, atol=1e-6 * np.max(np.abs(g)))
+
+
+@pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5), ("ellipse", 1.0)])
+def test_coincident_centres(shape, alpha):
+    """r_ij = 0: full overlap, V = 1/2 per (monomer) pair at zero distance, no NaN."""
+    p = pair(shape, alpha, (10.0, 10.0), (10.0, 10.0), 0.3, 1.2, 1.0, 1.4)
+    e, g = p.energy(), p.gradient()
+    c = p.contacts(points=True)
+    assert np.isfinite(e) and np.all(np.isfinite(g))
+    assert np.all(np.isfinite(c.force)) and np.all(np.isfinite(c.p_i)) and np.all(np.isfinite(c.p_j))
+    assert np.all(np.isfinite(p.stress()))
+    if shape == "dimer":
+        ref = dimer_energy_numpy(p.positions, p.angles, p.sizes, alpha, p.box, 0.0)
+        np.testing.assert_allclose(e, ref, rtol=1e-13)
+    else:
+        assert e == 0.5
+        # by symmetry the (sub)gradient chosen at r = 0 is zero
+        np.testing.assert_array_equal(g[:, :2], 0.0)
+    np.testing.assert_allclose(g[0, :2], -g[1, :2], rtol=0, atol=1e-15)
