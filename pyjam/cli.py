@@ -117,7 +117,7 @@ def build_parser():
     sub = ap.add_subparsers(dest="cmd")
     j = sub.add_parser("jam", help="generate packings at jamming onset (default: 120 ellipses, alpha 1.5)")
     j.add_argument("--shape", default="ellipse", choices=["ellipse", "dimer", "disk"])
-    j.add_argument("--alpha", type=float, default=1.5)
+    j.add_argument("--alpha", type=float, default=None, help="aspect ratio (default 1.5; 1 for disks)")
     j.add_argument("-n", type=int, default=120)
     j.add_argument("--seed", type=int, default=0, help="seed of the first packing")
     j.add_argument("--count", type=int, default=1, help="number of packings (seeds seed, seed+1, ...)")
@@ -139,7 +139,7 @@ def build_parser():
     s.set_defaults(func=_cmd_show)
     r = sub.add_parser("random", help="a random packing: print its energy, phi and z")
     r.add_argument("--shape", default="ellipse", choices=["ellipse", "dimer", "disk"])
-    r.add_argument("--alpha", type=float, default=1.5)
+    r.add_argument("--alpha", type=float, default=None, help="aspect ratio (default 1.5; 1 for disks)")
     r.add_argument("-n", type=int, default=120)
     r.add_argument("--phi", type=float, default=0.88)
     r.add_argument("--seed", type=int, default=0)
@@ -153,6 +153,8 @@ def main(argv=None) -> int:
     if not argv:
         argv = ["jam"]
     args = ap.parse_args(argv)
+    if getattr(args, "alpha", 0) is None:
+        args.alpha = 1.0 if args.shape == "disk" else 1.5
     if args.cmd is None:
         ap.print_help()
         return 0

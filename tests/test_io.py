@@ -1,0 +1,238 @@
+"""Tests of ``pyjam.save`` / ``pyjam.load`` (HDF5, docs/file-format.md).
+
+Round trips must be exact: positions, angles, sizes, box and strain bit for
+bit (so the energy is identical), and ``info`` (phi_J, z_J, history, options)
+as written. Bad files of every kind must raise ValueError with a message
+that says what is wrong; a missing file FileNotFoundError.
+"""
+
+import json
+import os
+
+import h5py
+import numpy as np
+import pytest
+
+import pyjam
+from pyjam.io import FORMAT_NAME, FORMAT_VERSION
+
+_cache = {}
+
+
+def packings():
+    """A jammed disk packing, a jammed dimer packing at strain 0.37, a random ellipse one at strain -1.25."""
+    if not _cache:
+        disk = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
+        dimer = pyjam.jam("dimer", 1.5, 24, 2, 1e-12)
+        dimer.strain = 0.37
+        ell = pyjam.random_packing("ellipse", 1.7, 30, 0.88, 5)
+        ell.strain = -1.25  # unwrapped strain must survive as written
+        ell.info = {"note": "random", "phi_J": None, "values": [1.5, 2.5], "nested": {"a": 1}}
+        _cache["list"] = [disk, dimer, ell]
+    return [p.copy() for p in _cache["list"]]
+
+
+def assert_same_packing(a, b):
+    assert (a.shape, a.alpha, a.n) == (b.shape, b.alpha, b.n)
+    assert a.box == b.box
+    assert a.strain == b.strain
+    for name in ("positions", "angles", "sizes"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert y.dtype == np.float64 and y.shape == x.shape
+        np.testing.assert_array_equal(x, y)
+    assert (a.newton_tol, a.newton_maxit, a.skin) == (b.newton_tol, b.newton_maxit, b.skin)
+    assert a.energy() == b.energy()
+    assert a.packing_fraction() == b.packing_fraction()
+    assert a.info == b.info
+
+
+def write_real_file(path, n=None):
+    ps = packings() if n is None else packings()[:n]
+    pyjam.save(path, ps)
+    return ps
+
+
+def test_round_trip_several_packings(tmp_path):
+    path = tmp_path / "p.h5"
+    ps = packings()
+    assert ps[1].strain == 0.37 and ps[2].strain == -1.25
+    ret = pyjam.save(path, ps)
+    assert os.fspath(ret) == os.fspath(path)
+    back = pyjam.load(path)
+    assert isinstance(back, list) and len(back) == 3
+    for a, b in zip(ps, back):
+        assert_same_packing(a, b)
+    # the jamming metadata in detail
+    d0, d1 = back[0].info, back[1].info
+    for i_orig, i_back in ((ps[0].info, d0), (ps[1].info, d1)):
+        for key in ("phi_J", "z_J", "n_contacts", "n_contacts_iso", "n_rattlers", "v_per_n", "converged",
+                    "bracket", "steps", "seed"):
+            assert i_back[key] == i_orig[key], key
+        assert i_back["history"] == i_orig["history"]
+        assert len(i_back["history"]) == i_orig["steps"]
+        assert i_back["options"]["vtol"] == 1e-12
+        assert i_back["options"]["method"] == "fire"
+        assert i_back["options"]["ftol"] == i_orig["options"]["ftol"]
+    # the contact network is the same state
+    for a, b in zip(ps, back):
+        sa, sb = a.contact_statistics(), b.contact_statistics()
+        assert (sa["n_contacts"], sa["n_rattlers"], sa["z"]) == (sb["n_contacts"], sb["n_rattlers"], sb["z"])
+    # no temporary file left behind by the atomic write
+    assert sorted(os.listdir(tmp_path)) == ["p.h5"]
+
+
+def test_single_packing_and_file_attrs(tmp_path):
+    path = tmp_path / "one.h5"
+    p = packings()[0]
+    pyjam.save(path, p, attrs={"command": "pyjam jam -n 24", "params": {"x": [1, 2]}})
+    with h5py.File(path, "r") as f:
+        assert f.attrs["format"] == FORMAT_NAME == "pyjam"
+        assert int(f.attrs["format_version"]) == FORMAT_VERSION == 1
+        assert f.attrs["pyjam_version"] == pyjam.__version__
+        assert "created" in f.attrs
+        assert f.attrs["command"] == "pyjam jam -n 24"
+        assert json.loads(f.attrs["params"]) == {"x": [1, 2]}
+        g = f["packings/000000"]
+        assert bool(g.attrs["complete"]) is True
+        assert g.attrs["shape"] == "disk"
+        assert g.attrs["phi_J"] == p.info["phi_J"]
+        assert g.attrs["packing_fraction"] == p.packing_fraction()
+        assert int(g.attrs["n"]) == 24
+    back = pyjam.load(path)
+    assert len(back) == 1
+    assert_same_packing(p, back[0])
+
+
+def test_append_mode(tmp_path):
+    path = tmp_path / "a.h5"
+    ps = packings()
+    pyjam.save(path, ps[0])
+    with h5py.File(path, "r") as f:
+        created = f.attrs["created"]
+    pyjam.save(path, ps[1:], mode="a")
+    back = pyjam.load(path)
+    assert len(back) == 3
+    for a, b in zip(ps, back):
+        assert_same_packing(a, b)
+    pyjam.save(path, ps[2], mode="a")
+    assert len(pyjam.load(path)) == 4
+    assert_same_packing(ps[2], pyjam.load(path, index=3))
+    with h5py.File(path, "r") as f:
+        assert f.attrs["format"] == "pyjam" and f.attrs["created"] == created
+        assert sorted(f["packings"].keys()) == ["000000", "000001", "000002", "000003"]
+    # mode "w" replaces
+    pyjam.save(path, ps[1])
+    assert len(pyjam.load(path)) == 1
+    # "a" on a new path creates a pyjam file
+    new = tmp_path / "new.h5"
+    pyjam.save(new, ps[:2], mode="a")
+    assert len(pyjam.load(new)) == 2
+
+
+def test_index(tmp_path):
+    path = tmp_path / "i.h5"
+    ps = write_real_file(path)
+    for k in range(3):
+        b = pyjam.load(path, index=k)
+        assert isinstance(b, pyjam.Packing)
+        assert_same_packing(ps[k], b)
+    for bad in (3, 10, -1):
+        with pytest.raises(ValueError, match="out of range"):
+            pyjam.load(path, index=bad)
+
+
+def test_nonexistent_path(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        pyjam.load(tmp_path / "missing.h5")
+
+
+def test_corrupt_file(tmp_path):
+    path = tmp_path / "junk.h5"
+    path.write_bytes(np.random.default_rng(3).integers(0, 256, 8192, dtype=np.uint8).tobytes())
+    with pytest.raises(ValueError, match="not an HDF5 file"):
+        pyjam.load(path)
+
+
+def test_empty_file(tmp_path):
+    path = tmp_path / "empty.h5"
+    path.write_bytes(b"")
+    with pytest.raises(ValueError, match="HDF5"):
+        pyjam.load(path)
+
+
+def test_truncated_file(tmp_path):
+    full = tmp_path / "full.h5"
+    write_real_file(full)
+    data = full.read_bytes()
+    assert len(data) > 4096
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="corrupt|truncated") as exc:
+        pyjam.load(cut)
+    assert "cut.h5" in str(exc.value)
+
+
+def test_foreign_hdf5_file(tmp_path):
+    path = tmp_path / "foreign.h5"
+    with h5py.File(path, "w") as f:
+        f.create_dataset("temperature", data=np.arange(10.0))
+        f.attrs["format"] = "somebody-else"
+    with pytest.raises(ValueError, match="not a pyjam file"):
+        pyjam.load(path)
+    # a 'packings' group alone does not make a pyjam file either
+    path2 = tmp_path / "foreign2.h5"
+    with h5py.File(path2, "w") as f:
+        f.create_group("packings")
+    with pytest.raises(ValueError, match="not a pyjam file"):
+        pyjam.load(path2)
+    # nor may append mode write into a foreign file
+    with pytest.raises(ValueError, match="not a pyjam file"):
+        pyjam.save(path, packings()[0], mode="a")
+
+
+def test_newer_format_version_refused(tmp_path):
+    path = tmp_path / "v99.h5"
+    write_real_file(path, 1)
+    with h5py.File(path, "a") as f:
+        f.attrs["format_version"] = 99
+    with pytest.raises(ValueError, match="format_version"):
+        pyjam.load(path)
+
+
+def test_incomplete_group(tmp_path):
+    path = tmp_path / "inc.h5"
+    write_real_file(path, 2)
+    with h5py.File(path, "a") as f:
+        f["packings/000001"].attrs["complete"] = False
+    with pytest.raises(ValueError, match="incomplete") as exc:
+        pyjam.load(path)
+    assert "000001" in str(exc.value)
+    with pytest.raises(ValueError, match="incomplete"):
+        pyjam.load(path, index=1)
+
+
+def test_missing_dataset(tmp_path):
+    path = tmp_path / "miss.h5"
+    write_real_file(path, 1)
+    with h5py.File(path, "a") as f:
+        del f["packings/000000/positions"]
+    with pytest.raises(ValueError, match="positions"):
+        pyjam.load(path)
+
+
+def test_invalid_data_in_group(tmp_path):
+    path = tmp_path / "nan.h5"
+    write_real_file(path, 1)
+    with h5py.File(path, "a") as f:
+        f["packings/000000/positions"][0, 0] = np.nan
+    with pytest.raises(ValueError, match="000000"):
+        pyjam.load(path)
+
+
+def test_save_rejects_bad_arguments(tmp_path):
+    p = packings()[0]
+    with pytest.raises(ValueError, match="Packing"):
+        pyjam.save(tmp_path / "x.h5", [p, "not a packing"])
+    with pytest.raises(ValueError, match="mode"):
+        pyjam.save(tmp_path / "x.h5", p, mode="r+")
+    assert not (tmp_path / "x.h5").exists()

@@ -1,0 +1,307 @@
+"""Tests of ``pyjam.minimize``: FIRE (Fortran) and scipy's CG / L-BFGS-B.
+
+Every test starts from a small random packing with many overlaps
+(phi = 0.86-0.9, N = 36), so that the minimum has V > 0 (jammed) unless said
+otherwise. What is checked:
+
+* the result is self-consistent and honest: ``converged`` only when a stopping
+  rule really holds (re-measured independently from ``Packing.gradient``),
+  otherwise a named stop reason and a message; energy never increases;
+* a converged state is a local minimum (random tiny perturbations raise V);
+* the ``etol``, ``max_steps``, ``rule="energy"`` and ``rot_len`` options;
+* input validation, ``copy``, and bit-for-bit reproducibility.
+
+Force tolerances: FIRE reaches the default ``ftol = 1e-12`` on these states.
+The scipy methods line-search on the energy, whose rounding (eps_mach * V,
+about 1e-18 here at V/N ~ 1e-4) limits the resolvable force to about 1e-9;
+they are asked for ``ftol = 1e-8`` where convergence is required, and the
+strict 1e-12 is used to check that failing to reach it is *reported*.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import pyjam
+from pyjam.minimize import METHODS, rotation_lengths
+
+N = 36
+# (shape, alpha, phi, seed): all jammed after minimization (V/N > 1e-6)
+CASES = {
+    "disk": ("disk", 1.0, 0.88, 1),
+    "dimer": ("dimer", 1.5, 0.90, 1),
+    "ellipse": ("ellipse", 1.5, 0.90, 1),
+}
+FTOL_REACHABLE = {"fire": 1e-12, "cg": 1e-8, "lbfgs": 1e-8}
+FIELDS = {"converged", "stop", "message", "method", "iterations", "evaluations", "energy_per_particle",
+          "max_force", "max_torque", "max_generalized_force", "wall_time"}
+STOPS_OK = {"force", "energy_below", "energy_change"}
+STOPS_FAIL = {"max_steps", "line_search"}
+
+
+def start(shape_key):
+    shape, alpha, phi, seed = CASES[shape_key]
+    return pyjam.random_packing(shape, alpha, N, phi, seed)
+
+
+_cache = {}
+
+
+def run(shape_key, method, **kw):
+    """Minimize the start packing of ``shape_key`` once per argument set (shared by tests)."""
+    key = (shape_key, method, tuple(sorted(kw.items())))
+    if key not in _cache:
+        p0 = start(shape_key)
+        q, r = pyjam.minimize(p0, method, **kw)
+        _cache[key] = (p0, q, r)
+    return _cache[key]
+
+
+def independent_measures(q, rot_len="auto"):
+    """max |F|, max |tau|, max(|F|, |tau|/l) from the packing's own (unscaled) gradient."""
+    g = q.gradient()
+    f = float(np.hypot(g[:, 0], g[:, 1]).max())
+    if not q.rotational:
+        return f, 0.0, f
+    tau = np.abs(g[:, 2])
+    rl = rotation_lengths(q, rot_len)
+    return f, float(tau.max()), max(f, float((tau / rl).max()))
+
+
+def check_result(p0, q, r, method, ftol, etol=None, rule="force", rot_len="auto"):
+    """Fields present, types right, verdict consistent with the numbers, V non-increasing."""
+    assert {f.name for f in dataclasses.fields(r)} == FIELDS
+    assert set(r.as_dict()) == FIELDS
+    assert r.method == method
+    assert isinstance(r.converged, bool)
+    assert isinstance(r.iterations, int) and isinstance(r.evaluations, int)
+    assert r.iterations >= 1
+    assert r.evaluations >= r.iterations
+    assert r.wall_time >= 0.0
+    assert isinstance(r.message, str) and r.message
+    # energy: non-increasing from start to end, and the reported V/N is the packing's
+    e0, e1 = p0.energy(), q.energy()
+    assert e1 <= e0
+    assert np.isfinite(e1)
+    assert r.energy_per_particle == pytest.approx(e1 / q.n, rel=1e-10, abs=1e-300)
+    # forces re-measured from the packing's own gradient
+    f, tau, gen = independent_measures(q, rot_len)
+    assert r.max_force == pytest.approx(f, rel=1e-3, abs=1e-15)
+    assert r.max_torque == pytest.approx(tau, rel=1e-3, abs=1e-15)
+    assert r.max_generalized_force == pytest.approx(gen, rel=1e-3, abs=1e-15)
+    if not q.rotational:
+        assert r.max_torque == 0.0
+    # the verdict
+    if r.converged:
+        assert r.stop in STOPS_OK
+        if r.stop == "force":
+            assert rule == "force"
+            assert r.max_generalized_force < ftol
+        elif r.stop == "energy_below":
+            assert etol is not None and r.energy_per_particle < etol
+        else:
+            assert rule == "energy"
+    else:
+        assert r.stop in STOPS_FAIL
+        # a failure must be visible in the numbers too: no rule holds
+        if rule == "force":
+            assert r.max_generalized_force >= ftol
+        if etol is not None:
+            assert r.energy_per_particle >= etol
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("shape_key", list(CASES))
+def test_result_consistent_and_converged(shape_key, method):
+    ftol = FTOL_REACHABLE[method]
+    p0, q, r = run(shape_key, method, ftol=ftol)
+    check_result(p0, q, r, method, ftol)
+    assert r.converged, r.message
+    assert r.stop == "force"
+    # these are jammed states: the minimum keeps a finite energy
+    assert r.energy_per_particle > 1e-7
+    assert p0.energy_per_particle() > r.energy_per_particle
+
+
+@pytest.mark.parametrize("method", ["cg", "lbfgs"])
+def test_unreachable_ftol_is_reported_not_hidden(method):
+    """At V/N ~ 5e-4 a line search on the energy cannot resolve forces of 1e-12.
+
+    Whatever happens, the verdict must match the residual force: either it
+    really got below 1e-12, or converged is False with a reason and the
+    residual force in the message (REFERENCE.md: check the stop reason).
+    """
+    p0, q, r = run("disk", method, ftol=1e-12)
+    check_result(p0, q, r, method, 1e-12)
+    if not r.converged:
+        assert r.stop in STOPS_FAIL
+        assert r.max_generalized_force >= 1e-12
+        assert "force" in r.message
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("shape_key", list(CASES))
+def test_converged_state_is_local_minimum(shape_key, method):
+    p0, q, r = run(shape_key, method, ftol=FTOL_REACHABLE[method])
+    assert r.converged and r.stop == "force", r.message
+    e_min = q.energy()
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        pert = q.copy()
+        # 1e-5 displacement per coordinate: second-order rise ~ N * 1e-10 dwarfs the
+        # first-order term |g| * 1e-5 * sqrt(3N) < 1e-12 and the rounding of V (~1e-18)
+        pert.positions = q.positions + 1e-5 * rng.standard_normal(q.positions.shape)
+        if q.rotational:
+            pert.angles = q.angles + 1e-5 * rng.standard_normal(q.n)
+        assert pert.energy() > e_min
+
+
+def test_local_minimum_check_can_fail():
+    """The same perturbation check on the unrelaxed start: a step down the gradient lowers V."""
+    p0 = start("ellipse")
+    g = p0.gradient()
+    step = p0.copy()
+    step.positions = p0.positions - 1e-5 * g[:, :2]
+    step.angles = p0.angles - 1e-5 * g[:, 2]
+    assert step.energy() < p0.energy()
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("shape, alpha", [("disk", 1.0), ("ellipse", 1.5)])
+def test_etol_stops_unjammed_state(shape, alpha, method):
+    # phi = 0.80 is below jamming for both: the minimum is V = 0
+    p0 = pyjam.random_packing(shape, alpha, N, 0.80, 3)
+    assert p0.energy_per_particle() > 1e-3
+    etol = 1e-10
+    q, r = pyjam.minimize(p0, method, etol=etol)
+    check_result(p0, q, r, method, 1e-12, etol=etol)
+    assert r.converged, r.message
+    assert r.stop == "energy_below"
+    assert 0.0 <= r.energy_per_particle < etol
+    assert q.energy_per_particle() < etol
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("shape_key", list(CASES))
+def test_max_steps_is_reported(shape_key, method):
+    p0, q, r = run(shape_key, method, max_steps=3)
+    assert r.converged is False
+    assert r.stop == "max_steps"
+    assert "force" in r.message  # the residual force is named
+    assert r.iterations <= 3
+    assert r.max_generalized_force >= 1e-12
+    check_result(p0, q, r, method, 1e-12)
+
+
+@pytest.mark.parametrize("method", ["cg", "lbfgs"])
+def test_energy_rule_with_scipy_methods(method):
+    p0, q, r = run("disk", method, rule="energy")
+    check_result(p0, q, r, method, 1e-12, rule="energy")
+    assert r.converged
+    assert r.stop == "energy_change"
+    assert q.energy() < p0.energy()
+
+
+def test_energy_rule_refused_with_fire():
+    with pytest.raises(ValueError, match="rule"):
+        pyjam.minimize(start("disk"), "fire", rule="energy")
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"method": "sgd"}, "method"),
+    ({"method": "FIRE"}, "method"),
+    ({"method": "fire", "ftol": 0.0}, "ftol"),
+    ({"method": "fire", "ftol": -1e-12}, "ftol"),
+    ({"method": "cg", "ftol": float("nan")}, "ftol"),
+    ({"method": "lbfgs", "ftol": float("inf")}, "ftol"),
+    ({"method": "fire", "etol": 0.0}, "etol"),
+    ({"method": "fire", "etol": -1.0}, "etol"),
+    ({"method": "fire", "rule": "gradient"}, "rule"),
+    ({"method": "fire", "rot_len": "none"}, "rot_len"),
+    ({"method": "fire", "rot_len": 0.0}, "rot_len"),
+    ({"method": "fire", "rot_len": -1.0}, "rot_len"),
+])
+def test_invalid_arguments(kwargs, match):
+    p = start("ellipse")
+    kwargs = dict(kwargs)
+    method = kwargs.pop("method")
+    with pytest.raises(ValueError, match=match):
+        pyjam.minimize(p, method, **kwargs)
+
+
+@pytest.mark.parametrize("rot_len", ["auto", 1.0])
+def test_rotation_scaling_near_circular_ellipses(rot_len):
+    """alpha = 1.002: nearly free rotations. Both scalings converge (FIRE, ftol 1e-12)."""
+    p0 = pyjam.random_packing("ellipse", 1.002, N, 0.86, 1)
+    q, r = pyjam.minimize(p0, "fire", rot_len=rot_len)
+    check_result(p0, q, r, "fire", 1e-12, rot_len=rot_len)
+    assert r.converged, r.message
+    assert r.stop == "force"
+    assert r.energy_per_particle > 1e-7
+    # the force rule on the scaled coordinate: |tau_i| < ftol * l_i
+    g = q.gradient()
+    rl = rotation_lengths(q, rot_len)
+    assert np.all(np.abs(g[:, 2]) < 1e-12 * rl * (1 + 1e-3))
+    print(f"\nalpha=1.002 N={N} rot_len={rot_len!r}: {r.iterations} FIRE steps, V/N={r.energy_per_particle:.6e}")
+
+
+@pytest.mark.parametrize("alpha", [1.00001, 1.0000001])
+def test_near_circular_limit_continuous_with_disks(alpha):
+    """alpha -> 1: ellipses must relax like circles (CONVENTIONS: alpha = 1 is a regular limit).
+
+    Below jamming (phi = 0.79) alpha = 1 exactly reaches V/N < 1e-12 in ~560 FIRE
+    steps; so does alpha = 1 + 1e-7 with rot_len = 1. The default rot_len="auto"
+    must not turn this into a failure.
+    """
+    kw = dict(ftol=1e-10, etol=1e-12)
+    circ = pyjam.random_packing("ellipse", 1.0, 24, 0.79, 1)
+    _, r1 = pyjam.minimize(circ, "fire", **kw)
+    assert r1.converged and r1.stop == "energy_below"
+    p0 = pyjam.random_packing("ellipse", alpha, 24, 0.79, 1)
+    _, r_raw = pyjam.minimize(p0, "fire", rot_len=1.0, **kw)
+    assert r_raw.converged and r_raw.stop == "energy_below"
+    q, r = pyjam.minimize(p0, "fire", **kw)
+    check_result(p0, q, r, "fire", 1e-10, etol=1e-12)
+    assert r.converged, r.message
+    assert r.stop == "energy_below"
+
+
+def test_rotation_lengths_auto():
+    p = pyjam.random_packing("ellipse", 1.5, N, 0.5, 0)
+    np.testing.assert_allclose(rotation_lengths(p), 0.25 * p.sizes, rtol=1e-15)
+    p = pyjam.random_packing("dimer", 1.8, N, 0.5, 0)
+    np.testing.assert_allclose(rotation_lengths(p), 0.4 * p.sizes, rtol=1e-15)
+    np.testing.assert_array_equal(rotation_lengths(p, 2.0), np.full(N, 2.0))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_copy_semantics(method):
+    p = start("disk")
+    pos0, ang0, box0 = p.positions.copy(), p.angles.copy(), p.box
+    e0 = p.energy()
+    ftol = FTOL_REACHABLE[method]
+    q, r = pyjam.minimize(p, method, ftol=ftol, copy=True)
+    assert q is not p
+    np.testing.assert_array_equal(p.positions, pos0)
+    np.testing.assert_array_equal(p.angles, ang0)
+    assert p.box == box0 and p.energy() == e0
+    q2, r2 = pyjam.minimize(p, method, ftol=ftol, copy=False)
+    assert q2 is p
+    assert not np.array_equal(p.positions, pos0)
+    assert p.energy() < e0
+    # in place and on a copy: the same result
+    np.testing.assert_array_equal(p.positions, q.positions)
+    np.testing.assert_array_equal(p.angles, q.angles)
+    assert r2.iterations == r.iterations
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_reproducible_bit_for_bit(method):
+    ftol = FTOL_REACHABLE[method]
+    _, q1, r1 = run("dimer", method, ftol=ftol)
+    q2, r2 = pyjam.minimize(start("dimer"), method, ftol=ftol)
+    np.testing.assert_array_equal(q1.positions, q2.positions)
+    np.testing.assert_array_equal(q1.angles, q2.angles)
+    assert q1.energy() == q2.energy()
+    assert (r1.iterations, r1.evaluations, r1.stop) == (r2.iterations, r2.evaluations, r2.stop)

@@ -1,0 +1,248 @@
+"""Small-N physics regression of the jamming protocol ``pyjam.jam`` (the seed's Appendix C).
+
+Oracles (REFERENCE.md, "Isostatic counting"): a jammed packing at positive
+pressure in a periodic 2D box has at least ``N_c = d_f N' - 1`` contacts among
+its ``N'`` non-rattlers (dimers: minus the rotational rattlers ``N_u``). Disks
+reach it exactly, ``N_c = 2 (N' - 1) + 1``, so ``z_J = 4 - 2/N'``; dimers are
+isostatic; ellipses are hypostatic (``N_c < 3 N' - 1``, ``z_J`` clearly below 6).
+pyjam reports ``info["n_contacts_iso"] = d_f N' - 1 - N_u`` (the "+1" of positive
+pressure is already in it: ``2 (N' - 1) + 1 = 2 N' - 1``).
+"""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import pyjam
+from pyjam.minimize import rotation_lengths
+from pyjam.protocol import DEFAULTS
+
+N = 48
+VTOL = 1e-12
+_cache = {}
+
+
+def jammed(shape, alpha, n, seed, **kw):
+    """jam(...) once per argument set, with the warnings it emitted."""
+    key = (shape, alpha, n, seed, tuple(sorted(kw.items())))
+    if key not in _cache:
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            p = pyjam.jam(shape, alpha, n, seed, kw.pop("vtol", VTOL), **kw)
+        _cache[key] = (p, [x for x in w if issubclass(x.category, RuntimeWarning)])
+    return _cache[key]
+
+
+def check_onset(p, vtol):
+    """Converged, in the target band, force balanced, and info consistent with the packing."""
+    i = p.info
+    assert i["converged"] is True, i["message"]
+    assert vtol <= i["v_per_n"] <= 2 * vtol
+    # the returned packing is the one in the band (re-measured, not copied from history)
+    v = p.energy_per_particle()
+    assert vtol <= v <= 2 * vtol
+    assert v == pytest.approx(i["v_per_n"], rel=1e-9)
+    assert i["phi_J"] == pytest.approx(p.packing_fraction(), rel=1e-15)
+    # force balance at the tolerance the protocol used
+    ftol = i["options"]["ftol"]
+    g = p.gradient()
+    assert np.hypot(g[:, 0], g[:, 1]).max() < ftol * (1 + 1e-6)
+    if p.rotational:  # generalized force of the scaled rotation: |tau_i| / l_i
+        assert np.max(np.abs(g[:, 2]) / rotation_lengths(p)) < ftol * (1 + 1e-6)
+    # every step's minimization converged (REFERENCE.md: never trust an unconverged state)
+    assert all(rec["converged"] for rec in i["history"])
+    stats = p.contact_statistics()
+    assert stats["n_contacts"] == i["n_contacts"]
+    assert stats["n_rattlers"] == i["n_rattlers"]
+    assert stats["n_contacts_iso"] == i["n_contacts_iso"]
+    assert stats["z"] == i["z_J"]
+    nprime = p.n - i["n_rattlers"]
+    assert nprime > 0
+    assert i["z_J"] == pytest.approx(2 * i["n_contacts"] / nprime, rel=1e-15)
+    assert i["n_contacts_iso"] == p.dof_per_particle * nprime - 1 - i["n_rotational_rattlers"]
+    return nprime
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_disks_isostatic_exactly(seed):
+    p, warns = jammed("disk", 1.0, N, seed)
+    nprime = check_onset(p, VTOL)
+    i = p.info
+    assert not warns
+    assert i["n_rotational_rattlers"] == 0
+    assert i["n_contacts"] == 2 * (nprime - 1) + 1
+    assert i["n_contacts"] == i["n_contacts_iso"]
+    assert i["z_J"] == pytest.approx(4.0 - 2.0 / nprime, rel=1e-14)
+    assert 0.80 <= i["phi_J"] <= 0.86
+
+
+@pytest.mark.parametrize("n, seed", [(24, 1), (48, 1)])
+def test_disks_vtol_1e16(n, seed):
+    """The band of the LAMMPS runs of REFERENCE.md: still exactly isostatic."""
+    p, warns = jammed("disk", 1.0, n, seed, vtol=1e-16)
+    nprime = check_onset(p, 1e-16)
+    assert not warns
+    assert p.info["options"]["vtol"] == 1e-16
+    assert p.info["n_contacts"] == 2 * (nprime - 1) + 1
+    assert 0.80 <= p.info["phi_J"] <= 0.87
+    # ftol follows the band: 1e-4 sqrt(vtol), floored at 1e-14
+    assert p.info["options"]["ftol"] == max(1e-4 * math.sqrt(1e-16), 1e-14)
+    if n == N:
+        # the same seed at vtol = 1e-12 sits a little above: phi - phi_J ~ sqrt(V/N)
+        p12, _ = jammed("disk", 1.0, N, seed)
+        assert 0.0 < p12.info["phi_J"] - p.info["phi_J"] < 1e-4
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_dimers_isostatic(seed):
+    p, warns = jammed("dimer", 1.5, N, seed)
+    nprime = check_onset(p, VTOL)
+    i = p.info
+    assert not warns
+    nu = i["n_rotational_rattlers"]
+    assert i["n_contacts_iso"] == 3 * nprime - 1 - nu
+    assert i["n_contacts"] >= i["n_contacts_iso"]
+    # z_J within the finite-size isostatic value 6 - (2 + 2 N_u) / N'
+    assert abs(i["z_J"] - 6.0) <= (2.0 + 2.0 * nu) / nprime + 1e-12
+    assert 0.83 <= i["phi_J"] <= 0.91
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_ellipses_hypostatic(seed):
+    p, warns = jammed("ellipse", 1.5, N, seed)
+    nprime = check_onset(p, VTOL)
+    i = p.info
+    assert not warns
+    assert i["n_rotational_rattlers"] == 0
+    assert i["n_contacts_iso"] == 3 * nprime - 1
+    assert i["n_contacts"] < i["n_contacts_iso"]
+    assert 4.0 < i["z_J"] < 5.8
+    # phi_J of ellipses near alpha = 1.5 lies well above the disks' ~0.84, below 0.9069
+    assert 0.85 <= i["phi_J"] <= 0.9069
+
+
+def test_info_contents_and_protocol_rules():
+    p, _ = jammed("disk", 1.0, N, 1)
+    i = p.info
+    for key in ("phi_J", "z_J", "n_rattlers", "n_contacts", "n_contacts_iso", "n_rotational_rattlers",
+                "v_per_n", "converged", "message", "bracket", "history", "options", "steps", "evaluations",
+                "wall_time", "shape", "alpha", "seed"):
+        assert key in i, key
+    assert (i["shape"], i["alpha"], i["seed"]) == ("disk", 1.0, 1)
+    opts = i["options"]
+    assert opts["vtol"] == VTOL and opts["method"] == "fire" and opts["seed"] == 1
+    assert opts["ftol"] == 1e-4 * math.sqrt(VTOL)
+    assert opts["phi0"] == DEFAULTS["phi0"] == 0.20 and opts["dphi"] == DEFAULTS["dphi"] == 1e-3
+    hist = i["history"]
+    assert isinstance(hist, list) and len(hist) == i["steps"] >= 2
+    assert all("phi" in r and "v_per_n" in r for r in hist)
+    assert hist[0]["phi"] == pytest.approx(0.20, rel=1e-14)
+    assert hist[-1]["v_per_n"] == i["v_per_n"]
+    assert hist[-1]["phi"] == pytest.approx(i["phi_J"], rel=1e-13)
+    assert i["evaluations"] == sum(r["evaluations"] for r in hist)
+    # Appendix C, step by step: compress while V/N < vtol, decompress while V/N > 2 vtol,
+    # halve dphi at every change of direction, first dphi = 1e-3
+    direction = 0
+    dphi = 1e-3
+    for a, b in zip(hist[:-1], hist[1:]):
+        assert not (VTOL <= a["v_per_n"] <= 2 * VTOL)
+        new = 1 if a["v_per_n"] < VTOL else -1
+        if direction != 0 and new != direction:
+            dphi *= 0.5
+        direction = new
+        assert b["dphi"] == dphi
+        assert b["phi"] == a["phi"] + direction * dphi
+    assert dphi < 1e-3 / 2**5  # it did bracket and refine
+    # bracket = last unjammed and last jammed packing fractions, around phi_J
+    lo, hi = i["bracket"]
+    assert lo < i["phi_J"] < hi
+    v_at = {r["phi"]: r["v_per_n"] for r in hist}
+    assert v_at[lo] < VTOL and v_at[hi] > 2 * VTOL
+
+
+def test_reproducible_bit_for_bit():
+    for shape, alpha, n in [("disk", 1.0, N), ("dimer", 1.5, 24)]:
+        p1, _ = jammed(shape, alpha, n, 1)
+        p2 = pyjam.jam(shape, alpha, n, 1, VTOL)
+        np.testing.assert_array_equal(p1.positions, p2.positions)
+        np.testing.assert_array_equal(p1.angles, p2.angles)
+        assert p1.box == p2.box
+        assert p1.info["phi_J"] == p2.info["phi_J"]
+        assert p1.info["steps"] == p2.info["steps"]
+        assert [r["v_per_n"] for r in p1.info["history"]] == [r["v_per_n"] for r in p2.info["history"]]
+    # and a different seed is a different packing
+    assert jammed("disk", 1.0, N, 2)[0].info["phi_J"] != jammed("disk", 1.0, N, 1)[0].info["phi_J"]
+
+
+@pytest.mark.parametrize("shape, alpha", [("ellipse", 1.002), ("dimer", 2.0)])
+def test_stiff_cases_converge(shape, alpha):
+    """Near-circular ellipses (nearly free rotations) and touching-disk dimers."""
+    p, warns = jammed(shape, alpha, 24, 1)
+    i = p.info
+    if not i["converged"]:
+        # failure must be loud: a message and a RuntimeWarning
+        assert i["message"]
+        assert warns
+    assert i["converged"], i["message"]
+    assert not warns
+    nprime = check_onset(p, VTOL)
+    if shape == "ellipse":
+        assert i["n_contacts"] < i["n_contacts_iso"]
+    else:
+        assert i["n_contacts"] >= i["n_contacts_iso"]
+    assert nprime >= 20
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_accelerate_same_onset(seed):
+    plain, _ = jammed("disk", 1.0, N, seed)
+    fast, warns = jammed("disk", 1.0, N, seed, accelerate=True)
+    assert not warns
+    check_onset(fast, VTOL)
+    assert fast.info["options"]["accelerate"] is True
+    assert abs(fast.info["phi_J"] - plain.info["phi_J"]) < 1e-5
+    assert fast.info["n_contacts"] == plain.info["n_contacts"]
+    print(f"\ndisk N={N} seed {seed}: steps plain {plain.info['steps']} accelerated {fast.info['steps']}, "
+          f"phi_J {plain.info['phi_J']:.9f} vs {fast.info['phi_J']:.9f}")
+
+
+@pytest.mark.parametrize("args, kwargs, match", [
+    (("disk", 1.0, 25, 1), {}, r"\bn\b"),
+    (("ellipse", 0.9, 24, 1), {}, "alpha"),
+    (("dimer", 2.5, 24, 1), {}, "alpha"),
+    (("disk", 1.5, 24, 1), {}, "alpha"),
+    (("square", 1.0, 24, 1), {}, "shape"),
+    (("disk", 1.0, 24, 1), {"vtol": 0.0}, "vtol"),
+    (("disk", 1.0, 24, 1), {"vtol": -1e-12}, "vtol"),
+    (("disk", 1.0, 24, 1), {"vtol": float("nan")}, "vtol"),
+    (("disk", 1.0, 24, 1), {"method": "newton"}, "method"),
+    (("disk", 1.0, 24, 1), {"dphi": 0.0}, "dphi"),
+    (("disk", 1.0, 24, 1), {"phi0": 1.2}, "phi0"),
+])
+def test_invalid_arguments(args, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        pyjam.jam(*args, **kwargs)
+
+
+@pytest.mark.parametrize("shape, alpha", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.7)])
+def test_rescale_to(shape, alpha):
+    p = pyjam.random_packing(shape, alpha, 36, 0.85, 4)
+    e_before = p.energy()  # builds the model and its neighbour list first
+    pos, ang, box, sizes = p.positions.copy(), p.angles.copy(), p.box, p.sizes.copy()
+    out = pyjam.rescale_to(p, 0.9)
+    assert out is p
+    assert p.packing_fraction() == pytest.approx(0.9, rel=1e-14)
+    s = p.box / box
+    assert s == pytest.approx(math.sqrt(0.85 / 0.9), rel=1e-14)
+    np.testing.assert_allclose(p.positions, pos * s, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(p.angles, ang)
+    np.testing.assert_array_equal(p.sizes, sizes)
+    # the cached model follows the new box: same energy as a fresh packing
+    fresh = pyjam.Packing(shape, alpha, p.positions, p.angles, p.sizes, p.box)
+    assert p.energy() == pytest.approx(fresh.energy(), rel=1e-12)
+    assert p.energy() > e_before
+    pyjam.rescale_to(p, 0.85)
+    assert p.packing_fraction() == pytest.approx(0.85, rel=1e-14)
+    np.testing.assert_allclose(p.positions, pos, rtol=1e-14, atol=0)
