@@ -9,8 +9,7 @@
 module pyjam_api
     use, intrinsic :: iso_c_binding, only: c_double, c_int
     use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
-    use pyjam_neighbours, only: update_pairs
-    use pyjam_interactions, only: system_energy, system_contacts, n_contact_reals
+    use pyjam_interactions, only: evaluate, evaluate_contacts, n_contact_reals
     use pyjam_fire, only: fire_relax
     implicit none
     private
@@ -65,66 +64,57 @@ contains
     !! shape_id: 0 disk, 1 dimer, 2 ellipse; q(nd, n) as in pyjam_interactions;
     !! a, b FULL axes (dimers: a = total length, b = monomer diameter);
     !! box = L; g = strain wrapped to [-1/2, 1/2]; skin = Verlet skin;
-    !! tol, maxit: PW Newton knobs. ref, g_ref, pairs, state: the list
-    !! (see pyjam_neighbours::update_pairs); work(2, n) scratch.
+    !! tol, maxit: PW Newton knobs. ref(2, ns), g_ref, pairs, state: the list
+    !! over ns sites (ns = 2n for dimers, n otherwise; see
+    !! pyjam_neighbours::update_pairs); work(2, 3n) scratch.
     !! stats(1:3) accumulate Newton updates, PW solves, failed solves.
     !! info: 0 ok, 1 pair list too small (state(3) = pairs needed).
-    subroutine energy_gradient(shape_id, nd, n, q, rot_len, a, b, box, g, skin, &
+    subroutine energy_gradient(shape_id, nd, n, ns, q, rot_len, a, b, box, g, skin, &
             tol, maxit, ref, g_ref, maxp, pairs, state, work, stats, energy, &
             grad, info)
-        integer(c_int), intent(in) :: shape_id, nd, n, maxit, maxp
+        integer(c_int), intent(in) :: shape_id, nd, n, ns, maxit, maxp
         real(c_double), intent(in) :: q(nd, n), rot_len(n), a(n), b(n)
         real(c_double), intent(in) :: box, g, skin, tol
-        real(c_double), intent(inout) :: ref(2, n), g_ref(1), work(2, n)
+        real(c_double), intent(inout) :: ref(2, ns), g_ref(1), work(2, 3 * n)
         integer(c_int), intent(inout) :: pairs(2, maxp), state(3), stats(3)
         real(c_double), intent(out) :: energy, grad(nd, n)
         integer(c_int), intent(out) :: info
-        call update_pairs(n, nd, q, a, box, g, skin, ref, g_ref, maxp, pairs, &
-            state, info)
-        if (info /= 0) then
-            energy = 0.0_c_double
-            grad = 0.0_c_double
-            return
-        end if
-        call system_energy(shape_id, nd, n, q, rot_len, a, b, box, g, tol, maxit, &
-            state(1), pairs, work, energy, grad, stats)
+        call evaluate(shape_id, nd, n, q, rot_len, a, b, box, g, skin, tol, maxit, &
+            ref, g_ref, maxp, pairs, state, work, stats, energy, grad, info)
     end subroutine energy_gradient
 
     !> Contact records (see pyjam_interactions::system_contacts).
     !! info: 0 ok, 1 pair list too small, 2 more than maxc contacts (nc says
     !! how many).
-    subroutine contacts(shape_id, nd, n, q, rot_len, a, b, box, g, skin, tol, &
-            maxit, ref, g_ref, maxp, pairs, state, want_points, maxc, nc, cint, &
-            creal, info)
-        integer(c_int), intent(in) :: shape_id, nd, n, maxit, maxp, want_points, maxc
+    subroutine contacts(shape_id, nd, n, ns, q, rot_len, a, b, box, g, skin, tol, &
+            maxit, ref, g_ref, maxp, pairs, state, work, want_points, maxc, nc, &
+            cint, creal, info)
+        integer(c_int), intent(in) :: shape_id, nd, n, ns, maxit, maxp, want_points, maxc
         real(c_double), intent(in) :: q(nd, n), rot_len(n), a(n), b(n)
         real(c_double), intent(in) :: box, g, skin, tol
-        real(c_double), intent(inout) :: ref(2, n), g_ref(1)
+        real(c_double), intent(inout) :: ref(2, ns), g_ref(1), work(2, 3 * n)
         integer(c_int), intent(inout) :: pairs(2, maxp), state(3)
         integer(c_int), intent(out) :: nc, cint(4, maxc)
         real(c_double), intent(out) :: creal(11, maxc)   ! 11 = n_contact_reals
         integer(c_int), intent(out) :: info
-        nc = 0
         cint = 0
         creal = 0.0_c_double
-        call update_pairs(n, nd, q, a, box, g, skin, ref, g_ref, maxp, pairs, &
-            state, info)
-        if (info /= 0) return
-        call system_contacts(shape_id, nd, n, q, rot_len, a, b, box, g, tol, maxit, &
-            state(1), pairs, want_points /= 0, maxc, nc, cint, creal)
-        if (nc > maxc) info = 2
+        call evaluate_contacts(shape_id, nd, n, q, rot_len, a, b, box, g, skin, tol, &
+            maxit, ref, g_ref, maxp, pairs, state, work, want_points /= 0, maxc, nc, &
+            cint, creal, info)
+        if (info == 0 .and. nc > maxc) info = 2
     end subroutine contacts
 
     !> FIRE minimization in place (see pyjam_fire::fire_relax for the rules).
     !! q and v are updated in place; info 0 converged (force), 1 energy
     !! below etol, 2 step cap, 3 pair list too small (state(3) = pairs needed).
-    subroutine fire(shape_id, nd, n, q, v, rot_len, a, b, box, g, skin, tol, &
+    subroutine fire(shape_id, nd, n, ns, q, v, rot_len, a, b, box, g, skin, tol, &
             maxit, ref, g_ref, maxp, pairs, state, work, stats, ftol, etol, &
             max_steps, dt_start, dt_max, energy, fmax, steps, nevals, info)
-        integer(c_int), intent(in) :: shape_id, nd, n, maxit, maxp, max_steps
+        integer(c_int), intent(in) :: shape_id, nd, n, ns, maxit, maxp, max_steps
         real(c_double), intent(inout) :: q(nd, n), v(nd, n)
         real(c_double), intent(in) :: rot_len(n), a(n), b(n), box, g, skin, tol
-        real(c_double), intent(inout) :: ref(2, n), g_ref(1), work(2, n)
+        real(c_double), intent(inout) :: ref(2, ns), g_ref(1), work(2, 3 * n)
         integer(c_int), intent(inout) :: pairs(2, maxp), state(3), stats(3)
         real(c_double), intent(in) :: ftol, etol, dt_start, dt_max
         real(c_double), intent(out) :: energy, fmax

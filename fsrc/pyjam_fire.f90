@@ -17,8 +17,7 @@
 !!             q holds the current coordinates, v the velocities).
 module pyjam_fire
     use pyjam_kinds, only: dp
-    use pyjam_neighbours, only: update_pairs
-    use pyjam_interactions, only: system_energy
+    use pyjam_interactions, only: evaluate, n_sites
     implicit none
     private
     public :: fire_relax
@@ -31,7 +30,7 @@ contains
         integer, intent(in) :: shape, nd, n, maxit, maxp, max_steps
         real(dp), intent(inout) :: q(nd, n), v(nd, n)
         real(dp), intent(in) :: rot_len(n), a(n), b(n), box, g, skin, tol
-        real(dp), intent(inout) :: ref(2, n), g_ref(1), work(2, n)
+        real(dp), intent(inout) :: ref(2, n_sites(shape, n)), g_ref(1), work(2, 3 * n)
         integer, intent(inout) :: pairs(2, maxp), state(3), stats(3)
         real(dp), intent(in) :: ftol, etol, dt_start, dt_max
         real(dp), intent(out) :: energy, fmax
@@ -49,7 +48,7 @@ contains
         n_pos = 0
         steps = 0
         nevals = 0
-        call evaluate()
+        call evaluate_step()
         if (info /= 0) return
         do
             if (fmax < ftol) then
@@ -85,31 +84,28 @@ contains
             fnorm = sqrt(sum(grad * grad))
             if (fnorm > 0.0_dp) v = (1.0_dp - alpha) * v - alpha * (vnorm / fnorm) * grad
             q = q + dt * v
-            call evaluate()
+            call evaluate_step()
             if (info /= 0) return
         end do
 
     contains
 
-        subroutine evaluate()
+        subroutine evaluate_step()
             integer :: i
-            call update_pairs(n, nd, q, a, box, g, skin, ref, g_ref, maxp, pairs, &
-                state, info)
+            call evaluate(shape, nd, n, q, rot_len, a, b, box, g, skin, tol, maxit, &
+                ref, g_ref, maxp, pairs, state, work, stats, energy, grad, info)
             if (info /= 0) then
                 info = 3
-                energy = 0.0_dp
                 fmax = huge(1.0_dp)
                 return
             end if
-            call system_energy(shape, nd, n, q, rot_len, a, b, box, g, tol, maxit, &
-                state(1), pairs, work, energy, grad, stats)
             nevals = nevals + 1
             fmax = 0.0_dp
             do i = 1, n
                 fmax = max(fmax, sqrt(grad(1, i)**2 + grad(2, i)**2))
                 if (nd == 3) fmax = max(fmax, abs(grad(3, i)))
             end do
-        end subroutine evaluate
+        end subroutine evaluate_step
 
     end subroutine fire_relax
 

@@ -9,14 +9,20 @@
 !!
 !! Shapes: 0 = disk (diameter b), 1 = dimer (two disks of diameter b whose
 !! centres sit at +-(a - b)/2 u), 2 = ellipse (FULL axes a >= b).
+!!
+!! Scratch work(2, 3n), owned by the caller: columns 1..n hold cos and sin
+!! of theta; for dimers columns n+1..3n hold the monomer sites (site 2k-1
+!! at r_k + d_k u_k, site 2k at r_k - d_k u_k). The pair list is over
+!! particles for disks and ellipses and over monomer sites for dimers.
 module pyjam_interactions
     use pyjam_kinds, only: dp
     use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
-    use pyjam_neighbours, only: min_image
+    use pyjam_neighbours, only: min_image, update_pairs
     implicit none
     private
     public :: shape_disk, shape_dimer, shape_ellipse
     public :: system_energy, system_contacts, n_contact_reals
+    public :: prepare_work, evaluate, evaluate_contacts, n_sites
 
     integer, parameter :: shape_disk = 0, shape_dimer = 1, shape_ellipse = 2
     !> reals per contact record: fx, fy (force on i), rx, ry (r_ij), overlap,
@@ -106,23 +112,18 @@ contains
         integer, intent(in) :: shape, nd, n
         real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, tol
         integer, intent(in) :: maxit, npairs, pairs(2, npairs)
-        real(dp), intent(inout) :: work(2, n)
+        real(dp), intent(in) :: work(2, 3 * n)
         real(dp), intent(out) :: energy, grad(nd, n)
         integer, intent(inout) :: stats(3)
         real(dp) :: dx, dy, shift, v, gx, gy, h, sig, ox(2), oy(2), gr(2), gti, gtj
-        real(dp) :: lam, wx, wy, di, dj, mx, my
-        integer :: p, i, j, ki, kj, iters
+        real(dp) :: lam, wx, wy, di, dj, inv_box
+        integer :: p, i, j, si, sj, iters
         logical :: hit
 
         shift = g * box
+        inv_box = 1.0_dp / box
         energy = 0.0_dp
         grad = 0.0_dp
-        if (shape /= shape_disk) then
-            do i = 1, n
-                work(1, i) = cos(q(3, i) / rot_len(i))
-                work(2, i) = sin(q(3, i) / rot_len(i))
-            end do
-        end if
         select case (shape)
         case (shape_disk)
             do p = 1, npairs
@@ -130,7 +131,7 @@ contains
                 j = pairs(2, p)
                 dx = q(1, i) - q(1, j)
                 dy = q(2, i) - q(2, j)
-                call min_image(dx, dy, box, shift)
+                call min_image(dx, dy, box, inv_box, shift)
                 call disk_pair(dx, dy, 0.5_dp * (b(i) + b(j)), hit, v, gx, gy, h)
                 if (.not. hit) cycle
                 energy = energy + v
@@ -140,37 +141,27 @@ contains
                 grad(2, j) = grad(2, j) - gy
             end do
         case (shape_dimer)
+            ! pairs of monomer sites; owner i = (si + 1) / 2, sign + for odd sites
             do p = 1, npairs
-                i = pairs(1, p)
-                j = pairs(2, p)
-                dx = q(1, i) - q(1, j)
-                dy = q(2, i) - q(2, j)
-                call min_image(dx, dy, box, shift)
-                if (4.0_dp * (dx * dx + dy * dy) >= (a(i) + a(j))**2) cycle
-                sig = 0.5_dp * (b(i) + b(j))
-                di = 0.5_dp * (a(i) - b(i))
-                dj = 0.5_dp * (a(j) - b(j))
-                ! monomer offsets: k = 1 at +d u, k = 2 at -d u
-                ox(1) = di * work(1, i)
-                oy(1) = di * work(2, i)
-                ox(2) = dj * work(1, j)
-                oy(2) = dj * work(2, j)
-                do ki = 1, 2
-                    do kj = 1, 2
-                        mx = dx + sgn(ki) * ox(1) - sgn(kj) * ox(2)
-                        my = dy + sgn(ki) * oy(1) - sgn(kj) * oy(2)
-                        call disk_pair(mx, my, sig, hit, v, gx, gy, h)
-                        if (.not. hit) cycle
-                        energy = energy + v
-                        grad(1, i) = grad(1, i) + gx
-                        grad(2, i) = grad(2, i) + gy
-                        grad(1, j) = grad(1, j) - gx
-                        grad(2, j) = grad(2, j) - gy
-                        ! d r_k / d theta_i = s_i d_i (-sin, cos)
-                        grad(3, i) = grad(3, i) + sgn(ki) * (gy * ox(1) - gx * oy(1)) / rot_len(i)
-                        grad(3, j) = grad(3, j) - sgn(kj) * (gy * ox(2) - gx * oy(2)) / rot_len(j)
-                    end do
-                end do
+                si = pairs(1, p)
+                sj = pairs(2, p)
+                dx = work(1, n + si) - work(1, n + sj)
+                dy = work(2, n + si) - work(2, n + sj)
+                call min_image(dx, dy, box, inv_box, shift)
+                i = (si + 1) / 2
+                j = (sj + 1) / 2
+                call disk_pair(dx, dy, 0.5_dp * (b(i) + b(j)), hit, v, gx, gy, h)
+                if (.not. hit) cycle
+                energy = energy + v
+                grad(1, i) = grad(1, i) + gx
+                grad(2, i) = grad(2, i) + gy
+                grad(1, j) = grad(1, j) - gx
+                grad(2, j) = grad(2, j) - gy
+                ! site offset o = +-d u; d o / d theta = +-d (-sin, cos)
+                di = site_sign(si) * 0.5_dp * (a(i) - b(i))
+                dj = site_sign(sj) * 0.5_dp * (a(j) - b(j))
+                grad(3, i) = grad(3, i) + di * (gy * work(1, i) - gx * work(2, i)) / rot_len(i)
+                grad(3, j) = grad(3, j) - dj * (gy * work(1, j) - gx * work(2, j)) / rot_len(j)
             end do
         case (shape_ellipse)
             do p = 1, npairs
@@ -178,7 +169,7 @@ contains
                 j = pairs(2, p)
                 dx = q(1, i) - q(1, j)
                 dy = q(2, i) - q(2, j)
-                call min_image(dx, dy, box, shift)
+                call min_image(dx, dy, box, inv_box, shift)
                 call ellipse_pair(dx, dy, work(1, i), work(2, i), a(i), b(i), &
                     work(1, j), work(2, j), a(j), b(j), tol, maxit, &
                     hit, v, gr, gti, gtj, h, lam, wx, wy, iters)
@@ -199,10 +190,102 @@ contains
         end select
     end subroutine system_energy
 
-    pure real(dp) function sgn(k)
-        integer, intent(in) :: k
-        sgn = merge(1.0_dp, -1.0_dp, k == 1)
-    end function sgn
+    !> +1 for the monomer at +d u (odd site), -1 for the one at -d u.
+    pure real(dp) function site_sign(s)
+        integer, intent(in) :: s
+        site_sign = merge(1.0_dp, -1.0_dp, mod(s, 2) == 1)
+    end function site_sign
+
+    !> Number of pair-list sites: 2n for dimers, n otherwise.
+    pure integer function n_sites(shape, n)
+        integer, intent(in) :: shape, n
+        n_sites = merge(2 * n, n, shape == shape_dimer)
+    end function n_sites
+
+    !> Fill the scratch array (cos, sin, and dimer sites) for coordinates q.
+    pure subroutine prepare_work(shape, nd, n, q, rot_len, a, b, work)
+        integer, intent(in) :: shape, nd, n
+        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n)
+        real(dp), intent(inout) :: work(2, 3 * n)
+        real(dp) :: d
+        integer :: i
+        if (shape == shape_disk) return
+        do i = 1, n
+            work(1, i) = cos(q(3, i) / rot_len(i))
+            work(2, i) = sin(q(3, i) / rot_len(i))
+        end do
+        if (shape == shape_dimer) then
+            do i = 1, n
+                d = 0.5_dp * (a(i) - b(i))
+                work(1, n + 2 * i - 1) = q(1, i) + d * work(1, i)
+                work(2, n + 2 * i - 1) = q(2, i) + d * work(2, i)
+                work(1, n + 2 * i) = q(1, i) - d * work(1, i)
+                work(2, n + 2 * i) = q(2, i) - d * work(2, i)
+            end do
+        end if
+    end subroutine prepare_work
+
+    !> Keep the pair list current for q (sites for dimers).
+    subroutine refresh_pairs(shape, nd, n, q, a, b, box, g, skin, ref, g_ref, maxp, &
+            pairs, state, work, info)
+        integer, intent(in) :: shape, nd, n, maxp
+        real(dp), intent(in) :: q(nd, n), a(n), b(n), box, g, skin
+        real(dp), intent(inout) :: ref(2, n_sites(shape, n)), g_ref(1)
+        integer, intent(inout) :: pairs(2, maxp), state(3)
+        real(dp), intent(in) :: work(2, 3 * n)
+        integer, intent(out) :: info
+        if (shape == shape_dimer) then
+            call update_pairs(2 * n, 2, work(:, n + 1:3 * n), b, 2, box, g, skin, ref, &
+                g_ref, maxp, pairs, state, info)
+        else
+            call update_pairs(n, nd, q, a, 1, box, g, skin, ref, g_ref, maxp, pairs, &
+                state, info)
+        end if
+    end subroutine refresh_pairs
+
+    !> Scratch, pair list and energy + gradient in one go (the hot path).
+    !! info = 1 if the pair list needs more than maxp slots.
+    subroutine evaluate(shape, nd, n, q, rot_len, a, b, box, g, skin, tol, maxit, &
+            ref, g_ref, maxp, pairs, state, work, stats, energy, grad, info)
+        integer, intent(in) :: shape, nd, n, maxit, maxp
+        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, skin, tol
+        real(dp), intent(inout) :: ref(2, n_sites(shape, n)), g_ref(1), work(2, 3 * n)
+        integer, intent(inout) :: pairs(2, maxp), state(3), stats(3)
+        real(dp), intent(out) :: energy, grad(nd, n)
+        integer, intent(out) :: info
+        call prepare_work(shape, nd, n, q, rot_len, a, b, work)
+        call refresh_pairs(shape, nd, n, q, a, b, box, g, skin, ref, g_ref, maxp, &
+            pairs, state, work, info)
+        if (info /= 0) then
+            energy = 0.0_dp
+            grad = 0.0_dp
+            return
+        end if
+        call system_energy(shape, nd, n, q, rot_len, a, b, box, g, tol, maxit, &
+            state(1), pairs, work, energy, grad, stats)
+    end subroutine evaluate
+
+    !> Scratch, pair list and contact records in one go.
+    subroutine evaluate_contacts(shape, nd, n, q, rot_len, a, b, box, g, skin, tol, &
+            maxit, ref, g_ref, maxp, pairs, state, work, want_points, maxc, nc, &
+            cint, creal, info)
+        integer, intent(in) :: shape, nd, n, maxit, maxp, maxc
+        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, skin, tol
+        real(dp), intent(inout) :: ref(2, n_sites(shape, n)), g_ref(1), work(2, 3 * n)
+        integer, intent(inout) :: pairs(2, maxp), state(3)
+        logical, intent(in) :: want_points
+        integer, intent(out) :: nc
+        integer, intent(inout) :: cint(4, maxc)
+        real(dp), intent(inout) :: creal(n_contact_reals, maxc)
+        integer, intent(out) :: info
+        nc = 0
+        call prepare_work(shape, nd, n, q, rot_len, a, b, work)
+        call refresh_pairs(shape, nd, n, q, a, b, box, g, skin, ref, g_ref, maxp, &
+            pairs, state, work, info)
+        if (info /= 0) return
+        call system_contacts(shape, nd, n, q, rot_len, a, b, box, g, tol, maxit, &
+            state(1), pairs, work, want_points, maxc, nc, cint, creal)
+    end subroutine evaluate_contacts
 
     !> Contact records over a pair list (see n_contact_reals for the layout).
     !! cint(:, c) = (i, j, k_i, k_j), monomer indices 0 (+d u) or 1 (-d u) for
@@ -210,29 +293,36 @@ contains
     !! want_points; otherwise those slots are zero. Returns nc, the number of
     !! contacts found; only the first maxc are stored.
     subroutine system_contacts(shape, nd, n, q, rot_len, a, b, box, g, &
-            tol, maxit, npairs, pairs, want_points, maxc, nc, cint, creal)
+            tol, maxit, npairs, pairs, work, want_points, maxc, nc, cint, creal)
         integer, intent(in) :: shape, nd, n
         real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, tol
         integer, intent(in) :: maxit, npairs, pairs(2, npairs)
+        real(dp), intent(in) :: work(2, 3 * n)
         logical, intent(in) :: want_points
         integer, intent(in) :: maxc
         integer, intent(out) :: nc
         integer, intent(inout) :: cint(4, maxc)
         real(dp), intent(inout) :: creal(n_contact_reals, maxc)
-        real(dp) :: dx, dy, shift, v, gx, gy, h, sig, ci, si, cj, sj, di, dj
-        real(dp) :: ox(2), oy(2), gr(2), gti, gtj, lam, wx, wy, mx, my, fi, fj
-        real(dp) :: rec(n_contact_reals)
-        integer :: p, i, j, ki, kj, iters
+        real(dp) :: dx, dy, shift, v, gx, gy, h, sig, ci, si, cj, sj
+        real(dp) :: oxi, oyi, oxj, oyj, gr(2), gti, gtj, lam, wx, wy, mx, my, fi, fj
+        real(dp) :: rec(n_contact_reals), inv_box
+        integer :: p, i, j, iters
         logical :: hit
 
         shift = g * box
+        inv_box = 1.0_dp / box
         nc = 0
         do p = 1, npairs
             i = pairs(1, p)
             j = pairs(2, p)
-            dx = q(1, i) - q(1, j)
-            dy = q(2, i) - q(2, j)
-            call min_image(dx, dy, box, shift)
+            if (shape == shape_dimer) then
+                dx = work(1, n + i) - work(1, n + j)
+                dy = work(2, n + i) - work(2, n + j)
+            else
+                dx = q(1, i) - q(1, j)
+                dy = q(2, i) - q(2, j)
+            end if
+            call min_image(dx, dy, box, inv_box, shift)
             select case (shape)
             case (shape_disk)
                 sig = 0.5_dp * (b(i) + b(j))
@@ -247,37 +337,13 @@ contains
                 end if
                 call push(i, j, -1, -1, rec)
             case (shape_dimer)
-                if (4.0_dp * (dx * dx + dy * dy) >= (a(i) + a(j))**2) cycle
-                sig = 0.5_dp * (b(i) + b(j))
-                di = 0.5_dp * (a(i) - b(i))
-                dj = 0.5_dp * (a(j) - b(j))
-                ci = cos(q(3, i) / rot_len(i))
-                si = sin(q(3, i) / rot_len(i))
-                cj = cos(q(3, j) / rot_len(j))
-                sj = sin(q(3, j) / rot_len(j))
-                ox = [di * ci, dj * cj]
-                oy = [di * si, dj * sj]
-                fi = b(i) / (b(i) + b(j))
-                fj = b(j) / (b(i) + b(j))
-                do ki = 1, 2
-                    do kj = 1, 2
-                        mx = dx + sgn(ki) * ox(1) - sgn(kj) * ox(2)
-                        my = dy + sgn(ki) * oy(1) - sgn(kj) * oy(2)
-                        call disk_pair(mx, my, sig, hit, v, gx, gy, h)
-                        if (.not. hit) cycle
-                        rec = 0.0_dp
-                        rec(1:5) = [-gx, -gy, dx, dy, h]
-                        rec(6) = -sgn(ki) * (gy * ox(1) - gx * oy(1))
-                        rec(7) = sgn(kj) * (gy * ox(2) - gx * oy(2))
-                        if (want_points) then
-                            rec(8) = sgn(ki) * ox(1) - fi * mx
-                            rec(9) = sgn(ki) * oy(1) - fi * my
-                            rec(10) = sgn(kj) * ox(2) + fj * mx
-                            rec(11) = sgn(kj) * oy(2) + fj * my
-                        end if
-                        call push(i, j, ki - 1, kj - 1, rec)
-                    end do
-                end do
+                ! (i, j) are monomer sites here; (dx, dy) their separation
+                mx = dx
+                my = dy
+                sig = 0.5_dp * (b((i + 1) / 2) + b((j + 1) / 2))
+                call disk_pair(mx, my, sig, hit, v, gx, gy, h)
+                if (.not. hit) cycle
+                call dimer_record(i, j)
             case (shape_ellipse)
                 ci = cos(q(3, i) / rot_len(i))
                 si = sin(q(3, i) / rot_len(i))
@@ -300,6 +366,35 @@ contains
         end do
 
     contains
+
+        !> Contact record of the overlapping monomer sites si, sj.
+        subroutine dimer_record(si, sj)
+            integer, intent(in) :: si, sj
+            integer :: oi, oj
+            real(dp) :: di, dj
+            oi = (si + 1) / 2
+            oj = (sj + 1) / 2
+            di = site_sign(si) * 0.5_dp * (a(oi) - b(oi))
+            dj = site_sign(sj) * 0.5_dp * (a(oj) - b(oj))
+            oxi = di * work(1, oi)
+            oyi = di * work(2, oi)
+            oxj = dj * work(1, oj)
+            oyj = dj * work(2, oj)
+            fi = b(oi) / (b(oi) + b(oj))
+            fj = b(oj) / (b(oi) + b(oj))
+            rec = 0.0_dp
+            ! centre separation r_ij = monomer separation - (o_i - o_j)
+            rec(1:5) = [-gx, -gy, mx - oxi + oxj, my - oyi + oyj, h]
+            rec(6) = -(gy * oxi - gx * oyi)
+            rec(7) = gy * oxj - gx * oyj
+            if (want_points) then
+                rec(8) = oxi - fi * mx
+                rec(9) = oyi - fi * my
+                rec(10) = oxj + fj * mx
+                rec(11) = oyj + fj * my
+            end if
+            call push(oi, oj, 1 - mod(si, 2), 1 - mod(sj, 2), rec)
+        end subroutine dimer_record
 
         subroutine push(i, j, ki, kj, rec)
             integer, intent(in) :: i, j, ki, kj

@@ -6,8 +6,12 @@
 !! the strain wrapped to [-1/2, 1/2] (the geometry is periodic in the strain
 !! with period 1).
 !!
-!! Pair list: all pairs i < j with |r_ij| < (e_i + e_j)/2 + skin, e_i the
-!! diameter of the circle circumscribing particle i. The list stays valid
+!! Pair list: all pairs of sites i < j with |r_ij| < (e_i + e_j)/2 + skin,
+!! e_i the diameter of the circle circumscribing site i. Sites are the
+!! particles themselves (disks, ellipses), or the two monomers of each dimer
+!! (`per = 2`: sites 2k-1 and 2k belong to dimer k and are never paired), so
+!! that a dimer costs a disk-like list instead of four monomer checks per
+!! pair of circumscribing circles. The list stays valid
 !! while d1 + d2 + |g - g_ref| L <= skin, with d1, d2 the two largest
 !! displacements since the build: no pair that was outside the list can then
 !! have come within contact range (a change of strain moves images across
@@ -27,15 +31,16 @@ module pyjam_neighbours
 contains
 
     !> Minimum-image separation under Lees-Edwards boundary conditions.
-    pure subroutine min_image(dx, dy, box, shift)
+    pure subroutine min_image(dx, dy, box, inv_box, shift)
         real(dp), intent(inout) :: dx, dy   !! separation, replaced by its minimum image
         real(dp), intent(in) :: box         !! box side L
+        real(dp), intent(in) :: inv_box     !! 1 / L (a multiply is cheaper than a divide)
         real(dp), intent(in) :: shift       !! g L, g the wrapped strain
         real(dp) :: ny
-        ny = anint(dy / box)
+        ny = anint(dy * inv_box)
         dy = dy - ny * box
         dx = dx - ny * shift
-        dx = dx - anint(dx / box) * box
+        dx = dx - anint(dx * inv_box) * box
     end subroutine min_image
 
     !> True if a pair list built at (ref, g_ref) is still valid at (pos, g).
@@ -64,10 +69,11 @@ contains
     !> Build the pair list. On return `npairs` is the number of pairs found;
     !! if it exceeds `maxp`, only the first `maxp` were stored and the caller
     !! must enlarge the list and build again.
-    subroutine build_pairs(n, nd, pos, ext, box, g, skin, maxp, npairs, pairs)
+    subroutine build_pairs(n, nd, pos, ext, per, box, g, skin, maxp, npairs, pairs)
         integer, intent(in) :: n, nd
-        real(dp), intent(in) :: pos(nd, n)   !! positions in rows 1, 2
-        real(dp), intent(in) :: ext(n)       !! circumscribed diameters
+        real(dp), intent(in) :: pos(nd, n)   !! site positions in rows 1, 2
+        real(dp), intent(in) :: ext(:)       !! circumscribed diameter per owner
+        integer, intent(in) :: per           !! sites per owner: 1, or 2 (dimer monomers)
         real(dp), intent(in) :: box, g, skin
         integer, intent(in) :: maxp
         integer, intent(out) :: npairs
@@ -92,10 +98,14 @@ contains
         subroutine consider(i, j)
             integer, intent(in) :: i, j
             real(dp) :: dx, dy, cut
+            integer :: oi, oj
+            oi = (i - 1) / per + 1
+            oj = (j - 1) / per + 1
+            if (oi == oj) return          ! two monomers of one dimer
             dx = pos(1, i) - pos(1, j)
             dy = pos(2, i) - pos(2, j)
-            call min_image(dx, dy, box, shift)
-            cut = 0.5_dp * (ext(i) + ext(j)) + skin
+            call min_image(dx, dy, box, 1.0_dp / box, shift)
+            cut = 0.5_dp * (ext(oi) + ext(oj)) + skin
             if (dx * dx + dy * dy < cut * cut) then
                 npairs = npairs + 1
                 if (npairs <= maxp) then
@@ -163,10 +173,10 @@ contains
     !! strain at the last build; ref = positions at the last build.
     !! info = 1 if the list needs more than maxp slots (state(3) says how
     !! many; the list is left invalid).
-    subroutine update_pairs(n, nd, pos, ext, box, g, skin, ref, g_ref, maxp, &
+    subroutine update_pairs(n, nd, pos, ext, per, box, g, skin, ref, g_ref, maxp, &
             pairs, state, info)
-        integer, intent(in) :: n, nd, maxp
-        real(dp), intent(in) :: pos(nd, n), ext(n), box, g, skin
+        integer, intent(in) :: n, nd, maxp, per
+        real(dp), intent(in) :: pos(nd, n), ext(:), box, g, skin
         real(dp), intent(inout) :: ref(2, n), g_ref(1)
         integer, intent(inout) :: pairs(2, maxp), state(3)
         integer, intent(out) :: info
@@ -175,7 +185,7 @@ contains
         if (state(1) >= 0) then
             if (pairs_valid(n, nd, pos, ref, box, g, g_ref(1), skin)) return
         end if
-        call build_pairs(n, nd, pos, ext, box, g, skin, maxp, np, pairs)
+        call build_pairs(n, nd, pos, ext, per, box, g, skin, maxp, np, pairs)
         state(2) = state(2) + 1
         state(3) = np
         if (np > maxp) then

@@ -109,15 +109,17 @@ class EnergyModel:
     def _alloc(self, maxp=None):
         n = self.n
         if maxp is None:
-            ext = float(np.mean(self.a)) + self.skin
-            density = n / self.box**2
-            maxp = int(1.5 * 0.5 * n * np.pi * ext**2 * density) + 4 * n + 64
+            sites = 2 * n if self.shape == "dimer" else n
+            ext = float(np.mean(self.b if self.shape == "dimer" else self.a)) + self.skin
+            density = sites / self.box**2
+            maxp = int(1.5 * 0.5 * sites * np.pi * ext**2 * density) + 4 * sites + 64
         self._maxp = int(maxp)
-        self._ref = np.zeros((n, 2))
+        self.n_sites = 2 * n if self.shape == "dimer" else n
+        self._ref = np.zeros((self.n_sites, 2))
         self._gref = np.zeros(1)
         self._pairs = np.zeros((self._maxp, 2), dtype=np.int32)
         self._state = np.array([-1, 0, 0], dtype=np.int32)
-        self._work = np.zeros((n, 2))
+        self._work = np.zeros((3 * n, 2))
         self._maxc = 3 * n + 64
         self.stats = np.zeros(3, dtype=np.int32)
 
@@ -181,7 +183,7 @@ class EnergyModel:
             nc, cint, creal, info = _api.contacts(
                 self.shape_id, q.T, rot_len, self.a, self.b, self._box, self.g, self.skin,
                 self.newton_tol, self.newton_maxit, self._ref.T, self._gref, self._pairs.T,
-                self._state, int(bool(points)), self._maxc)
+                self._state, self._work.T, int(bool(points)), self._maxc)
             if info == 0:
                 break
             if info == 1:
