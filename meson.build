@@ -53,6 +53,7 @@ py.install_sources([
     'pyjam/protocol.py',
     'pyjam/io.py',
     'pyjam/plot.py',
+    'pyjam/response.py',
   ],
   subdir: 'pyjam',
 )

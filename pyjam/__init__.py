@@ -27,7 +27,8 @@ except PackageNotFoundError:  # pragma: no cover
 from .geometry import contact_distance, particle_area, SHAPES
 from .packing import Packing, Contacts, random_packing, bidisperse_sizes
 from .minimize import minimize, MinimizeResult
-from .protocol import jam, rescale_to
+from .protocol import jam, rescale_to, affine_shear
+from .response import compress, compression_ladder, hessian, shear_modulus, modes
 from .io import save, load
 from .plot import draw_packing
 
@@ -42,6 +43,12 @@ __all__ = [
     "MinimizeResult",
     "jam",
     "rescale_to",
+    "affine_shear",
+    "compress",
+    "compression_ladder",
+    "hessian",
+    "shear_modulus",
+    "modes",
     "save",
     "load",
     "draw_packing",

@@ -26,7 +26,7 @@ from ._validate import check_alpha, check_n, check_positive_scalar, check_shape
 from .minimize import METHODS, minimize
 from .packing import random_packing
 
-__all__ = ["jam", "rescale_to", "DEFAULTS"]
+__all__ = ["jam", "rescale_to", "affine_shear", "DEFAULTS"]
 
 #: Default protocol options (see :func:`jam`).
 DEFAULTS = {
@@ -260,3 +260,28 @@ def _secant_target(jammed_pts, vtol):
     if slope <= 0:
         return None
     return p1 + (math.sqrt(1.5 * vtol) - s1) / slope
+
+
+def affine_shear(packing, dgamma):
+    """Apply one affine simple-shear step in place (the seed's Eqs. 2 and 3).
+
+    ``x_i -> x_i + dgamma * y_i``, the Lees-Edwards strain ``gamma -> gamma +
+    dgamma``, and every orientation follows the affine map of its axis,
+    ``theta -> atan2(sin theta, cos theta + dgamma sin theta)`` (``cot theta' =
+    cot theta + dgamma`` on the branch continuous with theta; no NaN at
+    theta = 0 or pi/2).
+    """
+    dgamma = float(dgamma)
+    if not math.isfinite(dgamma):
+        raise ValueError(f"dgamma must be finite, got {dgamma!r}")
+    pos = packing.positions.copy()
+    pos[:, 0] += dgamma * pos[:, 1]
+    packing.positions = pos
+    if packing.rotational:
+        th = packing.angles
+        # keep theta continuous: the branch of atan2 nearest the old angle
+        new = np.arctan2(np.sin(th), np.cos(th) + dgamma * np.sin(th))
+        new += np.round((th - new) / np.pi) * np.pi
+        packing.angles = new
+    packing.strain = packing.strain + dgamma
+    return packing
