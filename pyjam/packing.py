@@ -358,7 +358,8 @@ def contact_network(n: int, c: Contacts, shape: str, rattler_threshold: int = 3)
     }
 
 
-def random_packing(shape, alpha, n, phi, seed, *, sizes=None, **kwargs) -> Packing:
+def random_packing(shape, alpha, n, phi, seed, *, sizes=None, overlap_free=False, max_attempts=100000,
+                   **kwargs) -> Packing:
     """Uniformly random positions and orientations at packing fraction ``phi``.
 
     Parameters
@@ -373,6 +374,15 @@ def random_packing(shape, alpha, n, phi, seed, *, sizes=None, **kwargs) -> Packi
         Fixes the configuration bit for bit.
     sizes : array_like, optional
         Minor axes; default the 2:1 mixture of b = 1 and b = 1.4.
+    overlap_free : bool
+        Random sequential addition instead of independent uniform placement:
+        trial positions and orientations are uniform, but a trial that
+        overlaps an earlier particle is redrawn (large particles are placed
+        first). Needed for dimers: independent placement can put two dimers
+        crossed on top of each other, an interpenetrating local minimum that
+        no decompression removes (the overlap geometry is scale invariant).
+    max_attempts : int
+        Trials per particle before giving up (ValueError) with ``overlap_free``.
     **kwargs
         Passed to :class:`Packing` (newton_tol, skin, ...).
     """
@@ -387,6 +397,63 @@ def random_packing(shape, alpha, n, phi, seed, *, sizes=None, **kwargs) -> Packi
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     area = float(np.sum(particle_area(shape, alpha, sizes)))
     box = np.sqrt(area / phi)
-    positions = rng.uniform(0.0, box, size=(n, 2))
-    angles = rng.uniform(0.0, np.pi, size=n) if shape != "disk" else np.zeros(n)
+    if overlap_free:
+        positions, angles = _sequential_addition(shape, alpha, sizes, box, rng, max_attempts)
+    else:
+        positions = rng.uniform(0.0, box, size=(n, 2))
+        angles = rng.uniform(0.0, np.pi, size=n) if shape != "disk" else np.zeros(n)
     return Packing(shape, alpha, positions, angles, sizes, box, 0.0, **kwargs)
+
+
+def _overlaps_any(shape, alpha, x, th, b, pos, ang, sz, box):
+    """Does a particle at (x, th, b) overlap any of (pos, ang, sz)? (strain 0)."""
+    if pos.shape[0] == 0:
+        return False
+    d = x[None, :] - pos
+    d -= box * np.round(d / box)
+    a, aa = alpha * b, alpha * sz
+    near = np.sum(d * d, axis=1) < (0.5 * (a + aa)) ** 2
+    if not near.any():
+        return False
+    d, ang, sz, aa = d[near], ang[near], sz[near], aa[near]
+    if shape == "disk":
+        return bool(np.any(np.sum(d * d, axis=1) < (0.5 * (b + sz)) ** 2))
+    if shape == "dimer":
+        u = np.array([np.cos(th), np.sin(th)]) * 0.5 * (a - b)
+        uu = np.column_stack([np.cos(ang), np.sin(ang)]) * (0.5 * (aa - sz))[:, None]
+        sig2 = (0.5 * (b + sz)) ** 2
+        for si in (1.0, -1.0):
+            for sj in (1.0, -1.0):
+                m = d + si * u[None, :] - sj * uu
+                if np.any(np.sum(m * m, axis=1) < sig2):
+                    return True
+        return False
+    from .geometry import contact_distance
+    r = np.sqrt(np.sum(d * d, axis=1))
+    if np.any(r == 0):
+        return True
+    sig = contact_distance(d, th, ang, a, b, aa, sz)
+    return bool(np.any(r < sig))
+
+
+def _sequential_addition(shape, alpha, sizes, box, rng, max_attempts):
+    """Random sequential addition: uniform trial positions and orientations,
+    each accepted only if it overlaps no particle placed before."""
+    n = sizes.shape[0]
+    order = np.argsort(-sizes, kind="stable")       # large particles first
+    pos = np.zeros((n, 2))
+    ang = np.zeros(n)
+    placed = []
+    for i in order:
+        for _ in range(int(max_attempts)):
+            x = rng.uniform(0.0, box, size=2)
+            th = rng.uniform(0.0, np.pi) if shape != "disk" else 0.0
+            idx = np.array(placed, dtype=int)
+            if not _overlaps_any(shape, alpha, x, th, sizes[i], pos[idx], ang[idx], sizes[idx], box):
+                break
+        else:
+            raise ValueError(f"phi too high for overlap-free random sequential addition: no place found for "
+                             f"particle {i} in {max_attempts} attempts")
+        pos[i], ang[i] = x, th
+        placed.append(i)
+    return pos, ang

@@ -68,7 +68,7 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
         method=DEFAULTS["method"], ftol=None, ftol_factor=DEFAULTS["ftol_factor"],
         early_exit=DEFAULTS["early_exit"], accelerate=DEFAULTS["accelerate"],
         max_protocol_steps=DEFAULTS["max_protocol_steps"], min_dphi=DEFAULTS["min_dphi"],
-        verify=DEFAULTS["verify"], verify_factor=DEFAULTS["verify_factor"], sizes=None, packing=None, progress=None, minimize_options=None, **packing_options):
+        verify=DEFAULTS["verify"], verify_factor=DEFAULTS["verify_factor"], initial=None, sizes=None, packing=None, progress=None, minimize_options=None, **packing_options):
     """Generate a static packing at jamming onset.
 
     Parameters
@@ -105,11 +105,18 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
         Give up (not converged) once the increment falls below this.
     verify : bool
         When a step lands in the band, minimize once more with
-        ``verify_factor * ftol`` (floored at 1e-15) and early exit below
+        ``verify_factor * ftol`` (floored at 1e-14, the double-precision floor of
+        per-particle force sums) and early exit below
         ``vtol``. A state on a slow floppy descent (seen for disks at
         vtol = 1e-16: one contact short of isostatic, the energy still
         decaying) then drops below the band and the protocol goes on
         compressing instead of reporting a false jammed state.
+    initial : {"uniform", "rsa"}, optional
+        Initial state at phi0: independent uniform positions and orientations
+        (the seed's choice; default for disks and ellipses) or random
+        sequential addition without overlaps (default for dimers, which
+        otherwise can start crossed on top of each other in an
+        interpenetrating local minimum that survives any decompression).
     sizes : array_like, optional
         Minor axes (default: the 2:1 mixture of 1 and 1.4).
     packing : Packing, optional
@@ -148,8 +155,14 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
         "verify": bool(verify), "verify_factor": float(verify_factor),
         "minimize_options": dict(minimize_options or {}), "seed": seed,
     }
+    if initial is None:
+        initial = "rsa" if shape == "dimer" else "uniform"
+    if initial not in ("uniform", "rsa"):
+        raise ValueError(f"initial must be 'uniform' or 'rsa', got {initial!r}")
+    options["initial"] = initial if packing is None else "given"
     if packing is None:
-        p = random_packing(shape, alpha, n, phi0, seed, sizes=sizes, **packing_options)
+        p = random_packing(shape, alpha, n, phi0, seed, sizes=sizes, overlap_free=initial == "rsa",
+                           **packing_options)
     else:
         p = packing.copy()
         rescale_to(p, phi0)
@@ -179,7 +192,7 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
                        "the state is neither jammed nor unjammed")
             break
         if vtol <= vpn <= 2.0 * vtol and res.stop == "force" and verify:
-            ftol_v = max(verify_factor * ftol_used, 1e-15)
+            ftol_v = max(verify_factor * ftol_used, 1e-14)
             p, res_v = _relax(p, method, ftol_v, vtol, mopts)
             total_evals += res_v.evaluations
             rec["verify"] = {"ftol": ftol_v, "stop": res_v.stop, "v_per_n": res_v.energy_per_particle,
@@ -207,6 +220,10 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
             message = f"increment fell below min_dphi = {min_dphi:g} without reaching the band"
             break
         target = phi + direction * step_dphi
+        if target <= 0.5 * phi0:
+            message = (f"decompressed to phi = {phi:.4g} with V/N = {vpn:.3e} still above 2 vtol: the "
+                       "overlaps do not relax (interpenetrating particles?)")
+            break
         if accelerate and len(jammed_pts) >= 2:
             guess = _secant_target(jammed_pts, vtol)
             lo = phi_lo if phi_lo is not None else -np.inf

@@ -246,3 +246,21 @@ def test_rescale_to(shape, alpha):
     pyjam.rescale_to(p, 0.85)
     assert p.packing_fraction() == pytest.approx(0.85, rel=1e-14)
     np.testing.assert_allclose(p.positions, pos, rtol=1e-14, atol=0)
+
+
+def test_dimers_at_alpha_2_start_overlap_free_and_jam():
+    """Uniform placement can cross two dimers on top of each other (a scale-invariant
+    interpenetrating minimum); the default random sequential addition avoids it."""
+    p0 = pyjam.random_packing("dimer", 2.0, 48, 0.2, 0, overlap_free=True)
+    assert p0.energy() == 0.0
+    p = pyjam.jam("dimer", 2.0, 48, 0, 1e-12)
+    assert p.info["converged"], p.info["message"]
+    assert p.info["options"]["initial"] == "rsa"
+    assert 0.78 < p.info["phi_J"] < 0.86
+
+
+def test_interpenetrated_start_is_reported_not_crashed():
+    with pytest.warns(RuntimeWarning, match="interpenetrating"):
+        p = pyjam.jam("dimer", 2.0, 48, 0, 1e-12, initial="uniform")
+    assert not p.info["converged"]
+    assert "interpenetrating" in p.info["message"]
