@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 
@@ -64,7 +65,9 @@ def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1
     Each rung starts from the previous one: the packing is compressed in
     steps that multiply the excess ``phi - phi_J`` by at most ``max_ratio``,
     with a full minimization (force rule, ``ftol``) after every step, as the
-    seed's Section 3 prescribes. Earlier steps are never redone.
+    seed's Section 3 prescribes. Earlier steps are never redone. A rung whose
+    relaxed state has no contact network (it unjammed: this happens in small
+    systems) carries ``info["jammed"] = False`` and emits a RuntimeWarning.
 
     Parameters
     ----------
@@ -95,6 +98,11 @@ def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1
         q = p.copy()
         q.info["phi_J_reference"] = phi0
         q.info["dphi"] = float(target)
+        st = q.contact_statistics()
+        q.info["jammed"] = bool(st["n_contacts"] > 0 and q.pressure() > 0)
+        if not q.info["jammed"]:
+            warnings.warn(f"compression_ladder: the packing unjammed at dphi = {target:g} (no contact network "
+                          f"after relaxation); this rung is not a jammed state", RuntimeWarning, stacklevel=2)
         yield float(target), q
 
 
@@ -143,47 +151,101 @@ def _dE_dgamma(p):
     return s
 
 
+def _without(packing, keep):
+    """The packing restricted to particles ``keep`` (same box and strain)."""
+    from .packing import Packing
+    return Packing(packing.shape, packing.alpha, packing.positions[keep], packing.angles[keep],
+                   np.asarray(packing.sizes)[keep], packing.box, packing.strain,
+                   newton_tol=packing.newton_tol, newton_maxit=packing.newton_maxit, skin=packing.skin)
+
+
+def _min_gap(p):
+    """Smallest relative gap r/sigma - 1 over non-overlapping nearby pairs (inf if none)."""
+    from .geometry import contact_distance
+    pos, L, shift = p.positions, p.box, (p.strain - np.floor(p.strain + 0.5)) * p.box
+    a, b = p.major_axes, np.asarray(p.sizes)
+    i, j = np.triu_indices(p.n, 1)
+    d = pos[i] - pos[j]
+    ny = np.round(d[:, 1] / L)
+    d[:, 1] -= ny * L
+    d[:, 0] -= ny * shift
+    d[:, 0] -= np.round(d[:, 0] / L) * L
+    r = np.hypot(d[:, 0], d[:, 1])
+    near = r < 0.5 * (a[i] + a[j]) + 1e-9
+    i, j, d, r = i[near], j[near], d[near], r[near]
+    if p.shape == "ellipse":
+        ok = r > 0
+        sig = contact_distance(d[ok], p.angles[i[ok]], p.angles[j[ok]], a[i[ok]], b[i[ok]], a[j[ok]], b[j[ok]])
+        ratio = r[ok] / sig
+    elif p.shape == "dimer":
+        ratios = []
+        ui = np.column_stack([np.cos(p.angles[i]), np.sin(p.angles[i])]) * (0.5 * (a[i] - b[i]))[:, None]
+        uj = np.column_stack([np.cos(p.angles[j]), np.sin(p.angles[j])]) * (0.5 * (a[j] - b[j]))[:, None]
+        sig = 0.5 * (b[i] + b[j])
+        for si in (1.0, -1.0):
+            for sj in (1.0, -1.0):
+                m = d + si * ui - sj * uj
+                ratios.append(np.hypot(m[:, 0], m[:, 1]) / sig)
+        ratio = np.concatenate(ratios)
+    else:
+        ratio = r / (0.5 * (b[i] + b[j]))
+    gaps = ratio[ratio >= 1.0] - 1.0
+    return float(gaps.min()) if gaps.size else np.inf
+
+
 def hessian(packing, *, step=None, rattler_threshold=3, include_rattlers=False):
     """Hessian, mixed strain derivative and d^2E/dgamma^2 by central differences.
+
+    Rattlers (recursively, fewer than ``rattler_threshold`` contacts) are
+    deleted from the system first, so that they neither carry coordinates nor
+    touch the kept particles inside the difference stencil.
 
     Parameters
     ----------
     packing : Packing
-        Should be at force balance (a relaxed packing).
+        Should be at force balance (a relaxed packing) with a contact network.
     step : float, optional
         Finite-difference step for coordinates and strain. Default
-        ``min(1e-6, 1e-2 * smallest overlap * smallest size)``, floored at 1e-10.
+        ``0.5 * min(smallest overlap, smallest gap) * smallest size``, clipped
+        to [1e-9, 1e-6]: no contact opens or closes inside the stencil, and
+        the rounding error (relative error of G about 4e-14 / step, e.g. 4e-6
+        at a step of 1e-8) stays as small as that allows
+        (benchmarks/results/response.md).
     """
-    p = packing.copy()
-    stats = p.contact_statistics(rattler_threshold)
-    keep = np.arange(p.n) if include_rattlers else np.flatnonzero(~stats["rattlers"])
+    stats = packing.contact_statistics(rattler_threshold)
+    keep = np.arange(packing.n) if include_rattlers else np.flatnonzero(~stats["rattlers"])
+    if keep.size < 2 or stats["n_contacts"] == 0:
+        raise ValueError("the packing has no contact network (every particle is a rattler): it is not jammed, "
+                         "and its Hessian and shear modulus are zero")
+    p = packing.copy() if include_rattlers else _without(packing, keep)
     c = p.contacts()
     if step is None:
         hmin = float(c.overlap.min()) if len(c) else 1.0
-        step = float(np.clip(1e-2 * hmin * float(np.min(p.sizes)), 1e-10, 1e-6))
+        lim = min(hmin, _min_gap(p))
+        step = float(np.clip(0.5 * lim * float(np.min(p.sizes)), 1e-9, 1e-6))
     d = p.dof_per_particle
     model = p.model()
     q0 = p.coordinates()
     rl = np.ones(p.n)
-    m = len(keep) * d
+    m = p.n * d
     H = np.empty((m, m))
     col = 0
-    for i in keep:
+    for i in range(p.n):
         for k in range(d):
             qp = q0.copy()
             qp[i, k] += step
-            gp = model.energy_gradient(qp, rl)[1][keep].ravel()
+            gp = model.energy_gradient(qp, rl)[1].ravel()
             qm = q0.copy()
             qm[i, k] -= step
-            gm = model.energy_gradient(qm, rl)[1][keep].ravel()
+            gm = model.energy_gradient(qm, rl)[1].ravel()
             H[:, col] = (gp - gm) / (2 * step)
             col += 1
     H = 0.5 * (H + H.T)
     # strain derivatives along the affine path
     sp = affine_shear(p.copy(), step)
     sm = affine_shear(p.copy(), -step)
-    gp = sp.gradient()[:, :d][keep].ravel()
-    gm = sm.gradient()[:, :d][keep].ravel()
+    gp = sp.gradient()[:, :d].ravel()
+    gm = sm.gradient()[:, :d].ravel()
     xi = (gp - gm) / (2 * step)
     e_gg = (_dE_dgamma(sp) - _dE_dgamma(sm)) / (2 * step)
     return Hessian(H, xi, e_gg, keep, d, step)

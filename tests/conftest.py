@@ -2,8 +2,12 @@
 import os
 import sys
 
-import numpy as np
-import pytest
+# One BLAS thread: on a shared 2-core machine OpenBLAS threads spin against other
+# work and make eigh / L-BFGS 10-90x slower (results are identical).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
 
