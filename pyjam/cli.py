@@ -52,7 +52,10 @@ def _cmd_jam(args):
                 attrs={"command": " ".join(sys.argv)} if k == 0 else None)
         bar.update(k + 1, force=True)
         i = p.info
-        line = (f"seed {seed}: phi_J = {i['phi_J']:.7f}  z_J = {i['z_J']:.4f}  rattlers = {i['n_rattlers']}  "
+        ext = i.get("phi_J_extrapolated")
+        line = (f"seed {seed}: phi_J = {i['phi_J']:.7f}"
+                + (f" (onset V->0: {ext:.8f})" if ext is not None else "")
+                + f"  z_J = {i['z_J']:.4f}  rattlers = {i['n_rattlers']}  "
                 f"N_c = {i['n_contacts']} (isostatic {i['n_contacts_iso']})  V/N = {i['v_per_n']:.3e}  "
                 f"steps = {i['steps']}  evals = {i['evaluations']}  {i['wall_time']:.1f}s"
                 + ("" if i["converged"] else f"  NOT CONVERGED: {i['message']}"))

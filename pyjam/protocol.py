@@ -132,7 +132,11 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
     Returns
     -------
     Packing
-        At jamming onset, with ``info`` holding ``phi_J``, ``z_J``,
+        At jamming onset, with ``info`` holding ``phi_J`` (the packing
+        fraction of the returned state in the band, the seed's definition),
+        ``phi_J_extrapolated`` (the zero-energy onset of the same basin from
+        sqrt(V) ~ (phi - phi_J), one probe compression of 1e-6; about
+        1.5 sqrt(vtol) below ``phi_J``: 2e-6 at vtol = 1e-12), ``z_J``,
         ``n_rattlers``, ``n_contacts``, ``converged``, ``message``,
         ``bracket`` (the last unjammed and jammed phi), ``history`` (one
         record per step) and ``options``.
@@ -237,17 +241,43 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
     if not converged:
         warnings.warn(f"jam(shape={shape!r}, alpha={alpha}, n={n}, seed={seed}): {message}", RuntimeWarning,
                       stacklevel=2)
+    onset = _extrapolated_onset(p, history[-1]["v_per_n"], method, ftol_used, mopts) if converged else None
     stats = p.contact_statistics()
     p.info.update({
         "phi_J": p.packing_fraction(), "z_J": stats["z"], "n_rattlers": stats["n_rattlers"],
         "n_contacts": stats["n_contacts"], "n_contacts_iso": stats["n_contacts_iso"],
         "n_rotational_rattlers": stats["n_rotational_rattlers"], "v_per_n": history[-1]["v_per_n"],
         "converged": converged, "message": message,
-        "bracket": [phi_lo, phi_hi], "steps": len(history), "evaluations": total_evals,
+        "bracket": [phi_lo, phi_hi], "steps": len(history),
+        "phi_J_extrapolated": None if onset is None else onset["phi_J_extrapolated"],
+        "onset_probe": onset, "evaluations": total_evals,
         "wall_time": time.perf_counter() - t_start, "history": history, "options": options,
         "shape": shape, "alpha": alpha, "seed": seed,
     })
     return p
+
+
+def _extrapolated_onset(p, vpn, method, ftol, mopts, dphi=1e-6):
+    """Zero-energy onset of the final basin from the harmonic scaling sqrt(V) ~ (phi - phi_J).
+
+    A copy of the band state is compressed by ``dphi`` and relaxed (same
+    basin: the step is far smaller than the contact overlaps' scale of
+    change); the line through the two ``(phi, sqrt(V/N))`` points meets zero
+    at the onset. Returns None if the probe does not behave (not converged,
+    energy not increasing, or an onset outside [phi - 1e-4, phi]).
+    """
+    phi = p.packing_fraction()
+    q = p.copy()
+    rescale_to(q, phi + dphi)
+    q, res = minimize(q, method, ftol=ftol, copy=False, **mopts)
+    if not res.converged or not res.energy_per_particle > vpn:
+        return None
+    s1, s2 = math.sqrt(vpn), math.sqrt(res.energy_per_particle)
+    onset = phi - s1 * dphi / (s2 - s1)
+    if not (phi - 1e-4 <= onset <= phi):
+        return None
+    return {"phi_J_extrapolated": onset, "probe_dphi": dphi, "probe_v_per_n": res.energy_per_particle,
+            "probe_evaluations": res.evaluations}
 
 
 def _relax(p, method, ftol, etol, mopts):

@@ -264,3 +264,16 @@ def test_interpenetrated_start_is_reported_not_crashed():
         p = pyjam.jam("dimer", 2.0, 48, 0, 1e-12, initial="uniform")
     assert not p.info["converged"]
     assert "interpenetrating" in p.info["message"]
+
+
+def test_extrapolated_onset_matches_a_tight_refinement_of_the_same_basin():
+    """phi_J_extrapolated (sqrt(V) -> 0 from one probe) at vtol = 1e-12 is the onset that a
+    much tighter protocol (vtol = 1e-16) finds from the returned packing itself."""
+    p = pyjam.jam("disk", 1.0, 48, 1, 1e-12)
+    ext = p.info["phi_J_extrapolated"]
+    assert ext is not None
+    assert 0 < p.info["phi_J"] - ext < 1e-5          # the band state sits ~1.5 sqrt(vtol) above
+    r = pyjam.jam("disk", 1.0, 48, 1, 1e-16, packing=p, phi0=ext - 2e-6, dphi=1e-6)
+    assert r.info["converged"]
+    assert abs(r.info["phi_J_extrapolated"] - ext) < 1e-8
+    assert abs(r.info["phi_J"] - ext) < 1e-7
