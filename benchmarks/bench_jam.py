@@ -535,7 +535,8 @@ def plot_error(rows, path):
     axes[1].set_ylabel("|mean over seeds of phi_J - phi_J(REF)|  (paired; bars: sem)")
     axes[0].set_title("per-packing error (x on the lower edge: every run failed)", fontsize=9)
     axes[1].set_title("systematic bias of the mean (noise floor ~ std(phi_J)/sqrt(seeds))", fontsize=9)
-    axes[0].legend(fontsize=7, loc="best")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="upper center", ncol=6, bbox_to_anchor=(0.5, 0.0))
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
 

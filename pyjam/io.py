@@ -118,6 +118,9 @@ def save(path, packings, *, mode="w", attrs=None):
             root = f.create_group("packings")
             for k, p in enumerate(packings):
                 _write_group(root.create_group(f"{k:06d}"), p)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmpname, 0o666 & ~umask)      # mkstemp creates 0600; give the usual mode
         os.replace(tmpname, path)
     finally:
         if os.path.exists(tmpname):

@@ -208,6 +208,7 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
             vpn = res_v.energy_per_particle
             rec["v_per_n"] = vpn
             rec["evaluations"] += res_v.evaluations
+            rec["wall_time"] += res_v.wall_time
         if vtol <= vpn <= 2.0 * vtol and res.stop == "force":
             converged, message = True, f"V/N = {vpn:.3e} in [{vtol:.1e}, {2 * vtol:.1e}] after {step + 1} steps"
             break
