@@ -186,7 +186,17 @@ class Packing:
         return self._model
 
     def coordinates(self, rot_len=None) -> np.ndarray:
-        """Generalized coordinates q, shape (N, d_f): x, y (and rot_len * theta)."""
+        """Generalized coordinates q, shape (N, d_f): x, y (and rot_len * theta).
+
+        Raises ValueError if positions or angles were set to NaN / inf after
+        construction (the attributes are plain arrays).
+        """
+        if not (np.all(np.isfinite(self.positions)) and np.all(np.isfinite(self.angles))):
+            raise ValueError("positions or angles contain NaN or infinite values")
+        n = self._sizes.shape[0]
+        if self.positions.shape != (n, 2) or self.angles.shape != (n,):
+            raise ValueError(f"positions must stay (N, 2) and angles (N,), got {self.positions.shape} "
+                             f"and {self.angles.shape}")
         if not self.rotational:
             return self.positions.copy()
         rl = 1.0 if rot_len is None else rot_len

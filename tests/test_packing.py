@@ -424,3 +424,14 @@ def test_bad_rattler_threshold(threshold):
 def test_too_few_particles():
     with pytest.raises(ValueError, match="positions"):
         pyjam.Packing("disk", 1.0, [[1.0, 1.0]], [0.0], [1.0], 10.0)
+
+
+def test_nan_set_after_construction_is_refused():
+    p = pyjam.random_packing("ellipse", 1.5, 30, 0.8, 0)
+    p.positions[3, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        p.energy()
+    q = pyjam.random_packing("dimer", 1.5, 30, 0.8, 0)
+    q.angles[0] = np.inf
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        pyjam.minimize(q)
