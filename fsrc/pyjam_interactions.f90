@@ -345,10 +345,10 @@ contains
                 if (.not. hit) cycle
                 call dimer_record(i, j)
             case (shape_ellipse)
-                ci = cos(q(3, i) / rot_len(i))
-                si = sin(q(3, i) / rot_len(i))
-                cj = cos(q(3, j) / rot_len(j))
-                sj = sin(q(3, j) / rot_len(j))
+                ci = work(1, i)      ! cos, sin from prepare_work
+                si = work(2, i)
+                cj = work(1, j)
+                sj = work(2, j)
                 call ellipse_pair(dx, dy, ci, si, a(i), b(i), cj, sj, a(j), b(j), &
                     tol, maxit, hit, v, gr, gti, gtj, h, lam, wx, wy, iters)
                 if (.not. hit) cycle
