@@ -49,7 +49,7 @@ def _cmd_jam(args):
                 progress=progress)
         packings.append(p)
         io.save(out, [p], mode="w" if k == 0 else "a",
-                attrs={"command": " ".join(sys.argv)} if k == 0 else None)
+                attrs={"command": " ".join(sys.argv)} if k == 0 else None, history=not args.no_history)
         bar.update(k + 1, force=True)
         i = p.info
         ext = i.get("phi_J_extrapolated")
@@ -128,6 +128,7 @@ def build_parser():
     j.add_argument("--method", default="fire", choices=["fire", "cg", "lbfgs"])
     j.add_argument("--accelerate", action="store_true", help="secant steps toward the band")
     j.add_argument("-o", "--output", help="HDF5 file to write")
+    j.add_argument("--no-history", action="store_true", help="do not store the per-step protocol history")
     j.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     j.set_defaults(func=_cmd_jam)
     i = sub.add_parser("info", help="summarize a pyjam HDF5 file")

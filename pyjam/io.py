@@ -44,7 +44,7 @@ def _jsonable(obj):
     return repr(obj)
 
 
-def _write_group(g, packing):
+def _write_group(g, packing, history=True):
     from . import __version__
     g.create_dataset("positions", data=packing.positions)
     g.create_dataset("angles", data=packing.angles)
@@ -63,11 +63,12 @@ def _write_group(g, packing):
         v = packing.info.get(k)
         if v is not None:
             g.attrs[k] = v
-    g.create_dataset("info_json", data=json.dumps(_jsonable(packing.info)))
+    info = packing.info if history else {k: v for k, v in packing.info.items() if k != "history"}
+    g.create_dataset("info_json", data=json.dumps(_jsonable(info)))
     g.attrs["complete"] = True
 
 
-def save(path, packings, *, mode="w", attrs=None):
+def save(path, packings, *, mode="w", attrs=None, history=True):
     """Write packings to an HDF5 file.
 
     Parameters
@@ -79,6 +80,9 @@ def save(path, packings, *, mode="w", attrs=None):
         then renamed); "a" appends to an existing pyjam file (or creates it).
     attrs : dict, optional
         Extra file-level attributes (e.g. the command that made the file).
+    history : bool
+        Keep the protocol's per-step history in ``info_json`` (about 100 kB
+        per packing); ``False`` drops it for large ensembles.
     """
     from . import __version__
     from .packing import Packing
@@ -101,7 +105,7 @@ def save(path, packings, *, mode="w", attrs=None):
                 tmp = f"_incomplete_{start + k:06d}"
                 if tmp in root:
                     del root[tmp]
-                _write_group(root.create_group(tmp), p)
+                _write_group(root.create_group(tmp), p, history)
                 root.move(tmp, f"{start + k:06d}")
         return path
     d = os.path.dirname(os.path.abspath(path))
@@ -117,7 +121,7 @@ def save(path, packings, *, mode="w", attrs=None):
                 f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(_jsonable(v))
             root = f.create_group("packings")
             for k, p in enumerate(packings):
-                _write_group(root.create_group(f"{k:06d}"), p)
+                _write_group(root.create_group(f"{k:06d}"), p, history)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmpname, 0o666 & ~umask)      # mkstemp creates 0600; give the usual mode

@@ -236,3 +236,14 @@ def test_save_rejects_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="mode"):
         pyjam.save(tmp_path / "x.h5", p, mode="r+")
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_history_can_be_left_out(tmp_path):
+    p = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
+    full, small = tmp_path / "full.h5", tmp_path / "small.h5"
+    pyjam.save(full, [p])
+    pyjam.save(small, [p], history=False)
+    q = pyjam.load(small)[0]
+    assert "history" not in q.info and q.info["phi_J"] == p.info["phi_J"]
+    assert "history" in pyjam.load(full)[0].info
+    assert small.stat().st_size < full.stat().st_size
