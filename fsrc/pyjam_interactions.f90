@@ -17,7 +17,7 @@
 module pyjam_interactions
     use pyjam_kinds, only: dp
     use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
-    use pyjam_neighbours, only: min_image, update_pairs
+    use pyjam_neighbours, only: update_pairs
     implicit none
     private
     public :: shape_disk, shape_dimer, shape_ellipse
@@ -30,6 +30,8 @@ module pyjam_interactions
     integer, parameter :: n_contact_reals = 11
 
 contains
+
+    include 'pyjam_min_image.inc'
 
     !> One disk-disk (or monomer-monomer) overlap.
     pure subroutine disk_pair(dx, dy, sig, hit, v, gx, gy, h)

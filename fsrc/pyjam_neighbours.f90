@@ -30,18 +30,7 @@ module pyjam_neighbours
 
 contains
 
-    !> Minimum-image separation under Lees-Edwards boundary conditions.
-    pure subroutine min_image(dx, dy, box, inv_box, shift)
-        real(dp), intent(inout) :: dx, dy   !! separation, replaced by its minimum image
-        real(dp), intent(in) :: box         !! box side L
-        real(dp), intent(in) :: inv_box     !! 1 / L (a multiply is cheaper than a divide)
-        real(dp), intent(in) :: shift       !! g L, g the wrapped strain
-        real(dp) :: ny
-        ny = anint(dy * inv_box)
-        dy = dy - ny * box
-        dx = dx - ny * shift
-        dx = dx - anint(dx * inv_box) * box
-    end subroutine min_image
+    include 'pyjam_min_image.inc'
 
     !> True if a pair list built at (ref, g_ref) is still valid at (pos, g).
     pure logical function pairs_valid(n, nd, pos, ref, box, g, g_ref, skin)
