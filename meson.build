@@ -54,6 +54,7 @@ py.install_sources([
     'pyjam/io.py',
     'pyjam/plot.py',
     'pyjam/response.py',
+    'pyjam/shear.py',
   ],
   subdir: 'pyjam',
 )

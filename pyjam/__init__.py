@@ -29,6 +29,7 @@ from .packing import Packing, Contacts, random_packing, bidisperse_sizes
 from .minimize import minimize, MinimizeResult
 from .protocol import jam, rescale_to, affine_shear
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
+from .shear import quasistatic_shear, ShearRecord
 from .io import save, load
 from .plot import draw_packing
 
@@ -49,6 +50,8 @@ __all__ = [
     "hessian",
     "shear_modulus",
     "modes",
+    "quasistatic_shear",
+    "ShearRecord",
     "save",
     "load",
     "draw_packing",
