@@ -126,19 +126,6 @@ _COST = {"disk": 1.0, "dimer": 2.0, "ellipse": 8.0}
 _COST_KW = {"cg": 12.0, "lbfgs": 4.0}
 
 
-def _import_pyjam(retries=30, wait=2.0):
-    """Import pyjam, retrying: the package is edited (and rebuilt on import) concurrently."""
-    for k in range(retries):
-        try:
-            import pyjam
-            import pyjam.protocol  # noqa: F401
-            return pyjam
-        except Exception as exc:  # noqa: BLE001
-            if k == retries - 1:
-                raise
-            print(f"[pid {os.getpid()}] import pyjam failed ({type(exc).__name__}: {exc}); retrying",
-                  file=sys.stderr, flush=True)
-            time.sleep(wait)
 
 
 # -- helpers that run in the workers -------------------------------------------
@@ -198,7 +185,7 @@ def _run_jam(pyjam, shape, alpha, n, seed, vtol, **kw):
 def task_time(spec):
     """Part (a): one jam with default options."""
     shape, alpha, n, seed, vtol = spec["shape"], spec["alpha"], spec["n"], spec["seed"], spec["vtol"]
-    pyjam = _import_pyjam()
+    import pyjam
     p, err, wall, cpu = _run_jam(pyjam, shape, alpha, n, seed, vtol)
     out = dict(spec, wall=wall, cpu=cpu, error=err, converged=False)
     if p is not None:
@@ -210,7 +197,7 @@ def task_time(spec):
 
 def task_error(spec):
     """Part (b): one jam with one setting, then the same-basin refinement."""
-    pyjam = _import_pyjam()
+    import pyjam
     vtol, kw = _jam_kwargs(spec["kwargs"])
     p, err, wall, cpu = _run_jam(pyjam, spec["shape"], spec["alpha"], spec["n"], spec["seed"], vtol, **kw)
     out = dict(spec, wall=wall, cpu=cpu, error=err, converged=False)
@@ -251,7 +238,7 @@ def task_error(spec):
 
 def task_profile(spec):
     """Part (c): cProfile of one jam."""
-    pyjam = _import_pyjam()
+    import pyjam
     pr = cProfile.Profile()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -576,7 +563,7 @@ def main(argv=None):
     parts = set(args.parts.split(","))
     suffix = "_quick" if args.quick else ""
     os.makedirs(args.out, exist_ok=True)
-    pyjam = _import_pyjam()
+    import pyjam
     defaults = dict(pyjam.protocol.DEFAULTS)
     settings, base = build_settings(defaults)
 

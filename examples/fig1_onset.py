@@ -42,23 +42,11 @@ QUICK = {"n": 48, "seeds": 4, "alphas": [1.0, 1.1, 1.5, 2.0]}
 FULL = {"n": 480, "seeds": 100, "alphas": [1.0, 1.05, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0]}
 
 
-def _import_pyjam(retries=30, wait=2.0):
-    """Import pyjam, retrying: the package is edited (and rebuilt on import) concurrently."""
-    for k in range(retries):
-        try:
-            import pyjam
-            return pyjam
-        except Exception as exc:  # noqa: BLE001 - ImportError, build errors from the editable hook
-            if k == retries - 1:
-                raise
-            print(f"[pid {os.getpid()}] import pyjam failed ({type(exc).__name__}: {exc}); retrying",
-                  file=sys.stderr, flush=True)
-            time.sleep(wait)
 
 
 def _jam_task(task):
     shape, alpha, n, seed, vtol = task
-    pyjam = _import_pyjam()
+    import pyjam
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
@@ -97,7 +85,7 @@ def parse_args(argv=None):
 def main(argv=None):
     args = parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
-    pyjam = _import_pyjam()
+    import pyjam
     series = []                                           # (shape, alpha)
     for alpha in sorted(set(args.alphas)):
         if alpha == 1.0:

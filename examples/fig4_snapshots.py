@@ -25,22 +25,11 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 
-def _import_pyjam(retries=30, wait=2.0):
-    """Import pyjam, retrying: the package is edited (and rebuilt on import) concurrently."""
-    for k in range(retries):
-        try:
-            import pyjam
-            return pyjam
-        except Exception as exc:  # noqa: BLE001
-            if k == retries - 1:
-                raise
-            print(f"import pyjam failed ({type(exc).__name__}: {exc}); retrying", file=sys.stderr, flush=True)
-            time.sleep(wait)
 
 
 def _jam_task(task):
     shape, alpha, n, seed, vtol = task
-    pyjam = _import_pyjam()
+    import pyjam
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # reported from info["converged"] below
         return pyjam.jam(shape, alpha, n, seed, vtol)
@@ -59,7 +48,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     n = args.n if args.n is not None else (240 if args.full else 120)
     os.makedirs(args.out, exist_ok=True)
-    pyjam = _import_pyjam()
+    import pyjam
 
     tasks = [(shape, args.alpha, n, args.seed, args.vtol) for shape in ("dimer", "ellipse")]
     t0 = time.perf_counter()

@@ -52,7 +52,6 @@ import csv
 import json
 import math
 import os
-import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -84,18 +83,6 @@ FIELDS = ["shape", "alpha", "n", "seed", "dphi", "phi", "phi_J", "z_J", "z", "dz
           "n_rot_rattlers", "valid", "note", "t_task"]
 
 
-def _import_pyjam(retries=30, wait=2.0):
-    """Import pyjam, retrying: the package is edited (and rebuilt on import) concurrently."""
-    for k in range(retries):
-        try:
-            import pyjam
-            return pyjam
-        except Exception as exc:  # noqa: BLE001 - ImportError or a build error of the editable hook
-            if k == retries - 1:
-                raise
-            print(f"[pid {os.getpid()}] import pyjam failed ({type(exc).__name__}: {exc}); retrying",
-                  file=sys.stderr, flush=True)
-            time.sleep(wait)
 
 
 def dphi_grid(spec):
@@ -112,7 +99,7 @@ def without_rattlers(pyjam, q, stats):
 def response_task(task):
     """Jam one packing and measure G, z along one compression ladder. Returns a list of rows."""
     shape, alpha, n, seed, dphis = task
-    pyjam = _import_pyjam()
+    import pyjam
     from pyjam import response as R
     t0 = time.perf_counter()
     base = {"shape": shape, "alpha": alpha, "n": n, "seed": seed}
