@@ -9,6 +9,7 @@ energy = eps.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Optional
 
@@ -306,7 +307,7 @@ class Packing:
         """Deep copy (shares no arrays and no workspace)."""
         p = Packing(self.shape, self.alpha, self.positions.copy(), self.angles.copy(), self._sizes.copy(),
                     self._box, self._strain, newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,
-                    skin=self.skin, info=_deepcopy_info(self.info))
+                    skin=self.skin, info=copy.deepcopy(self.info))
         return p
 
     def wrapped_positions(self) -> np.ndarray:
@@ -327,11 +328,6 @@ class Packing:
     def __repr__(self):
         return (f"Packing(shape={self.shape!r}, alpha={self.alpha!r}, n={self.n}, box={self._box:.6g}, "
                 f"strain={self._strain!r}, phi={self.packing_fraction():.6f})")
-
-
-def _deepcopy_info(info):
-    import copy
-    return copy.deepcopy(info)
 
 
 def contact_network(n: int, c: Contacts, shape: str, rattler_threshold: int = 3) -> dict:
