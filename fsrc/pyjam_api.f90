@@ -34,7 +34,7 @@ contains
         real(c_double), intent(out) :: sigma(m), lam(m), dsdr(2, m), dsdti(m), dsdtj(m)
         integer(c_int), intent(out) :: iters(m)
         real(c_double) :: na, nb, da, db, cab, lam0, fstar, ci, si, cj, sj, rr, s
-        real(c_double) :: dfdr(2), dfdti, dfdtj, wx, wy, c
+        real(c_double) :: dfdr(2), dfdti, dfdtj, wx, wy, c, proj(4)
         integer :: k, it
         do k = 1, m
             ci = cos(ti(k))
@@ -42,12 +42,12 @@ contains
             cj = cos(tj(k))
             sj = sin(tj(k))
             call pw_coefficients(r(1, k), r(2, k), ci, si, ai(k), bi(k), cj, sj, &
-                aj(k), bj(k), na, nb, da, db, cab, lam0)
+                aj(k), bj(k), na, nb, da, db, cab, lam0, proj)
             call pw_maximize(na, nb, da, db, cab, lam0, tol, maxit, 0.0_c_double, &
                 lam(k), fstar, it)
             iters(k) = it
-            call pw_gradient(r(1, k), r(2, k), ci, si, ai(k), bi(k), cj, sj, &
-                aj(k), bj(k), lam(k), dfdr, dfdti, dfdtj, wx, wy)
+            call pw_gradient(proj, ci, si, ai(k), bi(k), cj, sj, aj(k), bj(k), da, db, &
+                cab, lam(k), dfdr, dfdti, dfdtj, wx, wy)
             rr = sqrt(r(1, k)**2 + r(2, k)**2)
             s = sqrt(fstar)
             sigma(k) = rr / s

@@ -39,7 +39,7 @@ contains
 
     !> Body-frame coefficients of the PW function for separation r = r_i - r_j.
     pure subroutine pw_coefficients(rx, ry, ci, si, ai, bi, cj, sj, aj, bj, &
-            na, nb, da, db, cab, lam0)
+            na, nb, da, db, cab, lam0, proj)
         real(dp), intent(in) :: rx, ry            !! separation r_i - r_j
         real(dp), intent(in) :: ci, si, cj, sj    !! cos and sin of theta_i, theta_j
         real(dp), intent(in) :: ai, bi, aj, bj    !! FULL major and minor axes
@@ -47,6 +47,7 @@ contains
         real(dp), intent(out) :: da, db           !! det A, det B
         real(dp), intent(out) :: cab              !! tr(adj(A) B)
         real(dp), intent(out) :: lam0             !! starting guess for lambda
+        real(dp), intent(out) :: proj(4)          !! r.u_i, r.v_i, r.u_j, r.v_j (for pw_gradient)
         real(dp) :: ai2, bi2, aj2, bj2, rui, rvi, ruj, rvj, cd2, sd2, hi, hj
 
         ai2 = 0.25_dp * ai * ai
@@ -72,6 +73,7 @@ contains
         else
             lam0 = 0.5_dp
         end if
+        proj = [rui, rvi, ruj, rvj]
     end subroutine pw_coefficients
 
     !> Maximize F(lambda) by safeguarded Newton on P = N'D - ND'.
@@ -162,33 +164,28 @@ contains
     !! vector w = M^-1 r that also locates the contact point:
     !! the effective contact point of the seed's Appendix D is
     !! r_i - (1 - lambda) A w, equivalently r_j + lambda B w.
-    pure subroutine pw_gradient(rx, ry, ci, si, ai, bi, cj, sj, aj, bj, lam, &
-            dfdr, dfdti, dfdtj, wx, wy)
-        real(dp), intent(in) :: rx, ry, ci, si, ai, bi, cj, sj, aj, bj, lam
+    pure subroutine pw_gradient(proj, ci, si, ai, bi, cj, sj, aj, bj, da, db, cab, &
+            lam, dfdr, dfdti, dfdtj, wx, wy)
+        real(dp), intent(in) :: proj(4)       !! r.u_i, r.v_i, r.u_j, r.v_j from pw_coefficients
+        real(dp), intent(in) :: ci, si, ai, bi, cj, sj, aj, bj
+        real(dp), intent(in) :: da, db, cab   !! from pw_coefficients
+        real(dp), intent(in) :: lam
         real(dp), intent(out) :: dfdr(2)      !! dF/d r (r = r_i - r_j)
         real(dp), intent(out) :: dfdti, dfdtj !! dF/d theta_i, dF/d theta_j
         real(dp), intent(out) :: wx, wy       !! w = M^-1 r
-        real(dp) :: ai2, bi2, aj2, bj2, rui, rvi, ruj, rvj, d, om, cd2, sd2, cab
-        real(dp) :: wui, wvi, wuj, wvj, ll
+        real(dp) :: ai2, bi2, aj2, bj2, d, om, wui, wvi, wuj, wvj, ll
 
         ai2 = 0.25_dp * ai * ai
         bi2 = 0.25_dp * bi * bi
         aj2 = 0.25_dp * aj * aj
         bj2 = 0.25_dp * bj * bj
-        rui = rx * ci + ry * si
-        rvi = ry * ci - rx * si
-        ruj = rx * cj + ry * sj
-        rvj = ry * cj - rx * sj
         om = 1.0_dp - lam
-        cd2 = (ci * cj + si * sj)**2
-        sd2 = (si * cj - ci * sj)**2
-        cab = bi2 * (aj2 * cd2 + bj2 * sd2) + ai2 * (aj2 * sd2 + bj2 * cd2)
-        d = ai2 * bi2 * om * om + aj2 * bj2 * lam * lam + cab * lam * om
+        d = da * om * om + db * lam * lam + cab * lam * om
         ! adj(M) r = (1-lam) [bi2 (r.u_i) u_i + ai2 (r.v_i) v_i] + lam [same for j]
-        wx = (om * (bi2 * rui * ci - ai2 * rvi * si) &
-            + lam * (bj2 * ruj * cj - aj2 * rvj * sj)) / d
-        wy = (om * (bi2 * rui * si + ai2 * rvi * ci) &
-            + lam * (bj2 * ruj * sj + aj2 * rvj * cj)) / d
+        wx = (om * (bi2 * proj(1) * ci - ai2 * proj(2) * si) &
+            + lam * (bj2 * proj(3) * cj - aj2 * proj(4) * sj)) / d
+        wy = (om * (bi2 * proj(1) * si + ai2 * proj(2) * ci) &
+            + lam * (bj2 * proj(3) * sj + aj2 * proj(4) * cj)) / d
         ll = lam * om
         dfdr(1) = 2.0_dp * ll * wx
         dfdr(2) = 2.0_dp * ll * wy

@@ -65,7 +65,7 @@ contains
         real(dp), intent(out) :: v, g(2), gti, gtj, h, lam, wx, wy
         integer, intent(out) :: iters
         real(dp) :: r2, na, nb, da, db, cab, lam0, fstar, fmin, s, c, rmax
-        real(dp) :: dfdr(2), dfdti, dfdtj
+        real(dp) :: dfdr(2), dfdti, dfdtj, proj(4)
 
         hit = .false.
         v = 0.0_dp
@@ -88,14 +88,14 @@ contains
             return
         end if
         call pw_coefficients(dx, dy, ci, si, ai, bi, cj, sj, aj, bj, &
-            na, nb, da, db, cab, lam0)
+            na, nb, da, db, cab, lam0, proj)
         fmin = 1.0_dp
         if (4.0_dp * r2 < (bi + bj)**2) fmin = 0.0_dp   ! surely overlapping
         call pw_maximize(na, nb, da, db, cab, lam0, tol, maxit, fmin, &
             lam, fstar, iters)
         if (fstar >= 1.0_dp) return
         hit = .true.
-        call pw_gradient(dx, dy, ci, si, ai, bi, cj, sj, aj, bj, lam, &
+        call pw_gradient(proj, ci, si, ai, bi, cj, sj, aj, bj, da, db, cab, lam, &
             dfdr, dfdti, dfdtj, wx, wy)
         s = sqrt(fstar)
         h = 1.0_dp - s
