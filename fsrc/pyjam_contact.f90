@@ -24,9 +24,12 @@
 !! never through expanded monomial coefficients. No quantity is 0/0 at
 !! alpha = 1 (the seed's chi and beta are not used).
 !!
-!! Convergence criterion: the iteration stops when the last update of lambda
-!! is at most `tol` in absolute value (lambda is in (0, 1)), or after `maxit`
-!! updates (then `iters = maxit + 1` flags it). Newton converges
+!! Convergence criterion: the iteration stops when the Newton update of
+!! lambda is at most `tol` in absolute value (lambda is in (0, 1)); such a
+!! step is accepted even when it is below one ulp of lambda or touches the
+!! bracket (bisecting then would move away from a root already found), or
+!! after `maxit` updates (then `iters = maxit + 1` flags it). With tol = 0
+!! the criterion can only be met by P == 0 exactly: use tol > 0. Newton converges
 !! quadratically, so the remaining error is of order tol^2 * |P''/P'|;
 !! sigma depends on lambda only to second order and the gradient to first.
 module pyjam_contact
