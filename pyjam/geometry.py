@@ -13,7 +13,8 @@ import numpy as np
 from . import _core
 from ._validate import SHAPES, check_alpha, check_shape
 
-__all__ = ["contact_distance", "particle_area", "SHAPES", "DEFAULT_NEWTON_TOL", "DEFAULT_NEWTON_MAXIT"]
+__all__ = ["contact_distance", "particle_area", "minimum_image", "squared_distance_ratios", "SHAPES",
+           "DEFAULT_NEWTON_TOL", "DEFAULT_NEWTON_MAXIT"]
 
 #: Default convergence criterion of the Perram-Wertheim Newton iteration:
 #: stop when the last update of lambda is below this (see benchmarks/).
@@ -135,3 +136,51 @@ def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
     if not return_derivatives:
         return sigma
     return sigma, dsdr.T.reshape(batch + (2,)), dsdti.reshape(batch), dsdtj.reshape(batch)
+
+
+def minimum_image(d, box, strain=0.0):
+    """Lees-Edwards minimum image of separations ``d`` (..., 2), as in the Fortran core.
+
+    The image across the top boundary is shifted by ``+strain * box`` in x
+    (only the strain modulo 1 matters). Returns a new array.
+    """
+    d = np.array(d, dtype=float)
+    g = strain - np.floor(strain + 0.5)
+    ny = np.round(d[..., 1] / box)
+    d[..., 1] -= ny * box
+    d[..., 0] -= ny * g * box
+    d[..., 0] -= np.round(d[..., 0] / box) * box
+    return d
+
+
+def squared_distance_ratios(shape, d, theta_i, theta_j, a_i, b_i, a_j, b_j):
+    """``(r / sigma)^2`` for pairs at minimum-image separations ``d`` (m, 2).
+
+    Values below 1 overlap. Returns shape (m, 1) for disks and ellipses and
+    (m, 4) for dimers (each monomer pair). A slow NumPy path for
+    configuration-level checks (random sequential addition, finite-difference
+    steps), not for the energy loop.
+    """
+    d = np.asarray(d, dtype=float)
+    r2 = np.sum(d * d, axis=1)
+    if shape == "ellipse":
+        out = np.zeros(r2.shape)
+        ok = r2 > 0
+        if np.any(ok):
+            sig = contact_distance(d[ok], np.broadcast_to(theta_i, r2.shape)[ok],
+                                   np.broadcast_to(theta_j, r2.shape)[ok], np.broadcast_to(a_i, r2.shape)[ok],
+                                   np.broadcast_to(b_i, r2.shape)[ok], np.broadcast_to(a_j, r2.shape)[ok],
+                                   np.broadcast_to(b_j, r2.shape)[ok])
+            out[ok] = r2[ok] / sig ** 2
+        return out[:, None]
+    sig2 = (0.5 * (np.asarray(b_i) + np.asarray(b_j))) ** 2
+    if shape == "disk":
+        return (r2 / sig2)[:, None]
+    ui = np.column_stack([np.cos(theta_i), np.sin(theta_i)]) * (0.5 * (a_i - b_i))[..., None]
+    uj = np.column_stack([np.cos(theta_j), np.sin(theta_j)]) * (0.5 * (a_j - b_j))[..., None]
+    cols = []
+    for si in (1.0, -1.0):
+        for sj in (1.0, -1.0):
+            m = d + si * ui - sj * uj
+            cols.append(np.sum(m * m, axis=1) / sig2)
+    return np.column_stack(cols)

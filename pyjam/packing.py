@@ -18,7 +18,8 @@ import numpy as np
 from ._validate import (as_array, check_alpha, check_finite_scalar, check_n, check_phi,
                         check_positive_scalar, check_shape)
 from .energy import DEFAULT_SKIN, EnergyModel
-from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL, particle_area
+from .geometry import (DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL, minimum_image, particle_area,
+                       squared_distance_ratios)
 
 __all__ = ["Packing", "Contacts", "random_packing", "bidisperse_sizes",
            "SMALL", "LARGE"]
@@ -415,31 +416,15 @@ def _overlaps_any(shape, alpha, x, th, b, pos, ang, sz, box):
     """Does a particle at (x, th, b) overlap any of (pos, ang, sz)? (strain 0)."""
     if pos.shape[0] == 0:
         return False
-    d = x[None, :] - pos
-    d -= box * np.round(d / box)
+    d = minimum_image(x[None, :] - pos, box)
     a, aa = alpha * b, alpha * sz
     near = np.sum(d * d, axis=1) < (0.5 * (a + aa)) ** 2
     if not near.any():
         return False
-    d, ang, sz, aa = d[near], ang[near], sz[near], aa[near]
-    if shape == "disk":
-        return bool(np.any(np.sum(d * d, axis=1) < (0.5 * (b + sz)) ** 2))
-    if shape == "dimer":
-        u = np.array([np.cos(th), np.sin(th)]) * 0.5 * (a - b)
-        uu = np.column_stack([np.cos(ang), np.sin(ang)]) * (0.5 * (aa - sz))[:, None]
-        sig2 = (0.5 * (b + sz)) ** 2
-        for si in (1.0, -1.0):
-            for sj in (1.0, -1.0):
-                m = d + si * u[None, :] - sj * uu
-                if np.any(np.sum(m * m, axis=1) < sig2):
-                    return True
-        return False
-    from .geometry import contact_distance
-    r = np.sqrt(np.sum(d * d, axis=1))
-    if np.any(r == 0):
-        return True
-    sig = contact_distance(d, th, ang, a, b, aa, sz)
-    return bool(np.any(r < sig))
+    k = int(near.sum())
+    ratios = squared_distance_ratios(shape, d[near], np.full(k, th), ang[near], np.full(k, a), np.full(k, b),
+                                     aa[near], sz[near])
+    return bool(np.any(ratios < 1.0))
 
 
 def _sequential_addition(shape, alpha, sizes, box, rng, max_attempts):

@@ -32,6 +32,7 @@ import warnings
 
 import numpy as np
 
+from .geometry import minimum_image, squared_distance_ratios
 from .minimize import minimize
 from .protocol import affine_shear, rescale_to
 
@@ -161,34 +162,12 @@ def _without(packing, keep):
 
 def _min_gap(p):
     """Smallest relative gap r/sigma - 1 over non-overlapping nearby pairs (inf if none)."""
-    from .geometry import contact_distance
-    pos, L, shift = p.positions, p.box, (p.strain - np.floor(p.strain + 0.5)) * p.box
     a, b = p.major_axes, np.asarray(p.sizes)
     i, j = np.triu_indices(p.n, 1)
-    d = pos[i] - pos[j]
-    ny = np.round(d[:, 1] / L)
-    d[:, 1] -= ny * L
-    d[:, 0] -= ny * shift
-    d[:, 0] -= np.round(d[:, 0] / L) * L
-    r = np.hypot(d[:, 0], d[:, 1])
-    near = r < 0.5 * (a[i] + a[j]) + 1e-9
-    i, j, d, r = i[near], j[near], d[near], r[near]
-    if p.shape == "ellipse":
-        ok = r > 0
-        sig = contact_distance(d[ok], p.angles[i[ok]], p.angles[j[ok]], a[i[ok]], b[i[ok]], a[j[ok]], b[j[ok]])
-        ratio = r[ok] / sig
-    elif p.shape == "dimer":
-        ratios = []
-        ui = np.column_stack([np.cos(p.angles[i]), np.sin(p.angles[i])]) * (0.5 * (a[i] - b[i]))[:, None]
-        uj = np.column_stack([np.cos(p.angles[j]), np.sin(p.angles[j])]) * (0.5 * (a[j] - b[j]))[:, None]
-        sig = 0.5 * (b[i] + b[j])
-        for si in (1.0, -1.0):
-            for sj in (1.0, -1.0):
-                m = d + si * ui - sj * uj
-                ratios.append(np.hypot(m[:, 0], m[:, 1]) / sig)
-        ratio = np.concatenate(ratios)
-    else:
-        ratio = r / (0.5 * (b[i] + b[j]))
+    d = minimum_image(p.positions[i] - p.positions[j], p.box, p.strain)
+    near = np.hypot(d[:, 0], d[:, 1]) < 0.5 * (a[i] + a[j]) + 1e-9
+    i, j, d = i[near], j[near], d[near]
+    ratio = np.sqrt(squared_distance_ratios(p.shape, d, p.angles[i], p.angles[j], a[i], b[i], a[j], b[j]))
     gaps = ratio[ratio >= 1.0] - 1.0
     return float(gaps.min()) if gaps.size else np.inf
 
