@@ -137,10 +137,7 @@ contains
                 call disk_pair(dx, dy, 0.5_dp * (b(i) + b(j)), hit, v, gx, gy, h)
                 if (.not. hit) cycle
                 energy = energy + v
-                grad(1, i) = grad(1, i) + gx
-                grad(2, i) = grad(2, i) + gy
-                grad(1, j) = grad(1, j) - gx
-                grad(2, j) = grad(2, j) - gy
+                call add_pair_force(grad, i, j, gx, gy)
             end do
         case (shape_dimer)
             ! pairs of monomer sites; owner i = (si + 1) / 2, sign + for odd sites
@@ -155,10 +152,7 @@ contains
                 call disk_pair(dx, dy, 0.5_dp * (b(i) + b(j)), hit, v, gx, gy, h)
                 if (.not. hit) cycle
                 energy = energy + v
-                grad(1, i) = grad(1, i) + gx
-                grad(2, i) = grad(2, i) + gy
-                grad(1, j) = grad(1, j) - gx
-                grad(2, j) = grad(2, j) - gy
+                call add_pair_force(grad, i, j, gx, gy)
                 ! site offset o = +-d u; d o / d theta = +-d (-sin, cos)
                 di = site_sign(si) * 0.5_dp * (a(i) - b(i))
                 dj = site_sign(sj) * 0.5_dp * (a(j) - b(j))
@@ -182,15 +176,23 @@ contains
                 end if
                 if (.not. hit) cycle
                 energy = energy + v
-                grad(1, i) = grad(1, i) + gr(1)
-                grad(2, i) = grad(2, i) + gr(2)
-                grad(1, j) = grad(1, j) - gr(1)
-                grad(2, j) = grad(2, j) - gr(2)
+                call add_pair_force(grad, i, j, gr(1), gr(2))
                 grad(3, i) = grad(3, i) + gti / rot_len(i)
                 grad(3, j) = grad(3, j) + gtj / rot_len(j)
             end do
         end select
     end subroutine system_energy
+
+    !> Translational part of a pair term: dV/dr_ij added to i, subtracted from j.
+    pure subroutine add_pair_force(grad, i, j, gx, gy)
+        real(dp), intent(inout) :: grad(:, :)
+        integer, intent(in) :: i, j
+        real(dp), intent(in) :: gx, gy
+        grad(1, i) = grad(1, i) + gx
+        grad(2, i) = grad(2, i) + gy
+        grad(1, j) = grad(1, j) - gx
+        grad(2, j) = grad(2, j) - gy
+    end subroutine add_pair_force
 
     !> +1 for the monomer at +d u (odd site), -1 for the one at -d u.
     pure real(dp) function site_sign(s)
