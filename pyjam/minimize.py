@@ -199,10 +199,6 @@ def _fire(model, q, rl, ftol, etol, max_steps, dt_start, dt_max):
         f"FIRE reached max_steps = {max_steps} with max generalized force {fmax:.3e} >= ftol {ftol:.3e}")
 
 
-class _Stop(Exception):
-    pass
-
-
 def _scipy(model, q, rl, method, ftol, etol, rule, max_steps, de_tol, e_min):
     n, nd = q.shape
     state = {"evals": 0, "iters": 0, "stop": None, "x": None, "e": None, "g": None, "prev": None}
