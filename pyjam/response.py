@@ -273,16 +273,14 @@ def shear_modulus(packing, method="hessian", *, zero_tol=1e-10, step=None, strai
                        "n_negative": int((w < -lim).sum()), "step": h.step, "eigenvalues": w}
         return g
     if method == "strain":
+        from .shear import quasistatic_shear
         gam, sig = [0.0], [float(packing.stress()[0, 1])]
         for sgn in (1.0, -1.0):
-            p = packing.copy()
-            for k in range(1, n_steps + 1):
-                affine_shear(p, sgn * strain_step)
-                p, res = minimize(p, "fire", ftol=ftol, copy=False)
-                if not res.converged:
-                    raise RuntimeError(f"relaxation at strain {sgn * k * strain_step:g} failed: {res.message}")
-                gam.append(sgn * k * strain_step)
-                sig.append(float(p.stress()[0, 1]))
+            for rec in list(quasistatic_shear(packing, sgn * strain_step, n_steps * strain_step, ftol=ftol))[1:]:
+                if not rec.converged:
+                    raise RuntimeError(f"relaxation at strain {rec.gamma:g} failed to converge")
+                gam.append(rec.gamma)
+                sig.append(rec.sigma_xy)
         gam, sig = np.array(gam), np.array(sig)
         coef = np.polyfit(gam, sig, 2)
         g = float(coef[1])
