@@ -17,9 +17,9 @@ States
 ------
 Packings from ``pyjam.jam(shape, alpha, 48, seed=1)`` compressed along one
 ladder (:func:`pyjam.compression_ladder`, the rungs listed per state), with
-the rattlers deleted (a new Packing of the non-rattlers, same box): the
-package's ``hessian`` lets fixed rattlers interact, which corrupts H when one
-rests within the FD step of a kept particle (reported separately). The
+the rattlers deleted (a new Packing of the non-rattlers, same box), so that
+the closed-form reference and ``hessian`` (which deletes rattlers itself)
+see the same system. The
 smallest contact overlap ``h_min`` of each state is listed: the FD stencil
 must not open or close a contact, so steps above ~h_min are invalid.
 

@@ -5,8 +5,8 @@ made with :func:`pyjam.jam` (vtol = 1e-12) and compressed along ONE ladder
 (:func:`pyjam.compression_ladder`: each rung starts from the previous one,
 FIRE to a max generalized force of 1e-13 after every step) to
 ``phi_J + dphi`` for ``dphi`` = 1e-5 ... 1e-1 (2 per decade). At every rung we
-record the linear shear modulus G (Hessian method, rattlers deleted first:
-see "Workarounds"), the contact number z (rattlers removed recursively),
+record the linear shear modulus G (Hessian method; ``hessian`` deletes the
+rattlers itself), the contact number z (rattlers removed recursively),
 pressure, V/N and the packing's own onset values phi_J, z_J (``info``). The
 data of the seed's Fig. 6 (z - z_J) come from the same runs; see
 ``fig6_contact_number.py``, which imports this module.
@@ -24,15 +24,13 @@ amplitude with beta fixed to the seed's value 1 is also reported, with the
 seed's G0 = 0.6 (alpha - 1)^-0.44, and the collapse G (alpha - 1)^0.44 / dphi
 is drawn (the seed's dot-dashed lines are the constant 0.6).
 
-Workarounds (package issues reported separately)
-------------------------------------------------
-* ``pyjam.response.hessian`` holds rattlers fixed but lets them interact; a
-  rattler resting within the FD step of a kept particle corrupts H. We delete
-  the rattlers (a new Packing of the non-rattlers, same box) before computing G.
-* ``compression_ladder`` can return an unjammed packing (V = 0) after a
-  compression-induced rearrangement (measured for disks at N = 48 and 240).
-  Such a rung and every later rung of that seed are discarded (phi_J no longer
-  describes them) and counted in the table ("lost").
+Lost rungs
+----------
+``compression_ladder`` can return an unjammed packing (V = 0) after a
+compression-induced rearrangement (measured for disks at N = 48 and 240; the
+ladder flags it with ``info["jammed"] = False``). Such a rung and every later
+rung of that seed are discarded (phi_J no longer describes them) and counted
+in the table ("lost").
 
 Run from the repository root (editable install)::
 
@@ -91,11 +89,6 @@ def dphi_grid(spec):
     return [float(x) for x in np.logspace(math.log10(lo), math.log10(hi), k + 1)]
 
 
-def without_rattlers(pyjam, q, stats):
-    keep = np.flatnonzero(~stats["rattlers"])
-    return pyjam.Packing(q.shape, q.alpha, q.positions[keep], q.angles[keep], q.sizes[keep], q.box, q.strain)
-
-
 def response_task(task):
     """Jam one packing and measure G, z along one compression ladder. Returns a list of rows."""
     shape, alpha, n, seed, dphis = task
@@ -125,7 +118,7 @@ def response_task(task):
             if lost is not None:
                 rows.append(dict(row, valid=0, note=f"unjammed at dphi={lost:.3g}"))
                 continue
-            g, det = R.shear_modulus(without_rattlers(pyjam, q, st), return_details=True)
+            g, det = R.shear_modulus(q, return_details=True)
             row.update(z=st["z"], dz=st["z"] - info["z_J"], G=g, G_affine=det["affine"],
                        n_zero_modes=det["n_zero_modes"], n_negative=det["n_negative"], valid=1, note="")
             rows.append(row)
