@@ -45,6 +45,7 @@ py.install_sources([
     'pyjam/__init__.py',
     'pyjam/__main__.py',
     'pyjam/_validate.py',
+    'pyjam/errors.py',
     'pyjam/geometry.py',
     'pyjam/packing.py',
     'pyjam/energy.py',

@@ -24,6 +24,7 @@ try:
 except PackageNotFoundError:  # pragma: no cover
     __version__ = "0+unknown"
 
+from .errors import ConvergenceWarning, ConvergenceError
 from .geometry import contact_distance, particle_area, SHAPES
 from .packing import Packing, Contacts, random_packing, bidisperse_sizes
 from .minimize import minimize, MinimizeResult
@@ -35,6 +36,8 @@ from .plot import draw_packing
 
 __all__ = [
     "__version__",
+    "ConvergenceWarning",
+    "ConvergenceError",
     "contact_distance",
     "particle_area",
     "SHAPES",
