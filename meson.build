@@ -21,6 +21,7 @@ fcore_src = files(
   'fsrc/pyjam_neighbours.f90',
   'fsrc/pyjam_interactions.f90',
   'fsrc/pyjam_fire.f90',
+  'fsrc/pyjam_hessian.f90',
   'fsrc/pyjam_api.f90',
 )
 core_wrap = custom_target('_core_f2py',
@@ -47,6 +48,7 @@ py.install_sources([
     'pyjam/_validate.py',
     'pyjam/errors.py',
     'pyjam/geometry.py',
+    'pyjam/hessian.py',
     'pyjam/packing.py',
     'pyjam/energy.py',
     'pyjam/cli.py',

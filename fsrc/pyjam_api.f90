@@ -14,6 +14,7 @@ module pyjam_api
     implicit none
     private
     public :: contact_distance, energy_gradient, contacts, contact_record_size, fire
+    public :: hessian_coo   ! appended at the end (pyjam_hessian)
 
 contains
 
@@ -123,5 +124,81 @@ contains
             maxit, ref, g_ref, maxp, pairs, state, work, stats, ftol, etol, &
             max_steps, dt_start, dt_max, energy, fmax, steps, nevals, info)
     end subroutine fire
+
+    !> Exact sparse Hessian of the energy in (x, y[, theta]) per particle (raw
+    !! angles), as COO triplets, with the mixed derivatives along the affine
+    !! shear (Xi, d2E/dgamma2) and the affine compression r -> s r at fixed
+    !! orientations (Xi_c = d grad V / d ln s, E_ss = d2E / d(ln s)^2); see
+    !! pyjam_hessian for the derivation.
+    !!
+    !! Inputs as for energy_gradient, after a call that left pairs(:, 1:npairs)
+    !! (npairs = state(1)) and work current for q with rot_len = 1. rows, cols
+    !! (0-based coordinate indices nd (i - 1) + c - 1) and vals are the
+    !! caller's arrays of size maxnnz; duplicates are to be summed. nnz: the
+    !! number of entries (all stored if nnz <= maxnnz). nsingular: overlapping
+    !! pairs with coincident centres, left out (their Hessian is undefined);
+    !! nfailed: PW solves that did not meet tol.
+    !! info: 0 ok; 1 maxnnz too small (nnz entries needed; xi, xi_c, e_gg,
+    !! e_ss are complete); negative for bad input, nothing computed:
+    !! -1 shape_id not 0, 1, 2; -2 nd does not match the shape (2 for disks,
+    !! 3 otherwise); -3 sizes (n < 2, npairs outside [0, maxp], maxnnz < 0);
+    !! -4 a pair index outside [1, ns] (ns = 2n for dimers) or a pair within
+    !! one particle; -5 a non-finite q, a, b, box or g; -6 bad geometry
+    !! (box <= 0, b <= 0 or a < b); -7 bad PW knobs (tol <= 0, maxit < 1).
+    subroutine hessian_coo(shape_id, nd, n, q, a, b, box, g, tol, maxit, npairs, maxp, pairs, &
+            work, maxnnz, rows, cols, vals, nnz, xi, xi_c, e_gg, e_ss, nsingular, nfailed, info)
+        use pyjam_hessian, only: system_hessian
+        integer(c_int), intent(in) :: shape_id, nd, n, maxit, npairs, maxp, maxnnz
+        real(c_double), intent(in) :: q(nd, n), a(n), b(n), box, g, tol
+        integer(c_int), intent(in) :: pairs(2, maxp)
+        real(c_double), intent(in) :: work(2, 3 * n)
+        integer(c_int), intent(inout) :: rows(maxnnz), cols(maxnnz)
+        real(c_double), intent(inout) :: vals(maxnnz)
+        integer(c_int), intent(out) :: nnz, nsingular, nfailed, info
+        real(c_double), intent(out) :: xi(nd, n), xi_c(nd, n), e_gg, e_ss
+        integer :: ns, p, i, j
+        nnz = 0
+        nsingular = 0
+        nfailed = 0
+        xi = 0.0_c_double
+        xi_c = 0.0_c_double
+        e_gg = 0.0_c_double
+        e_ss = 0.0_c_double
+        info = 0
+        if (shape_id < 0 .or. shape_id > 2) then
+            info = -1
+        else if (nd /= merge(2, 3, shape_id == 0)) then
+            info = -2
+        else if (n < 2 .or. npairs < 0 .or. npairs > maxp .or. maxnnz < 0) then
+            info = -3
+        end if
+        if (info /= 0) return
+        ns = merge(2 * n, n, shape_id == 1)
+        do p = 1, npairs
+            i = pairs(1, p)
+            j = pairs(2, p)
+            if (i < 1 .or. i > ns .or. j < 1 .or. j > ns) then
+                info = -4
+            else if (shape_id == 1) then
+                if ((i + 1) / 2 == (j + 1) / 2) info = -4
+            else if (i == j) then
+                info = -4
+            end if
+            if (info /= 0) return
+        end do
+        if (.not. (all(abs(q) <= huge(q)) .and. all(abs(a) <= huge(a)) .and. all(abs(b) <= huge(b)) &
+                .and. abs(box) <= huge(box) .and. abs(g) <= huge(g))) then
+            info = -5
+        else if (box <= 0.0_c_double .or. any(b <= 0.0_c_double) .or. any(a < b)) then
+            info = -6
+        else if (.not. (tol > 0.0_c_double) .or. maxit < 1) then
+            info = -7
+        end if
+        if (info /= 0) return
+        call system_hessian(shape_id, nd, n, q, a, b, box, g, tol, maxit, npairs, &
+            pairs, work, maxnnz, rows, cols, vals, nnz, xi, xi_c, e_gg, e_ss, &
+            nsingular, nfailed)
+        if (nnz > maxnnz) info = 1
+    end subroutine hessian_coo
 
 end module pyjam_api

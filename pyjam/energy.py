@@ -203,3 +203,55 @@ class EnergyModel:
             out["p_i"] = np.ascontiguousarray(creal[7:9].T)
             out["p_j"] = np.ascontiguousarray(creal[9:11].T)
         return out
+
+    def hessian_coo(self, q):
+        """Exact Hessian (COO triplets) and affine strain derivatives, raw angles (rot_len = 1).
+
+        One energy call refreshes the pair list and the cos/sin/site scratch
+        for ``q``, then one Fortran pass (``pyjam_hessian``) assembles the pair
+        blocks; nothing runs in Python per pair.
+
+        Parameters
+        ----------
+        q : ndarray, shape (N, nd), C-contiguous float64
+            ``x, y`` (and for nd = 3 the raw angle ``theta``) per particle.
+
+        Returns
+        -------
+        rows, cols : ndarray of int32
+            0-based coordinate indices ``nd * i + c`` (c = 0, 1 for x, y; 2 for theta).
+            Duplicates are to be summed (``scipy.sparse.coo_array(...).tocsr()`` does).
+        vals : ndarray of float64
+            ``d2V / dq_row dq_col`` (units eps / b^2, eps / b, eps).
+        xi : ndarray, shape (N * nd,)
+            ``d (grad_q V) / d gamma`` along the affine shear of the seed's Eqs. 2-3.
+        xi_c : ndarray, shape (N * nd,)
+            ``d (grad_q V) / d ln s`` along the affine compression ``r -> s r`` at
+            fixed orientations (s < 1 compresses).
+        e_gg, e_ss : float
+            ``d2E / d gamma^2`` and ``d2E / d (ln s)^2`` along the same paths.
+        """
+        import warnings
+
+        from .errors import ConvergenceWarning
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.shape != (self.n, self.nd):
+            raise ValueError(f"q must have shape ({self.n}, {self.nd}), got {q.shape}")
+        self.energy_gradient(q, np.ones(self.n))   # current pair list and scratch for q
+        npairs = int(self._state[0])
+        size = 4 * self.nd ** 2 * max(npairs, 1)   # every listed pair overlapping: never too small
+        rows = np.empty(size, dtype=np.int32)
+        cols = np.empty(size, dtype=np.int32)
+        vals = np.empty(size)
+        nnz, xi, xi_c, e_gg, e_ss, nsing, nfail, info = _api.hessian_coo(
+            self.shape_id, q.T, self.a, self.b, self._box, self.g, self.newton_tol, self.newton_maxit,
+            npairs, self._pairs.T, self._work.T, rows, cols, vals)
+        if info != 0:
+            raise ValueError(f"hessian_coo: invalid input (Fortran info = {info}: see pyjam_api::hessian_coo)")
+        if nsing:
+            raise ValueError(f"hessian_coo: {nsing} overlapping pair(s) with coincident centres: the Hessian "
+                             f"is undefined there")
+        if nfail:
+            warnings.warn(f"hessian_coo: {nfail} Perram-Wertheim solve(s) did not meet newton_tol = "
+                          f"{self.newton_tol:g} in {self.newton_maxit} updates", ConvergenceWarning, stacklevel=2)
+        return (rows[:nnz], cols[:nnz], vals[:nnz], xi.T.ravel(), xi_c.T.ravel(), float(e_gg), float(e_ss))
