@@ -247,7 +247,7 @@ def test_hessian_structure(shape, alpha, seed, dphi):
     dphis = (1e-4, 1e-2) if shape == "ellipse" else LADDER
     q = rung(shape, alpha, seed, dphi, dphis)
     h = R.hessian(q)
-    H = h.matrix
+    H = h.matrix.toarray()          # a scipy.sparse CSR array since the analytic Hessian
     d = q.dof_per_particle
     keep = h.particles
     assert H.shape == (d * len(keep),) * 2 and h.xi.shape == (d * len(keep),)
