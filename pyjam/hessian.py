@@ -217,11 +217,12 @@ def _translations(nkeep, d):
 def _check_state(p, c, on_failure, overlap_floor, force_tol, where):
     """Report (warn or raise) states for which the linear response is not meaningful."""
     if len(c) and float(c.overlap.min()) < overlap_floor:
+        # (the force criterion below is meaningless then: the contact forces are at round-off too)
         report_failure(f"{where}: the smallest contact overlap 1 - r/sigma = {float(c.overlap.min()):.3g} is below "
                        f"overlap_floor = {overlap_floor:g}: whether that contact exists is decided by round-off, and "
                        f"so is the Hessian (the packing is at, not above, jamming); compress it further",
                        on_failure, stacklevel=4)
-    if len(c):
+    elif len(c):
         fscale = float(np.mean(np.hypot(c.force[:, 0], c.force[:, 1])))
         g = p.gradient()
         res = float(np.max(np.hypot(g[:, 0], g[:, 1])))
