@@ -140,7 +140,8 @@ def part_a(states, repeats):
         if shape == "ellipse":
             rec["G_hessian_1e-8"] = R.shear_modulus(q, step=1e-8)
         for step in [None] + FD_STEPS:
-            (g, det), wall, cpu = timed(lambda: R.shear_modulus(q, step=step, return_details=True), repeats)
+            (g, det), wall, cpu = timed(lambda: R.shear_modulus(q, hessian_method="fd", step=step, return_details=True),
+                                        repeats)
             rec["rows"].append({"step": det["step"] if step is None else step, "default": step is None,
                                 "G": g, "rel_err": rel(g, g_ref), "wall": wall, "cpu": cpu,
                                 "n_zero_modes": det["n_zero_modes"], "n_negative": det["n_negative"]})
