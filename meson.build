@@ -53,6 +53,7 @@ py.install_sources([
     'pyjam/minimize.py',
     'pyjam/protocol.py',
     'pyjam/io.py',
+    'pyjam/interop.py',
     'pyjam/plot.py',
     'pyjam/response.py',
     'pyjam/shear.py',

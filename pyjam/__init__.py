@@ -32,6 +32,7 @@ from .protocol import jam, rescale_to, affine_shear
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord
 from .io import save, load
+from .interop import save_gsd, load_gsd, freud_box
 from .plot import draw_packing
 
 __all__ = [
@@ -57,6 +58,9 @@ __all__ = [
     "ShearRecord",
     "save",
     "load",
+    "save_gsd",
+    "load_gsd",
+    "freud_box",
     "draw_packing",
     "random_packing",
     "bidisperse_sizes",

@@ -104,6 +104,22 @@ def _cmd_show(args):
     return 0
 
 
+def _cmd_export(args):
+    import os
+
+    from . import io
+    from .interop import save_gsd
+    out = args.output or os.path.splitext(args.file)[0] + ".gsd"
+    packings = io.load(args.file)
+    try:
+        save_gsd(out, packings, forces=args.forces)
+    except ImportError as e:
+        print(f"pyjam: error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} ({len(packings)} frame(s))")
+    return 0
+
+
 def _cmd_random(args):
     from . import random_packing
     p = random_packing(args.shape, args.alpha, args.n, args.phi, args.seed)
@@ -141,6 +157,12 @@ def build_parser():
     s.add_argument("--dpi", type=int, default=150)
     s.add_argument("-o", "--output")
     s.set_defaults(func=_cmd_show)
+    e = sub.add_parser("export", help="write a pyjam HDF5 file as a GSD trajectory (HOOMD-blue, OVITO, freud), "
+                                      "one frame per packing")
+    e.add_argument("file")
+    e.add_argument("-o", "--output", help="GSD file to write (default: FILE with the suffix .gsd)")
+    e.add_argument("--forces", action="store_true", help="also write net force and torque per particle")
+    e.set_defaults(func=_cmd_export)
     r = sub.add_parser("random", help="a random packing: print its energy, phi and z")
     r.add_argument("--shape", default="ellipse", choices=["ellipse", "dimer", "disk"])
     r.add_argument("--alpha", type=float, default=None, help="aspect ratio (default 1.5; 1 for disks)")
