@@ -33,7 +33,7 @@ from .response import compress, compression_ladder, hessian, shear_modulus, mode
 from .shear import quasistatic_shear, ShearRecord
 from .io import save, load
 from .interop import save_gsd, load_gsd, freud_box
-from .plot import draw_packing
+from .plot import draw_packing, draw_displacements, draw_mode, animate_shear
 
 __all__ = [
     "__version__",
@@ -62,6 +62,9 @@ __all__ = [
     "load_gsd",
     "freud_box",
     "draw_packing",
+    "draw_displacements",
+    "draw_mode",
+    "animate_shear",
     "random_packing",
     "bidisperse_sizes",
 ]

@@ -90,15 +90,18 @@ def _cmd_info(args):
 
 
 def _cmd_show(args):
+    import os
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from . import io
-    from .plot import draw_packing
+
+    from . import io, plot
     p = io.load(args.file, index=args.index)
     fig, ax = plt.subplots(figsize=(7, 7))
-    draw_packing(p, ax, contacts=args.contacts)
-    out = args.output or args.file.rsplit(".", 1)[0] + f"-{args.index}.png"
+    plot.draw_packing(p, ax, contacts=args.contacts, forces=args.forces, color=args.color,
+                      colorbar=args.color != "size")
+    out = args.output or os.path.splitext(args.file)[0] + f"-{args.index}.png"
     fig.savefig(out, dpi=args.dpi, bbox_inches="tight")
     print(f"wrote {out}")
     return 0
@@ -154,6 +157,10 @@ def build_parser():
     s.add_argument("file")
     s.add_argument("--index", type=int, default=0)
     s.add_argument("--contacts", action="store_true", help="draw the contact network")
+    s.add_argument("--forces", action="store_true", help="draw force chains (line width proportional to the force)")
+    s.add_argument("--color", default="size", choices=["size", "contacts", "orientation", "nematic"],
+                   help="colour particles by size, contact number, orientation (theta mod pi) or nematic "
+                        "alignment cos 2(theta - theta_0)")
     s.add_argument("--dpi", type=int, default=150)
     s.add_argument("-o", "--output")
     s.set_defaults(func=_cmd_show)
