@@ -358,6 +358,9 @@ def save_gsd(path, packings_or_run, *, forces=False, precision="single"):
         raise ValueError(f"precision must be 'single' or 'double', got {precision!r}")
     frames = frames_of(packings_or_run)
     path, d = _check_output(path)
+    for k, (_, p) in enumerate(frames):
+        if not (np.all(np.isfinite(p.positions)) and np.all(np.isfinite(p.angles))):
+            raise ValueError(f"packings_or_run[{k}] has NaN or infinite positions or angles")
     built = [_frame(gsd_hoomd, p, rec, k, bool(forces)) for k, (rec, p) in enumerate(frames)]
     fd, tmp = tempfile.mkstemp(prefix=".pyjam-", suffix=".gsd.part", dir=d)
     os.close(fd)

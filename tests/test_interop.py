@@ -310,6 +310,10 @@ def test_records_alone_are_refused_with_a_hint(tmp_path, shear_run):
         save_gsd(tmp_path / "x.gsd", [])
     with pytest.raises(ValueError, match="packings_or_run"):
         save_gsd(tmp_path / "x.gsd", 3.0)
+    bad = shear_run[0][1].copy()
+    bad.positions[2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"packings_or_run\[1\] has NaN"):
+        save_gsd(tmp_path / "x.gsd", [shear_run[0][1], bad])
     with pytest.raises(ValueError, match="precision"):
         save_gsd(tmp_path / "x.gsd", shear_run[0][1], precision="half")
     with pytest.raises(ValueError, match="directory"):
