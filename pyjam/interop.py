@@ -302,8 +302,11 @@ def _frame(gsd_hoomd, packing, record, step, forces):
                 a = np.array([v], dtype=np.uint8)
             elif isinstance(v, (int, np.integer)):
                 a = np.array([v], dtype=np.int64)
-            else:
+            elif isinstance(v, (float, np.floating)):
                 a = np.array([v], dtype=np.float64)
+            else:
+                raise ValueError(f"record field {fld.name!r} of {type(record).__name__} is a "
+                                 f"{type(v).__name__}: only bool, int and float fields can be stored")
             log[f"pyjam/record/{fld.name}"] = a
     if forces:
         g = p.gradient()

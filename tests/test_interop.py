@@ -310,6 +310,11 @@ def test_records_alone_are_refused_with_a_hint(tmp_path, shear_run):
         save_gsd(tmp_path / "x.gsd", [])
     with pytest.raises(ValueError, match="packings_or_run"):
         save_gsd(tmp_path / "x.gsd", 3.0)
+    @dataclasses.dataclass
+    class Note:
+        text: str
+    with pytest.raises(ValueError, match="'text' of Note is a str"):
+        save_gsd(tmp_path / "x.gsd", [(Note("hi"), shear_run[0][1])])
     bad = shear_run[0][1].copy()
     bad.positions[2, 1] = np.nan
     with pytest.raises(ValueError, match=r"packings_or_run\[1\] has NaN"):
