@@ -32,7 +32,8 @@ from .protocol import jam, rescale_to, affine_shear
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord
 from .io import save, load
-from .plot import draw_packing
+from .interop import save_gsd, load_gsd, freud_box
+from .plot import draw_packing, draw_displacements, draw_mode, animate_shear
 
 __all__ = [
     "__version__",
@@ -57,7 +58,13 @@ __all__ = [
     "ShearRecord",
     "save",
     "load",
+    "save_gsd",
+    "load_gsd",
+    "freud_box",
     "draw_packing",
+    "draw_displacements",
+    "draw_mode",
+    "animate_shear",
     "random_packing",
     "bidisperse_sizes",
 ]

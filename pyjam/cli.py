@@ -90,17 +90,36 @@ def _cmd_info(args):
 
 
 def _cmd_show(args):
+    import os
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from . import io
-    from .plot import draw_packing
+
+    from . import io, plot
     p = io.load(args.file, index=args.index)
     fig, ax = plt.subplots(figsize=(7, 7))
-    draw_packing(p, ax, contacts=args.contacts)
-    out = args.output or args.file.rsplit(".", 1)[0] + f"-{args.index}.png"
+    plot.draw_packing(p, ax, contacts=args.contacts, forces=args.forces, color=args.color,
+                      colorbar=args.color != "size")
+    out = args.output or os.path.splitext(args.file)[0] + f"-{args.index}.png"
     fig.savefig(out, dpi=args.dpi, bbox_inches="tight")
     print(f"wrote {out}")
+    return 0
+
+
+def _cmd_export(args):
+    import os
+
+    from . import io
+    from .interop import save_gsd
+    out = args.output or os.path.splitext(args.file)[0] + ".gsd"
+    packings = io.load(args.file)
+    try:
+        save_gsd(out, packings, forces=args.forces)
+    except ImportError as e:
+        print(f"pyjam: error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} ({len(packings)} frame(s))")
     return 0
 
 
@@ -138,9 +157,19 @@ def build_parser():
     s.add_argument("file")
     s.add_argument("--index", type=int, default=0)
     s.add_argument("--contacts", action="store_true", help="draw the contact network")
+    s.add_argument("--forces", action="store_true", help="draw force chains (line width proportional to the force)")
+    s.add_argument("--color", default="size", choices=["size", "contacts", "orientation", "nematic"],
+                   help="colour particles by size, contact number, orientation (theta mod pi) or nematic "
+                        "alignment cos 2(theta - theta_0)")
     s.add_argument("--dpi", type=int, default=150)
     s.add_argument("-o", "--output")
     s.set_defaults(func=_cmd_show)
+    e = sub.add_parser("export", help="write a pyjam HDF5 file as a GSD trajectory (HOOMD-blue, OVITO, freud), "
+                                      "one frame per packing")
+    e.add_argument("file")
+    e.add_argument("-o", "--output", help="GSD file to write (default: FILE with the suffix .gsd)")
+    e.add_argument("--forces", action="store_true", help="also write net force and torque per particle")
+    e.set_defaults(func=_cmd_export)
     r = sub.add_parser("random", help="a random packing: print its energy, phi and z")
     r.add_argument("--shape", default="ellipse", choices=["ellipse", "dimer", "disk"])
     r.add_argument("--alpha", type=float, default=None, help="aspect ratio (default 1.5; 1 for disks)")
