@@ -56,6 +56,12 @@ py.install_sources([
     'pyjam/plot.py',
     'pyjam/response.py',
     'pyjam/shear.py',
+    'pyjam/space.py',
+    'pyjam/shapes.py',
+    'pyjam/options.py',
+    'pyjam/results.py',
+    'pyjam/band.py',
+    'pyjam/testing.py',
   ],
   subdir: 'pyjam',
 )

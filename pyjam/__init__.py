@@ -25,10 +25,15 @@ except PackageNotFoundError:  # pragma: no cover
     __version__ = "0+unknown"
 
 from .errors import ConvergenceWarning, ConvergenceError
+from . import space, shapes
+from .space import Box
 from .geometry import contact_distance, particle_area, SHAPES
-from .packing import Packing, Contacts, random_packing, bidisperse_sizes
+from .options import JamOptions
+from .results import JamResult, ContactStatistics, CompressionResult
+from .packing import Packing, Contacts, random_packing, bidisperse_sizes, rescale_to, affine_shear
 from .minimize import minimize, MinimizeResult
-from .protocol import jam, rescale_to, affine_shear
+from .band import BandSearch
+from .protocol import jam
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord
 from .io import save, load
@@ -38,6 +43,14 @@ __all__ = [
     "__version__",
     "ConvergenceWarning",
     "ConvergenceError",
+    "space",
+    "shapes",
+    "Box",
+    "JamOptions",
+    "JamResult",
+    "ContactStatistics",
+    "CompressionResult",
+    "BandSearch",
     "contact_distance",
     "particle_area",
     "SHAPES",

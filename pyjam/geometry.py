@@ -6,63 +6,54 @@ axis from +x, counter-clockwise; ``rij = r_i - r_j``.
 """
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from . import _core
-from ._validate import SHAPES, check_alpha, check_shape
+from . import shapes as _shapes
+from . import space as _space
+from ._validate import SHAPES, check_int, check_positive_scalar
+from .errors import check_on_failure, report_failure
 
 __all__ = ["contact_distance", "particle_area", "minimum_image", "squared_distance_ratios", "SHAPES",
-           "DEFAULT_NEWTON_TOL", "DEFAULT_NEWTON_MAXIT"]
+           "DEFAULT_NEWTON_TOL", "DEFAULT_NEWTON_MAXIT", "MAX_LENGTH_RATIO"]
 
 #: Default convergence criterion of the Perram-Wertheim Newton iteration:
 #: stop when the last update of lambda is below this (see benchmarks/).
 DEFAULT_NEWTON_TOL = 1e-10
 #: Default cap on Newton updates; the bracketed iteration needs about 3-6.
 DEFAULT_NEWTON_MAXIT = 60
+#: Largest accepted ratio of a major axis to the smaller minor axis of a pair
+#: (the quartic of the contact function overflows double precision near 1e77).
+MAX_LENGTH_RATIO = 1e50
 
 _api = _core.pyjam_api
 
 
-def particle_area(shape: str, alpha: float, b) -> np.ndarray:
-    """Area of one particle.
+def particle_area(shape: str, alpha: float, b):
+    """Area of one particle (units of b^2); see :func:`pyjam.shapes.particle_area`."""
+    return _shapes.particle_area(shape, alpha, b)
 
-    Parameters
-    ----------
-    shape : {"ellipse", "dimer", "disk"}
-    alpha : float
-        Aspect ratio a/b (>= 1; <= 2 for dimers; 1 for disks).
-    b : float or array_like
-        Minor axis (FULL length; the monomer diameter for dimers).
 
-    Returns
-    -------
-    ndarray or float
-        Ellipse ``pi a b / 4``; dimer: two disks of diameter b at centre
-        distance ``(alpha - 1) b`` minus their lens,
-        ``(pi b^2 / 2) [1 - (arccos(alpha - 1) - (alpha - 1) sqrt(alpha (2 - alpha))) / pi]``;
-        disk ``pi b^2 / 4``. Units of b^2.
-    """
-    shape = check_shape(shape)
-    alpha = check_alpha(shape, alpha)
-    b = np.asarray(b, dtype=float)
-    if shape == "dimer":
-        x = alpha - 1.0
-        lens = (np.arccos(x) - x * np.sqrt(alpha * (2.0 - alpha))) / np.pi
-        return 0.5 * np.pi * b * b * (1.0 - lens)
-    return 0.25 * np.pi * alpha * b * b
+def _real_array(name, value):
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):   # ragged or unconvertible input
+        raise ValueError(f"{name} must be a real array") from None
+    if arr.dtype.kind not in "iuf":
+        what = {"c": "complex", "b": "boolean"}.get(arr.dtype.kind, f"dtype {arr.dtype}")
+        raise ValueError(f"{name} must be real, got {what} input")
+    return arr.astype(float)
 
 
 def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
-    r = np.asarray(rij, dtype=float)
+    r = _real_array("rij", rij)
     if r.ndim < 1 or r.shape[-1] != 2:
         raise ValueError(f"rij must have shape (..., 2), got {r.shape}")
     batch = r.shape[:-1]
     names = ("theta_i", "theta_j", "a_i", "b_i", "a_j", "b_j")
     vals = []
     for name, v in zip(names, (theta_i, theta_j, a_i, b_i, a_j, b_j)):
-        arr = np.asarray(v, dtype=float)
+        arr = _real_array(name, v)
         try:
             arr = np.broadcast_to(arr, batch)
         except ValueError:
@@ -72,7 +63,7 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
         vals.append(arr)
     if not np.all(np.isfinite(r)):
         raise ValueError("rij contains NaN or infinite values")
-    if np.any(np.sum(r * r, axis=-1) == 0.0):
+    if np.any(np.hypot(r[..., 0], r[..., 1]) == 0.0):
         raise ValueError("rij must be nonzero: the contact distance along a zero separation is undefined")
     ti, tj, ai, bi, aj, bj = vals
     for name, b in (("b_i", bi), ("b_j", bj)):
@@ -82,19 +73,34 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
         raise ValueError("a_i must be >= b_i (a is the FULL major axis, b the minor)")
     if np.any(aj < bj):
         raise ValueError("a_j must be >= b_j (a is the FULL major axis, b the minor)")
+    # sigma is homogeneous in the axes: only their ratios must stay representable
+    small = np.minimum(bi, bj)
+    for name, a in (("a_i", ai), ("a_j", aj)):
+        bad = a / MAX_LENGTH_RATIO > small
+        if np.any(bad):
+            k = np.unravel_index(int(np.argmax(bad)), batch) if batch else ()
+            raise ValueError(f"{name} = {a[k]:.3g} is more than {MAX_LENGTH_RATIO:.0e} times the smaller minor "
+                             f"axis ({small[k]:.3g}): the contact function cannot be evaluated in double "
+                             "precision at such length ratios")
     return r, batch, vals
+
+
+def _power_of_two(x):
+    """The power of two nearest below ``x`` (> 0): dividing by it is exact."""
+    _, e = np.frexp(x)
+    return np.ldexp(1.0, e - 1)
 
 
 def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
                      tol: float = DEFAULT_NEWTON_TOL, maxit: int = DEFAULT_NEWTON_MAXIT,
-                     return_derivatives: bool = False):
+                     return_derivatives: bool = False, on_failure: str = "warn"):
     r"""Contact distance :math:`\sigma_{ij}` of two ellipses (Perram-Wertheim).
 
     The centre-to-centre distance at which ellipses i and j touch when moved
     along ``rij`` with their orientations fixed:
     :math:`r_{ij}/\sigma_{ij} = \sqrt{\max_\lambda F(\lambda)}` with
     :math:`F = \lambda(1-\lambda)\, r^T[(1-\lambda)A + \lambda B]^{-1} r`
-    (Perram & Wertheim, J. Comp. Phys. 58, 409 (1985); the seed's Eqs. 8-11).
+    (Perram & Wertheim, J. Comp. Phys. 58, 409 (1985); the paper's Eqs. 8-11).
     The maximum is found by a bracketed Newton iteration in Fortran; the
     whole batch is one call.
 
@@ -106,51 +112,61 @@ def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
         Orientations (radians, major axis from +x, counter-clockwise),
         broadcast against ``rij.shape[:-1]``.
     a_i, b_i, a_j, b_j : array_like
-        FULL major and minor axes (``a >= b > 0``), broadcast likewise.
+        FULL major and minor axes (``a >= b > 0``), broadcast likewise. Any
+        absolute scale is accepted (sigma is homogeneous in the axes); a major
+        axis more than ``MAX_LENGTH_RATIO`` (1e50) times the smaller minor axis
+        is refused.
     tol : float, optional
-        Newton stops when the last update of lambda is at most ``tol``.
+        Newton stops when the last update of lambda is at most ``tol`` (> 0).
     maxit : int, optional
-        Cap on Newton updates; exceeding it emits a RuntimeWarning.
+        Cap on Newton updates (>= 1); a pair that exceeds it is reported
+        according to ``on_failure``.
     return_derivatives : bool, optional
         Also return ``dsigma/drij`` (..., 2), ``dsigma/dtheta_i`` and
         ``dsigma/dtheta_j`` (...).
+    on_failure : {"warn", "raise"}
+        A pair whose Newton iteration hits ``maxit``: :class:`pyjam.ConvergenceWarning`
+        or :class:`pyjam.ConvergenceError` (:mod:`pyjam.errors`).
 
     Returns
     -------
     sigma : ndarray, shape rij.shape[:-1]
         Contact distance, in the units of the axes.
     """
+    tol = check_positive_scalar("tol", tol)
+    maxit = check_int("maxit", maxit, minimum=1)
+    on_failure = check_on_failure(on_failure)
     r, batch, (ti, tj, ai, bi, aj, bj) = _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j)
     m = int(np.prod(batch, dtype=np.int64))
     if m == 0:
         empty = np.zeros(batch)
         return (empty, np.zeros(batch + (2,)), empty.copy(), empty.copy()) if return_derivatives else empty
+    # scale lengths and separations by powers of two (exact): any absolute scale is then
+    # representable, and results for ordinary inputs are unchanged bit for bit
+    s = _power_of_two(np.maximum(bi, bj))
+    t = _power_of_two(np.hypot(r[..., 0], r[..., 1]))
     flat = lambda x: np.ascontiguousarray(x.reshape(m))  # noqa: E731
     sigma, lam, iters, dsdr, dsdti, dsdtj = _api.contact_distance(
-        np.ascontiguousarray(r.reshape(m, 2)).T, flat(ti), flat(tj), flat(ai), flat(bi), flat(aj), flat(bj),
-        float(tol), int(maxit))
+        np.ascontiguousarray((r / t[..., None]).reshape(m, 2)).T, flat(ti), flat(tj), flat(ai / s),
+        flat(bi / s), flat(aj / s), flat(bj / s), tol, maxit)
+    if not np.all(np.isfinite(sigma) & (sigma > 0.0)):
+        raise ValueError("contact_distance: the contact function is not representable in double precision for "
+                         f"{int(np.sum(~np.isfinite(sigma) | (sigma <= 0.0)))} of {m} pairs (extreme axes a_i, "
+                         "b_i, a_j, b_j)")
     if np.any(iters > maxit):
-        warnings.warn(f"Perram-Wertheim Newton iteration did not reach tol={tol} within maxit={maxit} "
-                      f"for {int(np.sum(iters > maxit))} of {m} pairs", RuntimeWarning, stacklevel=2)
-    sigma = sigma.reshape(batch)
+        report_failure(f"contact_distance: Perram-Wertheim Newton iteration did not reach tol={tol} within "
+                       f"maxit={maxit} for {int(np.sum(iters > maxit))} of {m} pairs", on_failure)
+    s = s.reshape(batch)
+    sigma = sigma.reshape(batch) * s
     if not return_derivatives:
         return sigma
-    return sigma, dsdr.T.reshape(batch + (2,)), dsdti.reshape(batch), dsdtj.reshape(batch)
+    return (sigma, dsdr.T.reshape(batch + (2,)) * (s / t)[..., None], dsdti.reshape(batch) * s,
+            dsdtj.reshape(batch) * s)
 
 
 def minimum_image(d, box, strain=0.0):
-    """Lees-Edwards minimum image of separations ``d`` (..., 2), as in the Fortran core.
-
-    The image across the top boundary is shifted by ``+strain * box`` in x
-    (only the strain modulo 1 matters). Returns a new array.
-    """
-    d = np.array(d, dtype=float)
-    g = strain - np.floor(strain + 0.5)
-    ny = np.round(d[..., 1] / box)
-    d[..., 1] -= ny * box
-    d[..., 0] -= ny * g * box
-    d[..., 0] -= np.round(d[..., 0] / box) * box
-    return d
+    """Lees-Edwards minimum image of separations ``d`` (..., 2); see :func:`pyjam.space.minimum_image`."""
+    return _space.minimum_image(d, box, strain)
 
 
 def squared_distance_ratios(shape, d, theta_i, theta_j, a_i, b_i, a_j, b_j):

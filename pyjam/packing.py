@@ -2,7 +2,8 @@
 
 A packing is N particles of one shape and aspect ratio in a square periodic
 box of side ``box`` (origin at the lower-left corner; positions need not be
-wrapped) under an accumulated Lees-Edwards strain ``strain``. Sizes are FULL
+wrapped: any farther than one box length from it are wrapped into it,
+Lees-Edwards aware, before the Fortran core sees them) under an accumulated Lees-Edwards strain ``strain``. Sizes are FULL
 minor axes ``b_i`` (monomer diameters for dimers); the major axis is
 ``a_i = alpha * b_i``. Units: length = minor axis of the small particles,
 energy = eps.
@@ -15,14 +16,15 @@ from typing import Optional
 
 import numpy as np
 
-from ._validate import (as_array, check_alpha, check_finite_scalar, check_n, check_phi,
-                        check_positive_scalar, check_shape)
+from . import shapes, space
+from ._validate import (as_array, check_alpha, check_bool, check_finite_scalar, check_int, check_n, check_phi,
+                        check_positive_scalar, check_seed, check_shape)
 from .energy import DEFAULT_SKIN, EnergyModel
-from .geometry import (DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL, minimum_image, particle_area,
-                       squared_distance_ratios)
+from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL, squared_distance_ratios
+from .results import CompressionResult, ContactStatistics, JamResult
 
-__all__ = ["Packing", "Contacts", "random_packing", "bidisperse_sizes",
-           "SMALL", "LARGE"]
+__all__ = ["Packing", "Contacts", "random_packing", "bidisperse_sizes", "rescale_to", "affine_shear",
+           "contact_network", "SMALL", "LARGE"]
 
 #: Minor axes of the bidisperse mixture (2N/3 small, N/3 large).
 SMALL, LARGE = 1.0, 1.4
@@ -54,7 +56,7 @@ class Contacts:
         Torques on i and j from this contact (minus dV/dtheta), units eps.
     p_i, p_j : ndarray, shape (Nc, 2) or None
         Vectors from the centres of i and j to the effective contact point
-        (the seed's Appendix D), present only when asked for.
+        (the paper's Appendix D), present only when asked for.
     """
     i: np.ndarray
     j: np.ndarray
@@ -96,12 +98,16 @@ class Packing:
     skin : float, optional
         Verlet-list skin.
     info : dict, optional
-        Free-form metadata (the jamming protocol stores phi_J, z_J, history...).
+        Free-form metadata of the user's own (pyjam writes nothing there).
+    jam_result : JamResult, optional
+        The record of the jamming run that made this packing (set by :func:`pyjam.jam`).
+    compression_result : CompressionResult, optional
+        The record of the compression rung that made it (set by :func:`pyjam.compression_ladder`).
     """
 
     def __init__(self, shape, alpha, positions, angles, sizes, box, strain=0.0, *,
                  newton_tol=DEFAULT_NEWTON_TOL, newton_maxit=DEFAULT_NEWTON_MAXIT,
-                 skin=DEFAULT_SKIN, info=None):
+                 skin=DEFAULT_SKIN, info=None, jam_result=None, compression_result=None):
         self.shape = check_shape(shape)
         self.alpha = check_alpha(self.shape, alpha)
         self.positions = as_array("positions", positions, (None, 2))
@@ -115,16 +121,15 @@ class Packing:
         self._box = check_positive_scalar("box", box)
         self._strain = check_finite_scalar("strain", strain)
         self.newton_tol = check_positive_scalar("newton_tol", newton_tol)
-        self.newton_maxit = int(newton_maxit)
-        if self.newton_maxit < 1:
-            raise ValueError(f"newton_maxit must be >= 1, got {newton_maxit}")
+        self.newton_maxit = check_int("newton_maxit", newton_maxit, minimum=1)
         self.skin = check_positive_scalar("skin", skin)
+        if info is not None and not isinstance(info, dict):
+            raise ValueError(f"info must be a dict, got {type(info).__name__}")
         self.info = dict(info) if info else {}
+        self.jam_result = jam_result
+        self.compression_result = compression_result
         self._model = None
-        amax = self.alpha * float(np.max(sizes))
-        if not amax < 0.5 * self._box:
-            raise ValueError(f"box = {self._box:.6g} is too small: it must exceed twice the largest "
-                             f"particle length ({2 * amax:.6g}) for the minimum-image convention")
+        self._check_box(self._box)
 
     # -- basic properties --------------------------------------------------
     @property
@@ -150,13 +155,43 @@ class Packing:
     @box.setter
     def box(self, value):
         value = check_positive_scalar("box", value)
-        amax = self.alpha * float(np.max(self._sizes))
-        if not amax < 0.5 * value:
-            raise ValueError(f"box = {value:.6g} is too small: it must exceed twice the largest "
-                             f"particle length ({2 * amax:.6g}) for the minimum-image convention")
+        self._check_box(value)
         if self._model is not None:
             self._model.box = value
         self._box = value
+
+    def _check_box(self, value):
+        lmin = self.minimum_box_side
+        if not value > lmin:
+            raise ValueError(f"box = {value:.6g} is too small: it must exceed twice the largest "
+                             f"particle length ({lmin:.6g}) for the minimum-image convention")
+
+    @property
+    def minimum_box_side(self) -> float:
+        """Twice the longest particle length: the box side must exceed it."""
+        return shapes.minimum_box_side(self.shape, self.alpha, self._sizes)
+
+    @property
+    def jam_result(self) -> Optional[JamResult]:
+        """The :class:`~pyjam.results.JamResult` of the run that made this packing, or None."""
+        return self._jam_result
+
+    @jam_result.setter
+    def jam_result(self, value):
+        if value is not None and not isinstance(value, JamResult):
+            raise ValueError(f"jam_result must be a JamResult or None, got {type(value).__name__}")
+        self._jam_result = value
+
+    @property
+    def compression_result(self) -> Optional[CompressionResult]:
+        """The :class:`~pyjam.results.CompressionResult` of the rung that made this packing, or None."""
+        return self._compression_result
+
+    @compression_result.setter
+    def compression_result(self, value):
+        if value is not None and not isinstance(value, CompressionResult):
+            raise ValueError(f"compression_result must be a CompressionResult or None, got {type(value).__name__}")
+        self._compression_result = value
 
     @property
     def strain(self) -> float:
@@ -177,7 +212,7 @@ class Packing:
     @property
     def dof_per_particle(self) -> int:
         """Degrees of freedom per particle d_f: 2 for disks, 3 otherwise."""
-        return 3 if self.rotational else 2
+        return shapes.dof(self.shape)
 
     def model(self) -> EnergyModel:
         """The :class:`~pyjam.energy.EnergyModel` (created on first use)."""
@@ -190,6 +225,12 @@ class Packing:
     def coordinates(self, rot_len=None) -> np.ndarray:
         """Generalized coordinates q, shape (N, d_f): x, y (and rot_len * theta).
 
+        Centres farther than one box length from the primary cell are wrapped
+        into it (Lees-Edwards aware, :func:`pyjam.space.wrap_far_positions`);
+        nearer ones, including every position inside the box, are returned bit
+        for bit. The Fortran core therefore never sees coordinates far outside
+        the box: this is the one place where positions enter the core.
+
         Raises ValueError if positions or angles were set to NaN / inf after
         construction (the attributes are plain arrays).
         """
@@ -199,10 +240,11 @@ class Packing:
         if self.positions.shape != (n, 2) or self.angles.shape != (n,):
             raise ValueError(f"positions must stay (N, 2) and angles (N,), got {self.positions.shape} "
                              f"and {self.angles.shape}")
+        pos = space.wrap_far_positions(self.positions, self._box, self._strain)
         if not self.rotational:
-            return self.positions.copy()
+            return pos
         rl = 1.0 if rot_len is None else rot_len
-        return np.column_stack([self.positions, self.angles * rl])
+        return np.column_stack([pos, self.angles * rl])
 
     def set_coordinates(self, q, rot_len=None):
         """Inverse of :meth:`coordinates`."""
@@ -234,7 +276,81 @@ class Packing:
 
     def packing_fraction(self) -> float:
         """Sum of particle areas over the box area (dimers without double counting)."""
-        return float(np.sum(particle_area(self.shape, self.alpha, self._sizes)) / self._box**2)
+        return float(np.sum(shapes.particle_area(self.shape, self.alpha, self._sizes)) / self._box**2)
+
+    def rotation_lengths(self) -> np.ndarray:
+        """Lengths l_i of the scaled rotational coordinate (:func:`pyjam.shapes.rotation_lengths`)."""
+        return shapes.rotation_lengths(self.shape, self.alpha, self._sizes)
+
+    # -- force balance -----------------------------------------------------------
+    def max_generalized_force(self) -> float:
+        """Largest generalized force ``max_i max(|F_i|, |tau_i| / l_i)`` (units eps / b).
+
+        The quantity the minimizers' force rule tests (``l_i`` from
+        :meth:`rotation_lengths`; disks: ``max_i |F_i|``). A packing relaxed by
+        :func:`pyjam.minimize` with ``ftol`` has a value below ``ftol``.
+        """
+        g = self.gradient()
+        f = float(np.max(np.hypot(g[:, 0], g[:, 1])))
+        if self.rotational:
+            f = max(f, float(np.max(np.abs(g[:, 2]) / self.rotation_lengths())))
+        return f
+
+    def mean_contact_force(self) -> float:
+        """Mean magnitude of the contact forces |F_ij| (eps / b); 0 without contacts."""
+        c = self.contacts()
+        return float(np.mean(np.hypot(c.force[:, 0], c.force[:, 1]))) if len(c) else 0.0
+
+    def is_force_balanced(self, rtol: float = 1e-3) -> bool:
+        """Is the packing at force and torque balance (a relaxed state)?
+
+        True when :meth:`max_generalized_force` is at most ``rtol`` times
+        :meth:`mean_contact_force` (or exactly zero: a packing without
+        overlaps). Relaxed packings from :func:`pyjam.jam` and
+        :func:`pyjam.compress` give ratios of 1e-4 or less; an unrelaxed random
+        configuration gives order 1. Linear response (Hessian, shear modulus)
+        is meaningful only at force balance.
+        """
+        rtol = check_positive_scalar("rtol", rtol)
+        fmax = self.max_generalized_force()
+        if fmax == 0.0:
+            return True
+        return fmax <= rtol * self.mean_contact_force()
+
+    # -- transformations ------------------------------------------------------------
+    def rescale_to(self, phi) -> "Packing":
+        """Affinely rescale box and centres (in place) so that the packing fraction is ``phi``.
+
+        Equivalent to growing every particle at fixed aspect ratio by
+        ``sqrt(phi / phi_old)`` and measuring lengths in the new units. ``phi``
+        must lie in (0, 1) and leave the box larger than twice the longest
+        particle; a refused value leaves the packing unchanged.
+        """
+        phi = check_phi(phi)
+        s = space.rescale_factor(self.packing_fraction(), phi)
+        new_box = self._box * s
+        if not new_box > self.minimum_box_side:
+            phi_max = self.packing_fraction() * (self._box / self.minimum_box_side) ** 2
+            raise ValueError(f"phi = {phi:.6g} is too high for this packing: the box would be {new_box:.6g}, not "
+                             f"above twice the longest particle ({self.minimum_box_side:.6g}); phi must stay "
+                             f"below {phi_max:.6g} (use more particles)")
+        self.positions = self.positions * s
+        self.box = new_box
+        return self
+
+    def affine_shear(self, dgamma) -> "Packing":
+        """Apply one affine simple-shear step in place (the paper's Eqs. 2 and 3).
+
+        ``x_i -> x_i + dgamma * y_i``, the Lees-Edwards strain ``gamma -> gamma +
+        dgamma``, and every orientation follows the affine map of its axis,
+        ``cot theta' = cot theta + dgamma`` (:func:`pyjam.space.shear_angles`).
+        """
+        dgamma = check_finite_scalar("dgamma", dgamma)
+        self.positions = space.shear_positions(self.positions, dgamma)
+        if self.rotational:
+            self.angles = space.shear_angles(self.angles, dgamma)
+        self.strain = self._strain + dgamma
+        return self
 
     # -- contacts and their statistics --------------------------------------
     def contacts(self, points: bool = False) -> Contacts:
@@ -243,7 +359,7 @@ class Packing:
         rec = m.contacts(self.coordinates(), np.ones(self.n), points=points)
         return Contacts(**rec)
 
-    def contact_statistics(self, rattler_threshold: int = 3) -> dict:
+    def contact_statistics(self, rattler_threshold: int = 3) -> ContactStatistics:
         """Contact network after recursive rattler removal.
 
         Rattlers are particles with fewer than ``rattler_threshold`` contacts
@@ -252,13 +368,14 @@ class Packing:
 
         Returns
         -------
-        dict with keys
+        ContactStatistics
             ``n_contacts`` (N_c after removal), ``n_rattlers`` (N_r),
             ``rattlers`` (bool mask), ``z`` = 2 N_c / (N - N_r),
             ``dof`` (d_f), ``z_iso`` = 2 d_f, ``n_contacts_iso`` = d_f N' - 1 - N_u
             (the minimal count at positive pressure in a periodic box),
             ``n_rotational_rattlers`` N_u (dimers whose contacts all sit on one
             monomer; 0 for other shapes) and ``rotational_rattlers`` (mask).
+            Item access (``stats["z"]``) works as for the former dict.
         """
         c = self.contacts()
         return contact_network(self.n, c, self.shape, rattler_threshold)
@@ -266,7 +383,7 @@ class Packing:
     def contact_number(self, rattler_threshold: int = 3):
         """(z, n_rattlers) with z = 2 N_c / (N - N_r) after recursive rattler removal."""
         s = self.contact_statistics(rattler_threshold)
-        return s["z"], s["n_rattlers"]
+        return s.z, s.n_rattlers
 
     # -- stress --------------------------------------------------------------
     def stress(self, kind: str = "virial") -> np.ndarray:
@@ -277,7 +394,7 @@ class Packing:
         from j; positive Sigma_xy resists positive strain, compression gives a
         negative trace (pressure = -trace / 2).
         ``kind="love"``: the same with the branch vectors replaced by the vectors
-        to the effective contact point (the seed's Eq. 21 and Appendix D):
+        to the effective contact point (the paper's Eq. 21 and Appendix D):
         :math:`\frac{1}{2L^2}\sum_{i,j}(F_{ij,\alpha} p_{ij,\beta} + F_{ij,\beta} p_{ij,\alpha})`.
         Because both particles of a contact use the same point, p_ij - p_ji = -r_ij,
         and the two forms agree to rounding for every shape (tests check it).
@@ -305,21 +422,26 @@ class Packing:
 
     # -- misc ------------------------------------------------------------------
     def copy(self) -> "Packing":
-        """Deep copy (shares no arrays and no workspace)."""
+        """Deep copy (shares no arrays and no workspace; the frozen result records are shared)."""
         p = Packing(self.shape, self.alpha, self.positions.copy(), self.angles.copy(), self._sizes.copy(),
                     self._box, self._strain, newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,
-                    skin=self.skin, info=copy.deepcopy(self.info))
+                    skin=self.skin, info=copy.deepcopy(self.info), jam_result=self._jam_result,
+                    compression_result=self._compression_result)
         return p
 
+    def subset(self, keep) -> "Packing":
+        """The packing restricted to particles ``keep`` (indices or a mask; same box and strain).
+
+        Metadata (``info`` and the result records) is not carried over.
+        """
+        keep = np.arange(self.n)[np.asarray(keep)]
+        return Packing(self.shape, self.alpha, self.positions[keep], self.angles[keep], self._sizes[keep],
+                       self._box, self._strain, newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,
+                       skin=self.skin)
+
     def wrapped_positions(self) -> np.ndarray:
-        """Positions mapped into the primary box [0, L)^2 (Lees-Edwards aware)."""
-        x = self.positions[:, 0].copy()
-        y = self.positions[:, 1].copy()
-        ny = np.floor(y / self._box)
-        y -= ny * self._box
-        x -= ny * (self._strain % 1.0) * self._box
-        x -= np.floor(x / self._box) * self._box
-        return np.column_stack([x, y])
+        """Positions mapped into the primary box [0, L)^2 (Lees-Edwards aware; :func:`pyjam.space.wrap_positions`)."""
+        return space.wrap_positions(self.positions, self._box, self._strain)
 
     def __getstate__(self):
         d = self.__dict__.copy()
@@ -331,7 +453,7 @@ class Packing:
                 f"strain={self._strain!r}, phi={self.packing_fraction():.6f})")
 
 
-def contact_network(n: int, c: Contacts, shape: str, rattler_threshold: int = 3) -> dict:
+def contact_network(n: int, c: Contacts, shape: str, rattler_threshold: int = 3) -> ContactStatistics:
     """Rattler removal and contact counting on a contact list (see Packing.contact_statistics)."""
     if isinstance(rattler_threshold, bool) or int(rattler_threshold) != rattler_threshold or rattler_threshold < 0:
         raise ValueError(f"rattler_threshold must be a non-negative integer, got {rattler_threshold!r}")
@@ -347,7 +469,7 @@ def contact_network(n: int, c: Contacts, shape: str, rattler_threshold: int = 3)
         alive_c &= ~(rattler[i] | rattler[j])
     nr = int(rattler.sum())
     nc = int(alive_c.sum())
-    dof = 2 if shape == "disk" else 3
+    dof = shapes.dof(shape)
     rot = np.zeros(n, dtype=bool)
     if shape == "dimer":
         # monomer usage per particle among the surviving contacts
@@ -358,11 +480,10 @@ def contact_network(n: int, c: Contacts, shape: str, rattler_threshold: int = 3)
     nu = int(rot.sum())
     nprime = n - nr
     z = 2.0 * nc / nprime if nprime > 0 else 0.0
-    return {
-        "n_contacts": nc, "n_rattlers": nr, "rattlers": rattler, "z": z, "dof": dof,
-        "z_iso": 2.0 * dof, "n_contacts_iso": max(dof * nprime - 1 - nu, 0) if nprime > 0 else 0,
-        "n_rotational_rattlers": nu, "rotational_rattlers": rot,
-    }
+    return ContactStatistics(
+        n=int(n), rattler_threshold=int(rattler_threshold), n_contacts=nc, n_rattlers=nr, rattlers=rattler,
+        z=z, dof=dof, z_iso=2.0 * dof, n_contacts_iso=max(dof * nprime - 1 - nu, 0) if nprime > 0 else 0,
+        n_rotational_rattlers=nu, rotational_rattlers=rot)
 
 
 def random_packing(shape, alpha, n, phi, seed, *, sizes=None, overlap_free=False, max_attempts=100000,
@@ -378,7 +499,8 @@ def random_packing(shape, alpha, n, phi, seed, *, sizes=None, overlap_free=False
     phi : float
         Packing fraction in (0, 1); sets the box side.
     seed : int or numpy.random.Generator
-        Fixes the configuration bit for bit.
+        A non-negative integer (or a Generator, which is consumed); fixes the
+        configuration bit for bit.
     sizes : array_like, optional
         Minor axes; default the 2:1 mixture of b = 1 and b = 1.4.
     overlap_free : bool
@@ -397,13 +519,21 @@ def random_packing(shape, alpha, n, phi, seed, *, sizes=None, overlap_free=False
     alpha = check_alpha(shape, alpha)
     n = check_n(n, sizes_given=sizes is not None)
     phi = check_phi(phi)
+    seed = check_seed(seed)
+    overlap_free = check_bool("overlap_free", overlap_free)
+    max_attempts = check_int("max_attempts", max_attempts, minimum=1)
     if sizes is None:
         sizes = bidisperse_sizes(n)
     else:
         sizes = as_array("sizes", sizes, (n,), positive=True)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    area = float(np.sum(particle_area(shape, alpha, sizes)))
+    area = float(np.sum(shapes.particle_area(shape, alpha, sizes)))
     box = np.sqrt(area / phi)
+    lmin = shapes.minimum_box_side(shape, alpha, sizes)
+    if not box > lmin:
+        raise ValueError(f"n = {n} particles at phi = {phi:g} give a box of side {box:.6g}, not above twice the "
+                         f"longest particle ({lmin:.6g}) as the minimum image needs: use more particles or a "
+                         "lower phi")
     if overlap_free:
         positions, angles = _sequential_addition(shape, alpha, sizes, box, rng, max_attempts)
     else:
@@ -416,7 +546,7 @@ def _overlaps_any(shape, alpha, x, th, b, pos, ang, sz, box):
     """Does a particle at (x, th, b) overlap any of (pos, ang, sz)? (strain 0)."""
     if pos.shape[0] == 0:
         return False
-    d = minimum_image(x[None, :] - pos, box)
+    d = space.minimum_image(x[None, :] - pos, box)
     a, aa = alpha * b, alpha * sz
     near = np.sum(d * d, axis=1) < (0.5 * (a + aa)) ** 2
     if not near.any():
@@ -448,3 +578,13 @@ def _sequential_addition(shape, alpha, sizes, box, rng, max_attempts):
         pos[i], ang[i] = x, th
         placed.append(i)
     return pos, ang
+
+
+def rescale_to(packing, phi):
+    """Rescale ``packing`` in place to packing fraction ``phi``; see :meth:`Packing.rescale_to`."""
+    return packing.rescale_to(phi)
+
+
+def affine_shear(packing, dgamma):
+    """Apply one affine simple-shear step to ``packing`` in place; see :meth:`Packing.affine_shear`."""
+    return packing.affine_shear(dgamma)

@@ -1,4 +1,4 @@
-"""The compress/decompress jamming protocol (the seed's Appendix C) and compression.
+"""The compress/decompress jamming protocol (Schreck, Xu and O'Hern, Appendix C).
 
 Starting from random positions and orientations at ``phi0 = 0.20``, all
 particles are grown or shrunk at fixed aspect ratio (implemented as an affine
@@ -6,69 +6,109 @@ rescaling of the box and the centres, which is equivalent), with an energy
 minimization after every step. The packing is compressed while the relaxed
 ``V/N < vtol`` and decompressed while ``V/N > 2 vtol``; the increment starts
 at ``dphi = 1e-3`` and halves at every change of direction; the protocol
-stops when ``vtol <= V/N <= 2 vtol``.
+stops when ``vtol <= V/N <= 2 vtol`` (:class:`pyjam.band.BandSearch`).
 
 Every step checks the minimizer's verdict. A minimization that did not
 converge is retried once from where it stopped with ten times the step cap
-and, if it still fails, the protocol stops and says so (``info["converged"]
-= False`` and a RuntimeWarning): an unconverged state is never read as
-jammed or unjammed (REFERENCE.md, lessons from established codes).
+and, if it still fails, the protocol stops and says so
+(``jam_result.converged = False`` and a :class:`pyjam.ConvergenceWarning`, or
+a :class:`pyjam.ConvergenceError` with ``on_failure="raise"``): an
+unconverged state is never read as jammed or unjammed.
+
+The options are one frozen :class:`pyjam.options.JamOptions`; the outcome is a
+:class:`pyjam.results.JamResult` attached to the returned packing as
+``packing.jam_result``.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-import warnings
 
 import numpy as np
 
-from ._validate import check_alpha, check_n, check_positive_scalar, check_shape
-from .minimize import METHODS, minimize
-from .packing import random_packing
+from . import shapes
+from ._validate import check_alpha, check_callable, check_n, check_seed, check_shape
+from .band import BandSearch
+from .errors import report_failure
+from .minimize import minimize
+from .options import JamOptions
+from .packing import Packing, affine_shear, bidisperse_sizes, random_packing, rescale_to
+from .results import JamResult
 
-__all__ = ["jam", "rescale_to", "affine_shear", "DEFAULTS"]
+__all__ = ["jam", "rescale_to", "affine_shear", "JamOptions", "JamResult"]
 
-#: Default protocol options (see :func:`jam`).
-DEFAULTS = {
-    "phi0": 0.20,
-    "dphi": 1e-3,
-    "method": "fire",
-    "ftol_factor": 1e-4,
-    "early_exit": True,
-    "accelerate": False,
-    "max_protocol_steps": 20000,
-    "min_dphi": 1e-14,
-    "verify": True,
-    "verify_factor": 1e-2,
-}
+_OPTION_NAMES = frozenset(f.name for f in dataclasses.fields(JamOptions))
+_PACKING_OPTION_NAMES = frozenset(("newton_tol", "newton_maxit", "skin"))
+#: Compression of the probe behind ``phi_J_extrapolated``.
+ONSET_PROBE_DPHI = 1e-6
 
 
-def rescale_to(packing, phi):
-    """Affinely rescale box and centres (in place) so that the packing fraction is ``phi``.
-
-    Equivalent to growing every particle at fixed aspect ratio by the factor
-    ``sqrt(phi / phi_old)`` and measuring lengths in the new units.
-    """
-    phi_old = packing.packing_fraction()
-    s = math.sqrt(phi_old / phi)
-    packing.positions = packing.positions * s
-    packing.box = packing.box * s
-    return packing
-
-
-def _ftol_for(vtol, ftol, factor):
-    if ftol is not None:
-        return check_positive_scalar("ftol", ftol)
-    # contact forces at V/N ~ vtol are of order sqrt(vtol): resolve them to `factor`,
-    # but not below the double-precision floor of the force sums.
-    return max(factor * math.sqrt(vtol), 1e-14)
+def _split_options(options, vtol, kwargs):
+    """JamOptions from ``options`` (or the defaults) with ``vtol`` and option keywords applied."""
+    unknown = sorted(set(kwargs) - _OPTION_NAMES - _PACKING_OPTION_NAMES)
+    if unknown:
+        raise TypeError(f"jam() got unexpected keyword argument(s) {', '.join(map(repr, unknown))}; options are "
+                        f"{', '.join(sorted(_OPTION_NAMES))}, packing options {', '.join(sorted(_PACKING_OPTION_NAMES))}")
+    changes = {k: v for k, v in kwargs.items() if k in _OPTION_NAMES}
+    if vtol is not None:
+        changes["vtol"] = vtol
+    if options is None:
+        return JamOptions(**changes)
+    if not isinstance(options, JamOptions):
+        raise ValueError(f"options must be a JamOptions, got {type(options).__name__}")
+    return options.replace(**changes) if changes else options
 
 
-def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAULTS["dphi"],
-        method=DEFAULTS["method"], ftol=None, ftol_factor=DEFAULTS["ftol_factor"],
-        early_exit=DEFAULTS["early_exit"], accelerate=DEFAULTS["accelerate"],
-        max_protocol_steps=DEFAULTS["max_protocol_steps"], min_dphi=DEFAULTS["min_dphi"],
-        verify=DEFAULTS["verify"], verify_factor=DEFAULTS["verify_factor"], initial=None, sizes=None, packing=None, progress=None, minimize_options=None, **packing_options):
+def _minimal_n(shape, alpha, sizes):
+    """Smallest multiple of 3 whose 2:1 mixture fits a box above twice the longest particle at phi = 1."""
+    mean_area = float(np.mean(shapes.particle_area(shape, alpha, sizes)))
+    lmin = shapes.minimum_box_side(shape, alpha, sizes)
+    return 3 * math.ceil(lmin * lmin / mean_area / 3.0 + 1e-9)
+
+
+def _start(shape, alpha, n, seed, sizes, packing, opts, packing_options):
+    """(initial packing at phi0, shape, alpha, n, seed, initial)."""
+    if packing is None:
+        shape = check_shape(shape)
+        alpha = check_alpha(shape, alpha)
+        n = check_n(n, sizes_given=sizes is not None)
+        seed = check_seed(seed, allow_generator=False)
+        mix = bidisperse_sizes(n) if sizes is None else sizes
+        area = float(np.sum(shapes.particle_area(shape, alpha, mix)))
+        lmin = shapes.minimum_box_side(shape, alpha, mix)
+        if not area > lmin * lmin:
+            hint = f"; the 2:1 mixture needs n >= {_minimal_n(shape, alpha, mix)}" if sizes is None else ""
+            raise ValueError(f"n = {n} is too small for a periodic box at jamming: even at phi = 1 the box side "
+                             f"({math.sqrt(area):.4g}) would not exceed twice the longest particle ({lmin:.4g}), "
+                             f"as the minimum-image convention needs{hint}")
+        initial = opts.initial_for(shape)
+        p = random_packing(shape, alpha, n, opts.phi0, seed, sizes=sizes, overlap_free=initial == "rsa",
+                           **packing_options)
+        return p, shape, alpha, n, seed, initial
+    if not isinstance(packing, Packing):
+        raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
+    for name, given, own in (("shape", shape, packing.shape), ("alpha", alpha, packing.alpha),
+                             ("n", n, packing.n)):
+        if given is not None and given != own:
+            raise ValueError(f"{name} = {given!r} does not match the given packing's {name} {own!r}: jam(packing=P) "
+                             f"takes shape, alpha and n from P (pass None or the same values)")
+    if sizes is not None:
+        raise ValueError("sizes cannot be combined with packing=: the given packing's sizes are used")
+    if packing_options:
+        raise ValueError(f"{', '.join(sorted(packing_options))} cannot be combined with packing=: set them on the "
+                         "given packing")
+    if opts.initial is not None:
+        raise ValueError("initial cannot be combined with packing=: the given packing is the initial state")
+    seed = None if seed is None else check_seed(seed, allow_generator=False)
+    p = packing.copy()
+    p.jam_result = None
+    p.compression_result = None
+    p.rescale_to(opts.phi0)
+    return p, packing.shape, packing.alpha, packing.n, seed, "given"
+
+
+def jam(shape, alpha, n, seed, vtol=None, *, options=None, sizes=None, packing=None, progress=None, **kwargs):
     """Generate a static packing at jamming onset.
 
     Parameters
@@ -79,125 +119,70 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
     n : int
         Number of particles (divisible by 3 unless ``sizes`` is given).
     seed : int
-        Seed of the random initial state; fixes the run bit for bit.
-    vtol : float
-        Target band ``vtol <= V/N <= 2 vtol`` (the seed uses 1e-12; 1e-16 also works).
-    phi0 : float
-        Initial packing fraction (0.20).
-    dphi : float
-        First packing-fraction increment (1e-3); halved at every change of direction.
-    method : {"fire", "cg", "lbfgs"}
-        Minimizer used at every step.
-    ftol : float, optional
-        Force-rule threshold of each minimization (max generalized force,
-        eps / b). Default ``max(ftol_factor * sqrt(vtol), 1e-14)``.
-    early_exit : bool
-        Stop a minimization as soon as V/N < vtol (its minimum lies below
-        too, so the step is "unjammed" either way); saves most of the time
-        spent on unjammed steps.
-    accelerate : bool
-        Once two jammed states are known, aim each step at the band using
-        the harmonic scaling ``sqrt(V) ~ (phi - phi_J)`` (a secant step,
-        clamped inside the current bracket) instead of the fixed increment.
-    max_protocol_steps : int
-        Cap on compress/decompress steps.
-    min_dphi : float
-        Give up (not converged) once the increment falls below this.
-    verify : bool
-        When a step lands in the band, minimize once more with
-        ``verify_factor * ftol`` (floored at 1e-14, the double-precision floor of
-        per-particle force sums) and early exit below
-        ``vtol``. A state on a slow floppy descent (seen for disks at
-        vtol = 1e-16: one contact short of isostatic, the energy still
-        decaying) then drops below the band and the protocol goes on
-        compressing instead of reporting a false jammed state.
-    initial : {"uniform", "rsa"}, optional
-        Initial state at phi0: independent uniform positions and orientations
-        (the seed's choice; default for disks and ellipses) or random
-        sequential addition without overlaps (default for dimers, which
-        otherwise can start crossed on top of each other in an
-        interpenetrating local minimum that survives any decompression).
+        Non-negative seed of the random initial state; fixes the run bit for bit.
+    vtol : float, optional
+        Target band ``vtol <= V/N <= 2 vtol`` (default 1e-12, the paper's value;
+        shorthand for ``options.vtol``).
+    options : JamOptions, optional
+        All protocol options (:class:`pyjam.options.JamOptions`; every field is
+        documented there). Default ``JamOptions()``.
     sizes : array_like, optional
         Minor axes (default: the 2:1 mixture of 1 and 1.4).
     packing : Packing, optional
-        Start from this packing instead of a random one (``seed`` is then
-        only recorded).
+        Start from this packing (rescaled to ``phi0``) instead of a random one.
+        Its shape, alpha and n are used: ``shape``, ``alpha``, ``n`` must be
+        None or equal to them, and ``seed`` may be None (it is only recorded).
     progress : callable, optional
         Called as ``progress(step, phi, v_per_n, dphi)`` after every step.
-    minimize_options : dict, optional
-        Extra options for :func:`pyjam.minimize`.
-    **packing_options
-        Passed to :class:`Packing` (newton_tol, skin).
+    **kwargs
+        Any :class:`JamOptions` field (``phi0``, ``dphi``, ``method``, ``ftol``,
+        ``ftol_factor``, ``early_exit``, ``accelerate``, ``max_protocol_steps``,
+        ``min_dphi``, ``verify``, ``verify_factor``, ``initial``,
+        ``minimize_options``, ``on_failure``), overriding ``options``; and the
+        :class:`Packing` options ``newton_tol``, ``newton_maxit``, ``skin`` of a
+        new random packing.
 
     Returns
     -------
     Packing
-        At jamming onset, with ``info`` holding ``phi_J`` (the packing
-        fraction of the returned state in the band, the seed's definition),
-        ``phi_J_extrapolated`` (the zero-energy onset of the same basin from
-        sqrt(V) ~ (phi - phi_J), one probe compression of 1e-6; about
-        1.5 sqrt(vtol) below ``phi_J``: 2e-6 at vtol = 1e-12), ``z_J``,
-        ``n_rattlers``, ``n_contacts``, ``converged``, ``message``,
-        ``bracket`` (the last unjammed and jammed phi), ``history`` (one
-        record per step) and ``options``.
+        At jamming onset, with ``packing.jam_result`` a :class:`pyjam.results.JamResult`
+        (phi_J, phi_J_extrapolated, z_J, contact counts, rattlers, converged,
+        message, bracket, history, options, ...). A run that does not reach the
+        band is reported according to ``on_failure``.
     """
-    shape = check_shape(shape)
-    alpha = check_alpha(shape, alpha)
-    n = check_n(n, sizes_given=sizes is not None or packing is not None)
-    vtol = check_positive_scalar("vtol", vtol)
-    phi0 = check_positive_scalar("phi0", phi0)
-    if not phi0 < 1:
-        raise ValueError(f"phi0 must be in (0, 1), got {phi0}")
-    dphi = check_positive_scalar("dphi", dphi)
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    ftol_used = _ftol_for(vtol, ftol, ftol_factor)
-    options = {
-        "vtol": vtol, "phi0": phi0, "dphi": dphi, "method": method, "ftol": ftol_used,
-        "early_exit": bool(early_exit), "accelerate": bool(accelerate),
-        "max_protocol_steps": int(max_protocol_steps), "min_dphi": float(min_dphi),
-        "verify": bool(verify), "verify_factor": float(verify_factor),
-        "minimize_options": dict(minimize_options or {}), "seed": seed,
-    }
-    if initial is None:
-        initial = "rsa" if shape == "dimer" else "uniform"
-    if initial not in ("uniform", "rsa"):
-        raise ValueError(f"initial must be 'uniform' or 'rsa', got {initial!r}")
-    options["initial"] = initial if packing is None else "given"
-    if packing is None:
-        p = random_packing(shape, alpha, n, phi0, seed, sizes=sizes, overlap_free=initial == "rsa",
-                           **packing_options)
-    else:
-        p = packing.copy()
-        rescale_to(p, phi0)
-    options.update({"newton_tol": p.newton_tol, "newton_maxit": p.newton_maxit, "skin": p.skin})
-    mopts = dict(minimize_options or {})
+    opts = _split_options(options, vtol, kwargs)
+    packing_options = {k: v for k, v in kwargs.items() if k in _PACKING_OPTION_NAMES}
+    check_callable("progress", progress)
+    p, shape, alpha, n, seed, initial = _start(shape, alpha, n, seed, sizes, packing, opts, packing_options)
+    ftol = opts.resolved_ftol()
+    mopts = dict(opts.minimize_options)
+    etol = opts.vtol if opts.early_exit else None
     t_start = time.perf_counter()
     history = []
     total_evals = 0
-    phi = p.packing_fraction()
-    step_dphi = dphi
-    direction = 0
-    phi_lo, phi_hi = None, None           # last unjammed / last jammed packing fractions
-    jammed_pts = []                       # (phi, V/N) of jammed states, for `accelerate`
+    area = p.packing_fraction() * p.box ** 2
+    search = BandSearch(opts.vtol, p.packing_fraction(), opts.dphi, min_dphi=opts.min_dphi,
+                        phi_min=0.5 * opts.phi0, phi_max=area / p.minimum_box_side ** 2,
+                        accelerate=opts.accelerate)
     converged, message = False, ""
-    for step in range(int(max_protocol_steps)):
-        p, res = _relax(p, method, ftol_used, vtol if early_exit else None, mopts)
+    for step in range(opts.max_protocol_steps):
+        phi = search.phi
+        p, res = _relax(p, opts.method, ftol, etol, mopts)
         total_evals += res.evaluations
         vpn = res.energy_per_particle
-        rec = {"step": step, "phi": phi, "v_per_n": vpn, "dphi": step_dphi, "iterations": res.iterations,
+        rec = {"step": step, "phi": phi, "v_per_n": vpn, "dphi": search.dphi, "iterations": res.iterations,
                "evaluations": res.evaluations, "max_force": res.max_generalized_force,
                "stop": res.stop, "converged": res.converged, "wall_time": res.wall_time}
         history.append(rec)
         if progress is not None:
-            progress(step, phi, vpn, step_dphi)
+            progress(step, phi, vpn, search.dphi)
         if not res.converged:
             message = (f"minimization did not converge at step {step} (phi = {phi:.10f}): {res.message}; "
                        "the state is neither jammed nor unjammed")
             break
-        if vtol <= vpn <= 2.0 * vtol and res.stop == "force" and verify:
-            ftol_v = max(verify_factor * ftol_used, 1e-14)
-            p, res_v = _relax(p, method, ftol_v, vtol, mopts)
+        if search.in_band(vpn) and res.stop == "force" and opts.verify:
+            ftol_v = opts.verify_ftol()
+            p, res_v = _relax(p, opts.method, ftol_v, opts.vtol, mopts)
             total_evals += res_v.evaluations
             rec["verify"] = {"ftol": ftol_v, "stop": res_v.stop, "v_per_n": res_v.energy_per_particle,
                              "evaluations": res_v.evaluations, "converged": res_v.converged}
@@ -209,56 +194,36 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
             rec["v_per_n"] = vpn
             rec["evaluations"] += res_v.evaluations
             rec["wall_time"] += res_v.wall_time
-        if vtol <= vpn <= 2.0 * vtol and res.stop == "force":
-            converged, message = True, f"V/N = {vpn:.3e} in [{vtol:.1e}, {2 * vtol:.1e}] after {step + 1} steps"
+        if search.in_band(vpn) and res.stop == "force":
+            converged = True
+            message = f"V/N = {vpn:.3e} in [{opts.vtol:.1e}, {2 * opts.vtol:.1e}] after {step + 1} steps"
             break
-        new_dir = 1 if vpn < vtol else -1
-        if new_dir > 0:
-            phi_lo = phi
-        else:
-            phi_hi = phi
-            jammed_pts.append((phi, vpn))
-        if direction != 0 and new_dir != direction:
-            step_dphi *= 0.5
-        direction = new_dir
-        if step_dphi < min_dphi:
-            message = f"increment fell below min_dphi = {min_dphi:g} without reaching the band"
+        target = search.advance(vpn)
+        if target is None:
+            message = search.message
             break
-        target = phi + direction * step_dphi
-        if target <= 0.5 * phi0:
-            message = (f"decompressed to phi = {phi:.4g} with V/N = {vpn:.3e} still above 2 vtol: the "
-                       "overlaps do not relax (interpenetrating particles?)")
-            break
-        if accelerate and len(jammed_pts) >= 2:
-            guess = _secant_target(jammed_pts, vtol)
-            lo = phi_lo if phi_lo is not None else -np.inf
-            hi = phi_hi if phi_hi is not None else np.inf
-            if guess is not None and lo < guess < hi:
-                target = guess
-        phi = target
-        rescale_to(p, phi)
+        p.rescale_to(target)
     else:
-        message = f"reached max_protocol_steps = {max_protocol_steps} without reaching the band"
+        message = f"reached max_protocol_steps = {opts.max_protocol_steps} without reaching the band"
     if not converged:
-        warnings.warn(f"jam(shape={shape!r}, alpha={alpha}, n={n}, seed={seed}): {message}", RuntimeWarning,
-                      stacklevel=2)
-    onset = _extrapolated_onset(p, history[-1]["v_per_n"], method, ftol_used, mopts) if converged else None
+        report_failure(f"jam(shape={shape!r}, alpha={alpha}, n={n}, seed={seed}): {message}", opts.on_failure)
+    onset = _extrapolated_onset(p, history[-1]["v_per_n"], opts.method, ftol, mopts) if converged else None
     stats = p.contact_statistics()
-    p.info.update({
-        "phi_J": p.packing_fraction(), "z_J": stats["z"], "n_rattlers": stats["n_rattlers"],
-        "n_contacts": stats["n_contacts"], "n_contacts_iso": stats["n_contacts_iso"],
-        "n_rotational_rattlers": stats["n_rotational_rattlers"], "v_per_n": history[-1]["v_per_n"],
-        "converged": converged, "message": message,
-        "bracket": [phi_lo, phi_hi], "steps": len(history),
-        "phi_J_extrapolated": None if onset is None else onset["phi_J_extrapolated"],
-        "onset_probe": onset, "evaluations": total_evals,
-        "wall_time": time.perf_counter() - t_start, "history": history, "options": options,
-        "shape": shape, "alpha": alpha, "seed": seed,
-    })
+    p.jam_result = JamResult(
+        shape=shape, alpha=alpha, n=n, seed=seed, phi_J=p.packing_fraction(),
+        phi_J_extrapolated=None if onset is None else onset["phi_J_extrapolated"],
+        z_J=stats.z, n_contacts=stats.n_contacts, n_contacts_iso=stats.n_contacts_iso,
+        n_rattlers=stats.n_rattlers, n_rotational_rattlers=stats.n_rotational_rattlers,
+        rattlers=tuple(np.flatnonzero(stats.rattlers).tolist()), v_per_n=history[-1]["v_per_n"],
+        converged=converged, message=message, bracket=tuple(search.bracket), steps=len(history),
+        evaluations=total_evals, wall_time=time.perf_counter() - t_start, ftol=ftol, initial=initial,
+        options=opts, onset_probe=None if onset is None else {k: v for k, v in onset.items()
+                                                              if k != "phi_J_extrapolated"},
+        history=tuple(history))
     return p
 
 
-def _extrapolated_onset(p, vpn, method, ftol, mopts, dphi=1e-6):
+def _extrapolated_onset(p, vpn, method, ftol, mopts, dphi=ONSET_PROBE_DPHI):
     """Zero-energy onset of the final basin from the harmonic scaling sqrt(V) ~ (phi - phi_J).
 
     A copy of the band state is compressed by ``dphi`` and relaxed (same
@@ -269,7 +234,10 @@ def _extrapolated_onset(p, vpn, method, ftol, mopts, dphi=1e-6):
     """
     phi = p.packing_fraction()
     q = p.copy()
-    rescale_to(q, phi + dphi)
+    try:
+        q.rescale_to(phi + dphi)
+    except ValueError:          # no room left in the box for the probe
+        return None
     q, res = minimize(q, method, ftol=ftol, copy=False, **mopts)
     if not res.converged or not res.energy_per_particle > vpn:
         return None
@@ -292,44 +260,3 @@ def _relax(p, method, ftol, etol, mopts):
     res2.evaluations += res.evaluations
     res2.iterations += res.iterations
     return q, res2
-
-
-def _secant_target(jammed_pts, vtol):
-    """phi where V/N = 1.5 vtol, from the two jammed states closest to the band.
-
-    Harmonic contacts give sqrt(V) linear in phi - phi_J just above onset.
-    """
-    pts = sorted(jammed_pts, key=lambda t: t[1])[:2]
-    (p1, v1), (p2, v2) = pts
-    s1, s2 = math.sqrt(v1), math.sqrt(v2)
-    if p1 == p2 or s1 == s2:
-        return None
-    slope = (s2 - s1) / (p2 - p1)
-    if slope <= 0:
-        return None
-    return p1 + (math.sqrt(1.5 * vtol) - s1) / slope
-
-
-def affine_shear(packing, dgamma):
-    """Apply one affine simple-shear step in place (the seed's Eqs. 2 and 3).
-
-    ``x_i -> x_i + dgamma * y_i``, the Lees-Edwards strain ``gamma -> gamma +
-    dgamma``, and every orientation follows the affine map of its axis,
-    ``theta -> atan2(sin theta, cos theta + dgamma sin theta)`` (``cot theta' =
-    cot theta + dgamma`` on the branch continuous with theta; no NaN at
-    theta = 0 or pi/2).
-    """
-    dgamma = float(dgamma)
-    if not math.isfinite(dgamma):
-        raise ValueError(f"dgamma must be finite, got {dgamma!r}")
-    pos = packing.positions.copy()
-    pos[:, 0] += dgamma * pos[:, 1]
-    packing.positions = pos
-    if packing.rotational:
-        th = packing.angles
-        # keep theta continuous: the branch of atan2 nearest the old angle
-        new = np.arctan2(np.sin(th), np.cos(th) + dgamma * np.sin(th))
-        new += np.round((th - new) / np.pi) * np.pi
-        packing.angles = new
-    packing.strain = packing.strain + dgamma
-    return packing

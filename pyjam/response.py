@@ -6,7 +6,7 @@ Linear shear modulus of a relaxed packing (the non-affine response),
           - \Xi^T H^+ \Xi\right),\qquad
           H = \nabla_q^2 V,\quad \Xi = \frac{\partial \nabla_q V}{\partial \gamma},
 
-where the strain enters through the affine simple-shear map of the seed's
+where the strain enters through the affine simple-shear map of the paper's
 Eqs. 2-3 (centres ``x -> x + gamma y``, orientations ``cot theta -> cot theta
 + gamma``, Lees-Edwards images shifted by ``gamma L``), ``H^+`` is the
 pseudo-inverse on the subspace orthogonal to the zero modes (global
@@ -28,13 +28,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 
 import numpy as np
 
+from . import shapes
+from ._validate import check_int, check_positive_scalar
+from .errors import check_on_failure, report_failure
 from .geometry import minimum_image, squared_distance_ratios
-from .minimize import minimize
-from .protocol import affine_shear, rescale_to
+from .minimize import METHODS, minimize
+from .packing import affine_shear, rescale_to  # noqa: F401  (rescale_to: kept importable from here)
+from .results import CompressionResult
 
 __all__ = ["compress", "compression_ladder", "hessian", "shear_modulus", "modes", "Hessian", "Modes",
            "default_dphis", "moments_of_inertia"]
@@ -42,69 +45,116 @@ __all__ = ["compress", "compression_ladder", "hessian", "shear_modulus", "modes"
 
 def default_dphis(lo=1e-7, hi=1e-1, per_decade=4):
     """Log-spaced compressions ``phi - phi_J`` from ``lo`` to ``hi``."""
+    lo = check_positive_scalar("lo", lo)
+    hi = check_positive_scalar("hi", hi)
+    if not hi > lo:
+        raise ValueError(f"hi must exceed lo, got lo = {lo:g}, hi = {hi:g}")
+    per_decade = check_positive_scalar("per_decade", per_decade)
     k = int(round(per_decade * math.log10(hi / lo)))
     return np.logspace(math.log10(lo), math.log10(hi), k + 1)
 
 
 def _phi_j(packing, phi_j):
     if phi_j is not None:
-        return float(phi_j)
-    return float(packing.info.get("phi_J", packing.packing_fraction()))
-
-
-def _relax_tight(p, method, ftol, max_steps):
-    q, res = minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False)
-    if not res.converged:
-        raise RuntimeError(f"minimization after compression did not converge: {res.message}")
-    return q, res
+        return check_positive_scalar("phi_j", phi_j)
+    if packing.jam_result is not None:
+        return float(packing.jam_result.phi_J)
+    return float(packing.packing_fraction())
 
 
 def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1e-13, max_ratio=2.0,
-                       max_steps=None):
+                       max_steps=None, on_failure="warn"):
     """Yield ``(dphi, Packing)`` at ``phi_J + dphi`` for increasing ``dphi``.
 
     Each rung starts from the previous one: the packing is compressed in
     steps that multiply the excess ``phi - phi_J`` by at most ``max_ratio``,
-    with a full minimization (force rule, ``ftol``) after every step, as the
-    seed's Section 3 prescribes. Earlier steps are never redone. A rung whose
-    relaxed state has no contact network (it unjammed: this happens in small
-    systems) carries ``info["jammed"] = False`` and emits a RuntimeWarning.
+    with a full minimization (force rule, ``ftol``) after every step, as
+    Schreck, Xu and O'Hern's Section 3 prescribes. Earlier steps are never
+    redone. Every rung carries ``packing.compression_result`` (a
+    :class:`pyjam.results.CompressionResult`: ``dphi``, ``phi_J_reference``,
+    ``jammed``, ``converged``, ``message``) and keeps the ``jam_result`` of
+    the onset it descends from.
+
+    Failures follow ``on_failure`` (:mod:`pyjam.errors`): a rung whose relaxed
+    state has no contact network at positive pressure (it unjammed: this
+    happens in small systems) is yielded with ``jammed = False`` after a
+    :class:`pyjam.ConvergenceWarning`, and the ladder goes on (it may jam
+    again); a minimization that does not converge is yielded with
+    ``converged = False`` after a warning and ends the ladder. With
+    ``on_failure="raise"`` both raise :class:`pyjam.ConvergenceError` instead.
 
     Parameters
     ----------
     packing : Packing
-        A packing at (or near) jamming onset; ``info["phi_J"]`` is the reference
-        unless ``phi_j`` is given.
+        A packing at (or near) jamming onset; ``packing.jam_result.phi_J`` is the
+        reference unless ``phi_j`` is given (then its packing fraction).
     dphis : sequence of float, optional
-        Target compressions (default :func:`default_dphis`: 1e-7 ... 1e-1, 4 per decade).
+        Target compressions, positive (default :func:`default_dphis`: 1e-7 ... 1e-1, 4 per decade).
+    phi_j : float, optional
+        Reference packing fraction.
+    method, ftol, max_steps
+        Relaxation after every step (:func:`pyjam.minimize`).
+    max_ratio : float
+        Largest factor by which one step multiplies the excess (> 1).
+    on_failure : {"warn", "raise"}
     """
     phi0 = _phi_j(packing, phi_j)
     if dphis is None:
         dphis = default_dphis()
-    dphis = np.sort(np.asarray(dphis, dtype=float))
-    if np.any(dphis <= 0) or not np.all(np.isfinite(dphis)):
-        raise ValueError("dphis must be positive and finite")
+    try:
+        dphis = np.sort(np.asarray(dphis, dtype=float).ravel())
+    except (TypeError, ValueError):
+        raise ValueError(f"dphis must be a sequence of positive numbers, got {dphis!r}") from None
+    if dphis.size == 0 or np.any(dphis <= 0) or not np.all(np.isfinite(dphis)):
+        raise ValueError("dphis must be a non-empty sequence of positive, finite numbers")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    ftol = check_positive_scalar("ftol", ftol)
+    max_ratio = check_positive_scalar("max_ratio", max_ratio)
+    if not max_ratio > 1.0:
+        raise ValueError(f"max_ratio must exceed 1 (each step multiplies the excess phi - phi_J by at most "
+                         f"max_ratio), got {max_ratio:g}")
+    if max_steps is not None:
+        max_steps = check_int("max_steps", max_steps, minimum=1)
+    on_failure = check_on_failure(on_failure)
+    phi_top = phi0 + float(dphis[-1])
+    phi_max = min(1.0, packing.packing_fraction() * (packing.box / packing.minimum_box_side) ** 2)
+    if not phi_top < phi_max:
+        raise ValueError(f"dphis: phi_J + dphi = {phi_top:.6g} is beyond what the packing allows "
+                         f"(phi < {phi_max:.6g}: below 1 and with a box above twice the longest particle)")
+    return _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure)
+
+
+def _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure):
     p = packing.copy()
+    p.compression_result = None
     current = p.packing_fraction() - phi0
     for target in dphis:
-        if target + phi0 >= 1.0:
-            raise ValueError(f"dphi = {target} takes phi past 1")
+        converged, message, evals = True, "", 0
         while current < target * (1 - 1e-12):
             nxt = target if current <= 0 else min(target, current * max_ratio)
             if current <= 0 and target > 1e-7:
                 nxt = min(target, 1e-7)
-            rescale_to(p, phi0 + nxt)
-            p, _ = _relax_tight(p, method, ftol, max_steps)
+            p.rescale_to(phi0 + nxt)
+            p, res = minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False)
+            evals += res.evaluations
             current = nxt
+            if not res.converged:
+                converged = False
+                message = (f"the minimization after compressing to dphi = {nxt:g} did not converge "
+                           f"({res.message}); the ladder stops here")
+                break
         q = p.copy()
-        q.info["phi_J_reference"] = phi0
-        q.info["dphi"] = float(target)
-        st = q.contact_statistics()
-        q.info["jammed"] = bool(st["n_contacts"] > 0 and q.pressure() > 0)
-        if not q.info["jammed"]:
-            warnings.warn(f"compression_ladder: the packing unjammed at dphi = {target:g} (no contact network "
-                          f"after relaxation); this rung is not a jammed state", RuntimeWarning, stacklevel=2)
+        jammed = converged and q.contact_statistics().n_contacts > 0 and q.pressure() > 0
+        if converged and not jammed:
+            message = (f"the packing unjammed at dphi = {target:g} (no contact network at positive pressure "
+                       "after relaxation); this rung is not a jammed state")
+        q.compression_result = CompressionResult(float(target), phi0, bool(jammed), converged, message, evals)
+        if message:
+            report_failure(f"compression_ladder: {message}", on_failure)
         yield float(target), q
+        if not converged:
+            return
 
 
 def compress(packing, dphi, **kwargs):
@@ -293,21 +343,10 @@ def shear_modulus(packing, method="hessian", *, zero_tol=1e-10, step=None, strai
 def moments_of_inertia(packing):
     """Mass (area, unit areal density) and moment of inertia about the centre per particle.
 
-    Ellipse: ``m (a^2 + b^2) / 16``; disk: ``m b^2 / 8``; dimer: two disks of
-    mass m/2 at distance d from the centre, ``m (b^2/8 + d^2)`` (the lens
-    overlap is neglected in the moment, not in the mass).
+    See :func:`pyjam.shapes.moments_of_inertia` (ellipse ``m (a^2 + b^2) / 16``,
+    disk ``m b^2 / 8``, dimer: the union of its two disks, exactly).
     """
-    from .geometry import particle_area
-    m = particle_area(packing.shape, packing.alpha, packing.sizes)
-    a, b = packing.major_axes, np.asarray(packing.sizes)
-    if packing.shape == "ellipse":
-        inertia = m * (a * a + b * b) / 16.0
-    elif packing.shape == "dimer":
-        d = 0.5 * (a - b)
-        inertia = m * (b * b / 8.0 + d * d)
-    else:
-        inertia = m * b * b / 8.0
-    return m, inertia
+    return shapes.moments_of_inertia(packing.shape, packing.alpha, packing.sizes)
 
 
 @dataclasses.dataclass

@@ -1,4 +1,4 @@
-"""Quasistatic simple shear with Lees-Edwards boundaries (the seed's Section 3).
+"""Quasistatic simple shear with Lees-Edwards boundaries (Schreck, Xu and O'Hern, Section 3).
 
 Each step applies the affine map of Eqs. 2-3 (``x -> x + dgamma y``,
 ``cot theta -> cot theta + dgamma``, images across the top shifted by
@@ -14,8 +14,9 @@ import dataclasses
 
 import numpy as np
 
-from .minimize import minimize
-from .protocol import affine_shear
+from ._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
+from .errors import check_on_failure, report_failure
+from .minimize import METHODS, minimize
 
 __all__ = ["quasistatic_shear", "ShearRecord"]
 
@@ -68,7 +69,7 @@ def _record(p, gamma, keys0, stress, converged, evals):
 
 
 def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", ftol=1e-13, stress="virial",
-                      max_steps=None, progress=None, keep_packings=False):
+                      max_steps=None, progress=None, keep_packings=False, on_failure="warn"):
     """Shear a packing quasistatically and yield one :class:`ShearRecord` per step.
 
     Parameters
@@ -76,9 +77,10 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     packing : Packing
         Start (usually relaxed at some phi - phi_J); it is not modified.
     dgamma : float
-        Strain step (the seed uses 1e-3; see benchmarks for the step's effect).
+        Strain step, nonzero; negative shears the other way (the paper uses
+        1e-3; see benchmarks for the step's effect).
     gamma_max : float
-        Total strain (the seed: 1).
+        Total strain magnitude, positive (the paper: 1).
     method, ftol, max_steps
         Relaxation after each step (:func:`pyjam.minimize`).
     stress : {"virial", "love"}
@@ -87,20 +89,34 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
         ``progress(k, n_steps, record)`` after each step.
     keep_packings : bool
         Also yield the relaxed packing: items become ``(record, packing)``.
+    on_failure : {"warn", "raise"}
+        A relaxation that does not converge: a :class:`pyjam.ConvergenceWarning`
+        and a record with ``converged = False`` (the run goes on, so that a long
+        run is not lost), or :class:`pyjam.ConvergenceError`.
 
     Yields
     ------
     ShearRecord (or (ShearRecord, Packing)), starting with the unsheared state.
-    A relaxation that does not converge is reported in ``record.converged``
-    (the run goes on, so that a long run is not lost, but the record says so).
     """
-    dgamma = float(dgamma)
-    if not np.isfinite(dgamma) or dgamma == 0:
-        raise ValueError(f"dgamma must be finite and nonzero, got {dgamma!r}")
-    if not np.isfinite(gamma_max) or gamma_max <= 0:
-        raise ValueError(f"gamma_max must be positive, got {gamma_max!r}")
+    dgamma = check_finite_scalar("dgamma", dgamma)
+    if dgamma == 0:
+        raise ValueError("dgamma must be finite and nonzero, got 0")
+    gamma_max = check_positive_scalar("gamma_max", gamma_max)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    ftol = check_positive_scalar("ftol", ftol)
     if stress not in ("virial", "love"):
         raise ValueError(f"stress must be 'virial' or 'love', got {stress!r}")
+    if max_steps is not None:
+        max_steps = check_int("max_steps", max_steps, minimum=1)
+    check_callable("progress", progress)
+    keep_packings = check_bool("keep_packings", keep_packings)
+    on_failure = check_on_failure(on_failure)
+    return _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings,
+                  on_failure)
+
+
+def _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings, on_failure):
     p = packing.copy()
     g0 = p.strain
     keys0 = _contact_keys(p)
@@ -108,9 +124,12 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     yield (rec, p.copy()) if keep_packings else rec
     n_steps = int(round(gamma_max / abs(dgamma)))
     for k in range(1, n_steps + 1):
-        affine_shear(p, dgamma)
+        p.affine_shear(dgamma)
         p, res = minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False)
         rec = _record(p, p.strain - g0, keys0, stress, res.converged, res.evaluations)
+        if not res.converged:
+            report_failure(f"quasistatic_shear: the relaxation at gamma = {rec.gamma:g} (step {k} of {n_steps}) "
+                           f"did not converge: {res.message}", on_failure)
         if progress is not None:
             progress(k, n_steps, rec)
         yield (rec, p.copy()) if keep_packings else rec

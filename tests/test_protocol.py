@@ -1,11 +1,11 @@
-"""Small-N physics regression of the jamming protocol ``pyjam.jam`` (the seed's Appendix C).
+"""Small-N physics regression of the jamming protocol ``pyjam.jam`` (Schreck, Xu and O'Hern, Appendix C).
 
 Oracles (REFERENCE.md, "Isostatic counting"): a jammed packing at positive
 pressure in a periodic 2D box has at least ``N_c = d_f N' - 1`` contacts among
 its ``N'`` non-rattlers (dimers: minus the rotational rattlers ``N_u``). Disks
 reach it exactly, ``N_c = 2 (N' - 1) + 1``, so ``z_J = 4 - 2/N'``; dimers are
 isostatic; ellipses are hypostatic (``N_c < 3 N' - 1``, ``z_J`` clearly below 6).
-pyjam reports ``info["n_contacts_iso"] = d_f N' - 1 - N_u`` (the "+1" of positive
+pyjam reports ``jam_result.n_contacts_iso = d_f N' - 1 - N_u`` (the "+1" of positive
 pressure is already in it: ``2 (N' - 1) + 1 = 2 N' - 1``).
 """
 
@@ -17,7 +17,7 @@ import pytest
 
 import pyjam
 from pyjam.minimize import rotation_lengths
-from pyjam.protocol import DEFAULTS
+from pyjam.options import JamOptions
 
 N = 48
 VTOL = 1e-12
@@ -36,32 +36,32 @@ def jammed(shape, alpha, n, seed, **kw):
 
 
 def check_onset(p, vtol):
-    """Converged, in the target band, force balanced, and info consistent with the packing."""
-    i = p.info
-    assert i["converged"] is True, i["message"]
-    assert vtol <= i["v_per_n"] <= 2 * vtol
+    """Converged, in the target band, force balanced, and jam_result consistent with the packing."""
+    i = p.jam_result
+    assert i.converged is True, i.message
+    assert vtol <= i.v_per_n <= 2 * vtol
     # the returned packing is the one in the band (re-measured, not copied from history)
     v = p.energy_per_particle()
     assert vtol <= v <= 2 * vtol
-    assert v == pytest.approx(i["v_per_n"], rel=1e-9)
-    assert i["phi_J"] == pytest.approx(p.packing_fraction(), rel=1e-15)
+    assert v == pytest.approx(i.v_per_n, rel=1e-9)
+    assert i.phi_J == pytest.approx(p.packing_fraction(), rel=1e-15)
     # force balance at the tolerance the protocol used
-    ftol = i["options"]["ftol"]
+    ftol = i.ftol
     g = p.gradient()
     assert np.hypot(g[:, 0], g[:, 1]).max() < ftol * (1 + 1e-6)
     if p.rotational:  # generalized force of the scaled rotation: |tau_i| / l_i
         assert np.max(np.abs(g[:, 2]) / rotation_lengths(p)) < ftol * (1 + 1e-6)
     # every step's minimization converged (REFERENCE.md: never trust an unconverged state)
-    assert all(rec["converged"] for rec in i["history"])
+    assert all(rec["converged"] for rec in i.history)
     stats = p.contact_statistics()
-    assert stats["n_contacts"] == i["n_contacts"]
-    assert stats["n_rattlers"] == i["n_rattlers"]
-    assert stats["n_contacts_iso"] == i["n_contacts_iso"]
-    assert stats["z"] == i["z_J"]
-    nprime = p.n - i["n_rattlers"]
+    assert stats["n_contacts"] == i.n_contacts
+    assert stats["n_rattlers"] == i.n_rattlers
+    assert stats["n_contacts_iso"] == i.n_contacts_iso
+    assert stats["z"] == i.z_J
+    nprime = p.n - i.n_rattlers
     assert nprime > 0
-    assert i["z_J"] == pytest.approx(2 * i["n_contacts"] / nprime, rel=1e-15)
-    assert i["n_contacts_iso"] == p.dof_per_particle * nprime - 1 - i["n_rotational_rattlers"]
+    assert i.z_J == pytest.approx(2 * i.n_contacts / nprime, rel=1e-15)
+    assert i.n_contacts_iso == p.dof_per_particle * nprime - 1 - i.n_rotational_rattlers
     return nprime
 
 
@@ -69,13 +69,13 @@ def check_onset(p, vtol):
 def test_disks_isostatic_exactly(seed):
     p, warns = jammed("disk", 1.0, N, seed)
     nprime = check_onset(p, VTOL)
-    i = p.info
+    i = p.jam_result
     assert not warns
-    assert i["n_rotational_rattlers"] == 0
-    assert i["n_contacts"] == 2 * (nprime - 1) + 1
-    assert i["n_contacts"] == i["n_contacts_iso"]
-    assert i["z_J"] == pytest.approx(4.0 - 2.0 / nprime, rel=1e-14)
-    assert 0.80 <= i["phi_J"] <= 0.86
+    assert i.n_rotational_rattlers == 0
+    assert i.n_contacts == 2 * (nprime - 1) + 1
+    assert i.n_contacts == i.n_contacts_iso
+    assert i.z_J == pytest.approx(4.0 - 2.0 / nprime, rel=1e-14)
+    assert 0.80 <= i.phi_J <= 0.86
 
 
 @pytest.mark.parametrize("n, seed", [(24, 1), (48, 1)])
@@ -84,64 +84,67 @@ def test_disks_vtol_1e16(n, seed):
     p, warns = jammed("disk", 1.0, n, seed, vtol=1e-16)
     nprime = check_onset(p, 1e-16)
     assert not warns
-    assert p.info["options"]["vtol"] == 1e-16
-    assert p.info["n_contacts"] == 2 * (nprime - 1) + 1
-    assert 0.80 <= p.info["phi_J"] <= 0.87
+    assert p.jam_result.options.vtol == 1e-16
+    assert p.jam_result.n_contacts == 2 * (nprime - 1) + 1
+    assert 0.80 <= p.jam_result.phi_J <= 0.87
     # ftol follows the band: 1e-4 sqrt(vtol), floored at 1e-14
-    assert p.info["options"]["ftol"] == max(1e-4 * math.sqrt(1e-16), 1e-14)
+    assert p.jam_result.ftol == max(1e-4 * math.sqrt(1e-16), 1e-14)
     if n == N:
         # the same seed at vtol = 1e-12 sits a little above: phi - phi_J ~ sqrt(V/N)
         p12, _ = jammed("disk", 1.0, N, seed)
-        assert 0.0 < p12.info["phi_J"] - p.info["phi_J"] < 1e-4
+        assert 0.0 < p12.jam_result.phi_J - p.jam_result.phi_J < 1e-4
 
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_dimers_isostatic(seed):
     p, warns = jammed("dimer", 1.5, N, seed)
     nprime = check_onset(p, VTOL)
-    i = p.info
+    i = p.jam_result
     assert not warns
-    nu = i["n_rotational_rattlers"]
-    assert i["n_contacts_iso"] == 3 * nprime - 1 - nu
-    assert i["n_contacts"] >= i["n_contacts_iso"]
+    nu = i.n_rotational_rattlers
+    assert i.n_contacts_iso == 3 * nprime - 1 - nu
+    assert i.n_contacts >= i.n_contacts_iso
     # z_J within the finite-size isostatic value 6 - (2 + 2 N_u) / N'
-    assert abs(i["z_J"] - 6.0) <= (2.0 + 2.0 * nu) / nprime + 1e-12
-    assert 0.83 <= i["phi_J"] <= 0.91
+    assert abs(i.z_J - 6.0) <= (2.0 + 2.0 * nu) / nprime + 1e-12
+    assert 0.83 <= i.phi_J <= 0.91
 
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_ellipses_hypostatic(seed):
     p, warns = jammed("ellipse", 1.5, N, seed)
     nprime = check_onset(p, VTOL)
-    i = p.info
+    i = p.jam_result
     assert not warns
-    assert i["n_rotational_rattlers"] == 0
-    assert i["n_contacts_iso"] == 3 * nprime - 1
-    assert i["n_contacts"] < i["n_contacts_iso"]
-    assert 4.0 < i["z_J"] < 5.8
+    assert i.n_rotational_rattlers == 0
+    assert i.n_contacts_iso == 3 * nprime - 1
+    assert i.n_contacts < i.n_contacts_iso
+    assert 4.0 < i.z_J < 5.8
     # phi_J of ellipses near alpha = 1.5 lies well above the disks' ~0.84, below 0.9069
-    assert 0.85 <= i["phi_J"] <= 0.9069
+    assert 0.85 <= i.phi_J <= 0.9069
 
 
-def test_info_contents_and_protocol_rules():
+def test_jam_result_contents_and_protocol_rules():
     p, _ = jammed("disk", 1.0, N, 1)
-    i = p.info
-    for key in ("phi_J", "z_J", "n_rattlers", "n_contacts", "n_contacts_iso", "n_rotational_rattlers",
-                "v_per_n", "converged", "message", "bracket", "history", "options", "steps", "evaluations",
-                "wall_time", "shape", "alpha", "seed"):
-        assert key in i, key
-    assert (i["shape"], i["alpha"], i["seed"]) == ("disk", 1.0, 1)
-    opts = i["options"]
-    assert opts["vtol"] == VTOL and opts["method"] == "fire" and opts["seed"] == 1
-    assert opts["ftol"] == 1e-4 * math.sqrt(VTOL)
-    assert opts["phi0"] == DEFAULTS["phi0"] == 0.20 and opts["dphi"] == DEFAULTS["dphi"] == 1e-3
-    hist = i["history"]
-    assert isinstance(hist, list) and len(hist) == i["steps"] >= 2
+    i = p.jam_result
+    assert isinstance(i, pyjam.JamResult)
+    assert p.info == {}                       # info is the user's: jam writes nothing there
+    assert (i.shape, i.alpha, i.n, i.seed) == ("disk", 1.0, N, 1)
+    assert i.initial == "uniform"
+    opts = i.options
+    assert isinstance(opts, JamOptions)
+    assert opts == JamOptions()               # every default, vtol included
+    assert opts.vtol == VTOL and opts.method == "fire"
+    assert i.ftol == opts.resolved_ftol() == 1e-4 * math.sqrt(VTOL)
+    assert opts.phi0 == 0.20 and opts.dphi == 1e-3
+    # the protocol's wall time covers every minimization it ran
+    assert i.wall_time >= sum(r["wall_time"] for r in i.history) > 0.0
+    hist = i.history
+    assert isinstance(hist, tuple) and len(hist) == i.steps >= 2
     assert all("phi" in r and "v_per_n" in r for r in hist)
     assert hist[0]["phi"] == pytest.approx(0.20, rel=1e-14)
-    assert hist[-1]["v_per_n"] == i["v_per_n"]
-    assert hist[-1]["phi"] == pytest.approx(i["phi_J"], rel=1e-13)
-    assert i["evaluations"] == sum(r["evaluations"] for r in hist)
+    assert hist[-1]["v_per_n"] == i.v_per_n
+    assert hist[-1]["phi"] == pytest.approx(i.phi_J, rel=1e-13)
+    assert i.evaluations == sum(r["evaluations"] for r in hist)
     # Appendix C, step by step: compress while V/N < vtol, decompress while V/N > 2 vtol,
     # halve dphi at every change of direction, first dphi = 1e-3
     direction = 0
@@ -156,8 +159,8 @@ def test_info_contents_and_protocol_rules():
         assert b["phi"] == a["phi"] + direction * dphi
     assert dphi < 1e-3 / 2**5  # it did bracket and refine
     # bracket = last unjammed and last jammed packing fractions, around phi_J
-    lo, hi = i["bracket"]
-    assert lo < i["phi_J"] < hi
+    lo, hi = i.bracket
+    assert lo < i.phi_J < hi
     v_at = {r["phi"]: r["v_per_n"] for r in hist}
     assert v_at[lo] < VTOL and v_at[hi] > 2 * VTOL
 
@@ -169,29 +172,29 @@ def test_reproducible_bit_for_bit():
         np.testing.assert_array_equal(p1.positions, p2.positions)
         np.testing.assert_array_equal(p1.angles, p2.angles)
         assert p1.box == p2.box
-        assert p1.info["phi_J"] == p2.info["phi_J"]
-        assert p1.info["steps"] == p2.info["steps"]
-        assert [r["v_per_n"] for r in p1.info["history"]] == [r["v_per_n"] for r in p2.info["history"]]
+        assert p1.jam_result.phi_J == p2.jam_result.phi_J
+        assert p1.jam_result.steps == p2.jam_result.steps
+        assert [r["v_per_n"] for r in p1.jam_result.history] == [r["v_per_n"] for r in p2.jam_result.history]
     # and a different seed is a different packing
-    assert jammed("disk", 1.0, N, 2)[0].info["phi_J"] != jammed("disk", 1.0, N, 1)[0].info["phi_J"]
+    assert jammed("disk", 1.0, N, 2)[0].jam_result.phi_J != jammed("disk", 1.0, N, 1)[0].jam_result.phi_J
 
 
 @pytest.mark.parametrize("shape, alpha", [("ellipse", 1.002), ("dimer", 2.0)])
 def test_stiff_cases_converge(shape, alpha):
     """Near-circular ellipses (nearly free rotations) and touching-disk dimers."""
     p, warns = jammed(shape, alpha, 24, 1)
-    i = p.info
-    if not i["converged"]:
+    i = p.jam_result
+    if not i.converged:
         # failure must be loud: a message and a RuntimeWarning
-        assert i["message"]
+        assert i.message
         assert warns
-    assert i["converged"], i["message"]
+    assert i.converged, i.message
     assert not warns
     nprime = check_onset(p, VTOL)
     if shape == "ellipse":
-        assert i["n_contacts"] < i["n_contacts_iso"]
+        assert i.n_contacts < i.n_contacts_iso
     else:
-        assert i["n_contacts"] >= i["n_contacts_iso"]
+        assert i.n_contacts >= i.n_contacts_iso
     assert nprime >= 20
 
 
@@ -201,11 +204,11 @@ def test_accelerate_same_onset(seed):
     fast, warns = jammed("disk", 1.0, N, seed, accelerate=True)
     assert not warns
     check_onset(fast, VTOL)
-    assert fast.info["options"]["accelerate"] is True
-    assert abs(fast.info["phi_J"] - plain.info["phi_J"]) < 1e-5
-    assert fast.info["n_contacts"] == plain.info["n_contacts"]
-    print(f"\ndisk N={N} seed {seed}: steps plain {plain.info['steps']} accelerated {fast.info['steps']}, "
-          f"phi_J {plain.info['phi_J']:.9f} vs {fast.info['phi_J']:.9f}")
+    assert fast.jam_result.options.accelerate is True
+    assert abs(fast.jam_result.phi_J - plain.jam_result.phi_J) < 1e-5
+    assert fast.jam_result.n_contacts == plain.jam_result.n_contacts
+    print(f"\ndisk N={N} seed {seed}: steps plain {plain.jam_result.steps} accelerated {fast.jam_result.steps}, "
+          f"phi_J {plain.jam_result.phi_J:.9f} vs {fast.jam_result.phi_J:.9f}")
 
 
 @pytest.mark.parametrize("args, kwargs, match", [
@@ -254,26 +257,26 @@ def test_dimers_at_alpha_2_start_overlap_free_and_jam():
     p0 = pyjam.random_packing("dimer", 2.0, 48, 0.2, 0, overlap_free=True)
     assert p0.energy() == 0.0
     p = pyjam.jam("dimer", 2.0, 48, 0, 1e-12)
-    assert p.info["converged"], p.info["message"]
-    assert p.info["options"]["initial"] == "rsa"
-    assert 0.78 < p.info["phi_J"] < 0.86
+    assert p.jam_result.converged, p.jam_result.message
+    assert p.jam_result.initial == "rsa" and p.jam_result.options.initial is None
+    assert 0.78 < p.jam_result.phi_J < 0.86
 
 
 def test_interpenetrated_start_is_reported_not_crashed():
     with pytest.warns(RuntimeWarning, match="interpenetrating"):
         p = pyjam.jam("dimer", 2.0, 48, 0, 1e-12, initial="uniform")
-    assert not p.info["converged"]
-    assert "interpenetrating" in p.info["message"]
+    assert not p.jam_result.converged
+    assert "interpenetrating" in p.jam_result.message
 
 
 def test_extrapolated_onset_matches_a_tight_refinement_of_the_same_basin():
     """phi_J_extrapolated (sqrt(V) -> 0 from one probe) at vtol = 1e-12 is the onset that a
     much tighter protocol (vtol = 1e-16) finds from the returned packing itself."""
     p = pyjam.jam("disk", 1.0, 48, 1, 1e-12)
-    ext = p.info["phi_J_extrapolated"]
+    ext = p.jam_result.phi_J_extrapolated
     assert ext is not None
-    assert 0 < p.info["phi_J"] - ext < 1e-5          # the band state sits ~1.5 sqrt(vtol) above
+    assert 0 < p.jam_result.phi_J - ext < 1e-5          # the band state sits ~1.5 sqrt(vtol) above
     r = pyjam.jam("disk", 1.0, 48, 1, 1e-16, packing=p, phi0=ext - 2e-6, dphi=1e-6)
-    assert r.info["converged"]
-    assert abs(r.info["phi_J_extrapolated"] - ext) < 1e-8
-    assert abs(r.info["phi_J"] - ext) < 1e-7
+    assert r.jam_result.converged
+    assert abs(r.jam_result.phi_J_extrapolated - ext) < 1e-8
+    assert abs(r.jam_result.phi_J - ext) < 1e-7
