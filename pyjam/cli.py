@@ -51,14 +51,14 @@ def _cmd_jam(args):
         io.save(out, [p], mode="w" if k == 0 else "a",
                 attrs={"command": " ".join(sys.argv)} if k == 0 else None, history=not args.no_history)
         bar.update(k + 1, force=True)
-        i = p.info
-        ext = i.get("phi_J_extrapolated")
-        line = (f"seed {seed}: phi_J = {i['phi_J']:.7f}"
+        r = p.jam_result
+        ext = r.phi_J_extrapolated
+        line = (f"seed {seed}: phi_J = {r.phi_J:.7f}"
                 + (f" (onset V->0: {ext:.8f})" if ext is not None else "")
-                + f"  z_J = {i['z_J']:.4f}  rattlers = {i['n_rattlers']}  "
-                f"N_c = {i['n_contacts']} (isostatic {i['n_contacts_iso']})  V/N = {i['v_per_n']:.3e}  "
-                f"steps = {i['steps']}  evals = {i['evaluations']}  {i['wall_time']:.1f}s"
-                + ("" if i["converged"] else f"  NOT CONVERGED: {i['message']}"))
+                + f"  z_J = {r.z_J:.4f}  rattlers = {r.n_rattlers}  "
+                f"N_c = {r.n_contacts} (isostatic {r.n_contacts_iso})  V/N = {r.v_per_n:.3e}  "
+                f"steps = {r.steps}  evals = {r.evaluations}  {r.wall_time:.1f}s"
+                + ("" if r.converged else f"  NOT CONVERGED: {r.message}"))
         if args.quiet:
             print(line)
         else:
@@ -66,12 +66,12 @@ def _cmd_jam(args):
     bar.close()
     if args.count > 1:
         import numpy as np
-        phis = np.array([p.info["phi_J"] for p in packings])
-        zs = np.array([p.info["z_J"] for p in packings])
+        phis = np.array([p.jam_result.phi_J for p in packings])
+        zs = np.array([p.jam_result.z_J for p in packings])
         print(f"mean over {args.count}: phi_J = {phis.mean():.6f} +- {phis.std(ddof=1):.6f}  "
               f"z_J = {zs.mean():.4f} +- {zs.std(ddof=1):.4f}")
     print(f"wrote {out}")
-    return 0 if all(p.info["converged"] for p in packings) else 1
+    return 0 if all(p.jam_result.converged for p in packings) else 1
 
 
 def _cmd_info(args):
@@ -79,11 +79,11 @@ def _cmd_info(args):
     packings = io.load(args.file)
     print(f"{args.file}: {len(packings)} packing(s)")
     for k, p in enumerate(packings):
-        i = p.info
+        r = p.jam_result
         extra = ""
-        if "phi_J" in i:
-            extra = (f" phi_J={i['phi_J']:.7f} z_J={i.get('z_J', float('nan')):.4f} "
-                     f"rattlers={i.get('n_rattlers')} seed={i.get('seed')} converged={i.get('converged')}")
+        if r is not None:
+            extra = (f" phi_J={r.phi_J:.7f} z_J={r.z_J:.4f} "
+                     f"rattlers={r.n_rattlers} seed={r.seed} converged={r.converged}")
         print(f"  [{k}] {p.shape} alpha={p.alpha:g} N={p.n} L={p.box:.6f} strain={p.strain:g} "
               f"phi={p.packing_fraction():.7f}{extra}")
     return 0

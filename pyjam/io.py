@@ -44,6 +44,11 @@ def _jsonable(obj):
     return repr(obj)
 
 
+def _read_json(g, name):
+    raw = g[name][()]
+    return json.loads(raw.decode() if isinstance(raw, bytes) else raw)
+
+
 def _write_group(g, packing, history=True):
     from . import __version__
     g.create_dataset("positions", data=packing.positions)
@@ -59,12 +64,18 @@ def _write_group(g, packing, history=True):
     g.attrs["skin"] = packing.skin
     g.attrs["pyjam_version"] = __version__
     g.attrs["packing_fraction"] = packing.packing_fraction()
-    for k in _SCALARS:
-        v = packing.info.get(k)
-        if v is not None:
-            g.attrs[k] = v
-    info = packing.info if history else {k: v for k, v in packing.info.items() if k != "history"}
-    g.create_dataset("info_json", data=json.dumps(_jsonable(info)))
+    result = packing.jam_result
+    if result is not None:
+        for k in _SCALARS:
+            v = getattr(result, k)
+            if v is not None:
+                g.attrs[k] = v
+        if not history:
+            result = result.without_history()
+        g.create_dataset("jam_result_json", data=json.dumps(result.to_dict()))
+    if packing.compression_result is not None:
+        g.create_dataset("compression_result_json", data=json.dumps(packing.compression_result.to_dict()))
+    g.create_dataset("info_json", data=json.dumps(_jsonable(packing.info)))
     g.attrs["complete"] = True
 
 
@@ -81,8 +92,8 @@ def save(path, packings, *, mode="w", attrs=None, history=True):
     attrs : dict, optional
         Extra file-level attributes (e.g. the command that made the file).
     history : bool
-        Keep the protocol's per-step history in ``info_json`` (about 100 kB
-        per packing); ``False`` drops it for large ensembles.
+        Keep the protocol's per-step history of ``packing.jam_result`` (about
+        100 kB per packing); ``False`` drops it for large ensembles.
     """
     from . import __version__
     from .packing import Packing
@@ -170,8 +181,8 @@ def load(path, *, index=None):
 
     Returns
     -------
-    list of Packing (or one Packing with ``index``), each with its ``info``
-    (phi_J, z_J, options, history, ...) restored.
+    list of Packing (or one Packing with ``index``), each with its ``info``,
+    ``jam_result`` and ``compression_result`` restored.
 
     Raises
     ------
@@ -180,6 +191,7 @@ def load(path, *, index=None):
         or inconsistent (the message names the group).
     """
     from .packing import Packing
+    from .results import CompressionResult, JamResult
     h5py = _h5py()
     path = os.fspath(path)
     _check_file(path)
@@ -200,15 +212,19 @@ def load(path, *, index=None):
                     for key in ("positions", "angles", "sizes", "info_json"):
                         if key not in g:
                             raise ValueError(f"missing dataset {key!r}")
-                    info_raw = g["info_json"][()]
-                    info = json.loads(info_raw.decode() if isinstance(info_raw, bytes) else info_raw)
+                    info = _read_json(g, "info_json")
+                    jam_result = compression_result = None
+                    if "jam_result_json" in g:
+                        jam_result = JamResult.from_dict(_read_json(g, "jam_result_json"))
+                    if "compression_result_json" in g:
+                        compression_result = CompressionResult.from_dict(_read_json(g, "compression_result_json"))
                     shape = g.attrs["shape"]
                     shape = shape.decode() if isinstance(shape, bytes) else str(shape)
                     p = Packing(shape, float(g.attrs["alpha"]), g["positions"][()], g["angles"][()],
                                 g["sizes"][()], float(g.attrs["box"]), float(g.attrs["strain"]),
                                 newton_tol=float(g.attrs["newton_tol"]),
                                 newton_maxit=int(g.attrs["newton_maxit"]), skin=float(g.attrs["skin"]),
-                                info=info)
+                                info=info, jam_result=jam_result, compression_result=compression_result)
                     if p.n != int(g.attrs["n"]):
                         raise ValueError(f"n = {int(g.attrs['n'])} but positions hold {p.n}")
                 except (KeyError, ValueError, TypeError, json.JSONDecodeError) as e:

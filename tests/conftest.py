@@ -1,4 +1,8 @@
-"""Shared fixtures. Puts tests/ on sys.path for the helper modules (oracles)."""
+"""Shared configuration. Puts tests/ on sys.path for the helper modules (oracles).
+
+Reusable helpers (reference computations, seed searches, cached jammed states)
+live in the installed module :mod:`pyjam.testing`.
+"""
 import os
 import sys
 
@@ -11,16 +15,14 @@ import pytest  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-import pyjam  # noqa: E402
+
+def pytest_configure(config):
+    """Every skip is listed with its reason in the summary (``-rs``): none may pass unnoticed."""
+    chars = config.option.reportchars or ""
+    if "s" not in chars and "a" not in chars and "A" not in chars:
+        config.option.reportchars = chars + "s"
 
 
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
-
-
-def dense_packing(shape, alpha, n=30, phi=0.9, seed=1, strain=0.0):
-    """A random packing with many (deep and shallow) overlaps."""
-    p = pyjam.random_packing(shape, alpha, n, phi, seed)
-    p.strain = strain
-    return p

@@ -4,7 +4,7 @@ Nothing here uses the Perram-Wertheim function or its parameter lambda; the
 oracles are built from elementary convex geometry so that they can check
 ``pyjam.contact_distance`` without sharing its derivation.
 
-Conventions (``/work/shared/CONVENTIONS.md``): ``a`` and ``b`` are the FULL
+Conventions (``docs/conventions.md``): ``a`` and ``b`` are the FULL
 major and minor axes (semi-axes ``a/2``, ``b/2``), ``theta`` is the angle of
 the major axis from +x, counter-clockwise, and ``rij = r_i - r_j``.
 

@@ -64,13 +64,13 @@ def test_jam_writes_file_and_reports(jam_file):
     assert len(ps) == 2
     for seed, (p, ln) in enumerate(zip(ps, lines), start=1):
         assert p.shape == "disk" and p.n == 24
-        assert p.info["seed"] == seed and p.info["converged"] is True
+        assert p.jam_result.seed == seed and p.jam_result.converged is True
         phi = float(re.search(r"phi_J = ([0-9.]+)", ln).group(1))
         z = float(re.search(r"z_J = ([0-9.]+)", ln).group(1))
-        assert phi == pytest.approx(p.info["phi_J"], abs=5e-8)
-        assert z == pytest.approx(p.info["z_J"], abs=5e-5)
+        assert phi == pytest.approx(p.jam_result.phi_J, abs=5e-8)
+        assert z == pytest.approx(p.jam_result.z_J, abs=5e-5)
         # the printed isostatic comparison matches the stored counts
-        assert f"N_c = {p.info['n_contacts']} (isostatic {p.info['n_contacts_iso']})" in ln
+        assert f"N_c = {p.jam_result.n_contacts} (isostatic {p.jam_result.n_contacts_iso})" in ln
     # the CLI runs the library protocol: same packing as jam() with the same seed
     direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
     np.testing.assert_array_equal(direct.positions, ps[0].positions)
@@ -79,8 +79,8 @@ def test_jam_writes_file_and_reports(jam_file):
 def test_jam_with_explicit_alpha(disk_file):
     ps = pyjam.load(disk_file)
     assert len(ps) == 2
-    assert [p.info["seed"] for p in ps] == [1, 2]
-    assert all(p.info["converged"] and p.shape == "disk" and p.n == 24 for p in ps)
+    assert [p.jam_result.seed for p in ps] == [1, 2]
+    assert all(p.jam_result.converged and p.shape == "disk" and p.n == 24 for p in ps)
 
 
 def test_info_prints_packings(disk_file, capsys):
@@ -91,8 +91,8 @@ def test_info_prints_packings(disk_file, capsys):
     ps = pyjam.load(path)
     for k, p in enumerate(ps):
         assert f"[{k}] disk" in out
-        assert f"phi_J={p.info['phi_J']:.7f}" in out
-        assert f"z_J={p.info['z_J']:.4f}" in out
+        assert f"phi_J={p.jam_result.phi_J:.7f}" in out
+        assert f"z_J={p.jam_result.z_J:.4f}" in out
         assert f"seed={k + 1}" in out
 
 

@@ -531,3 +531,70 @@ def test_invalid_input_names_the_parameter(pj, change, name):
     args = dict(VALID, **change)
     with pytest.raises(ValueError, match=rf"\b{name}\b"):
         pj.contact_distance(args.pop("rij"), *args.values())
+
+
+# ---------------------------------------------------------------------------
+# pyjam.contact_distance: refused up front (issue 7, defect 3)
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(tol=0.0), "tol"), (dict(tol=-1e-10), "tol"), (dict(tol=float("nan")), "tol"), (dict(tol="abc"), "tol"),
+    (dict(maxit=0), "maxit"), (dict(maxit=-3), "maxit"), (dict(maxit=2.5), "maxit"), (dict(maxit=True), "maxit"),
+    (dict(on_failure="ignore"), "on_failure"),
+])
+def test_invalid_newton_knobs_are_refused(pj, kwargs, name):
+    """tol <= 0, NaN and maxit <= 0 used to run (maxit = 0: sigma off by 3e-4) with only a warning."""
+    with pytest.raises(ValueError, match=rf"\b{name}\b"):
+        pj.contact_distance(VALID["rij"], *list(VALID.values())[1:], **kwargs)
+
+
+@pytest.mark.parametrize("change, name", [
+    (dict(a_i=1e300), "a_i"),                   # used to give NaN silently
+    (dict(a_j=1e60, b_j=1.0), "a_j"),
+    (dict(a_i=1e55, b_i=1e5), "a_i"),           # 1e50 x the smaller minor axis b_j = 1.4
+])
+def test_unrepresentable_axis_ratios_are_refused(pj, change, name):
+    args = dict(VALID, **change)
+    with pytest.raises(ValueError, match=rf"\b{name}\b"):
+        pj.contact_distance(args.pop("rij"), *args.values())
+
+
+def test_any_absolute_scale_is_exact(pj):
+    """sigma is homogeneous in the axes and independent of |rij|: powers of two scale exactly, and
+    scales of 1e+-300 (which used to give NaN) agree with the unit scale to rounding."""
+    rng = np.random.default_rng(71)
+    rij = rng.normal(size=(50, 2))
+    ti, tj = rng.uniform(-PI, PI, (2, 50))
+    b_i = rng.uniform(0.5, 2.0, 50)
+    b_j = b_i * rng.uniform(0.1, 10.0, 50)
+    a_i, a_j = b_i * rng.uniform(1.0, 5.0, 50), b_j * rng.uniform(1.0, 5.0, 50)
+    ref, dr, dti, dtj = pj.contact_distance(rij, ti, tj, a_i, b_i, a_j, b_j, return_derivatives=True)
+    for k in (-400, -40, 1, 37, 400):      # dsigma/drij scales as 2^(2k)
+        s = 2.0 ** k
+        out = pj.contact_distance(rij * 2.0 ** -k, ti, tj, a_i * s, b_i * s, a_j * s, b_j * s,
+                                  return_derivatives=True)
+        np.testing.assert_array_equal(out[0], ref * s)
+        np.testing.assert_array_equal(out[1], dr * s * 2.0 ** k)
+        np.testing.assert_array_equal(out[2], dti * s)
+        np.testing.assert_array_equal(out[3], dtj * s)
+    for s in (1e-300, 1e300):
+        np.testing.assert_allclose(pj.contact_distance(rij * 1e200, ti, tj, a_i * s, b_i * s, a_j * s, b_j * s),
+                                   ref * s, rtol=1e-15)   # the inputs * s carry one rounding each
+
+
+@pytest.mark.parametrize("name", ["rij", "theta_i", "a_i", "b_j"])
+def test_complex_and_boolean_input_is_refused(pj, name):
+    """A complex array used to lose its imaginary part without a word."""
+    for bad in (np.asarray(VALID[name]) + 0j, np.asarray(VALID[name]) > 0):
+        args = dict(VALID, **{name: bad})
+        with pytest.raises(ValueError, match=rf"\b{name}\b"):
+            pj.contact_distance(args.pop("rij"), *args.values())
+
+
+def test_newton_cap_follows_the_failure_policy(pj):
+    """maxit = 1 cannot converge: a ConvergenceWarning (a RuntimeWarning) or a ConvergenceError."""
+    with pytest.warns(pj.ConvergenceWarning, match="maxit=1"):
+        pj.contact_distance(VALID["rij"], *list(VALID.values())[1:], maxit=1)
+    with pytest.raises(pj.ConvergenceError, match="maxit=1"):
+        pj.contact_distance(VALID["rij"], *list(VALID.values())[1:], maxit=1, on_failure="raise")

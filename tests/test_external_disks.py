@@ -1,17 +1,19 @@
 """pyjam against jammed bidisperse disk packings made by another code (jax-md).
 
-Data: ``shared/data/jaxmd-jammed-disks/`` (its README.md): jax-md 0.2.29,
-float64 FIRE, compress/decompress to 1e-16 < V/N < 2e-16; the same model as
-pyjam's disks (V = 1/2 sum (1 - r/sigma)^2, sigma = (d_i + d_j)/2, 2N/3 of
-d = 1 and N/3 of d = 1.4, scaled by ``scale``). Each file: a header
+Data: ``tests/data/jaxmd-jammed-disks/`` (its README.md has the provenance):
+jax-md 0.2.29, float64 FIRE, compress/decompress to 1e-16 < V/N < 2e-16; the
+same model as pyjam's disks (V = 1/2 sum (1 - r/sigma)^2, sigma = (d_i + d_j)/2,
+2N/3 of d = 1 and N/3 of d = 1.4, scaled by ``scale``). Each file: a header
 ``# N <N> L <box> scale <s> phi_J <phi> V/N <v>``, a column line, then rows
 ``x y diameter species``.
 
 A ``pyjam.Packing("disk", ...)`` built from each file must reproduce the
 energy, the packing fraction and the contact network of the README table,
-and be force balanced in pyjam's own gradient.
+and be force balanced in pyjam's own gradient. The data ship with the tests:
+a missing file is a failure, not a skip.
 """
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -19,29 +21,7 @@ import pytest
 
 import pyjam
 
-DATA_NAME = "jaxmd-jammed-disks"
-
-
-def find_data_dir():
-    """The data directory: beside the repo (shared/ next to it) or in CI's layout."""
-    repo = Path(__file__).resolve().parents[1]
-    candidates = [
-        repo / ".." / "shared" / "data" / DATA_NAME,     # /work/main -> /work/shared
-        repo.parent / "shared" / "data" / DATA_NAME,     # a clone under any name, shared/ beside it
-        repo / "shared" / "data" / DATA_NAME,            # shared/ copied into the checkout
-    ]
-    for c in candidates:
-        if (c / "README.md").is_file():
-            return c.resolve()
-    return None
-
-
-DATA_DIR = find_data_dir()
-pytestmark = pytest.mark.skipif(
-    DATA_DIR is None,
-    reason=f"external packings not found: no shared/data/{DATA_NAME}/ beside the repository "
-           f"({Path(__file__).resolve().parents[1]})",
-)
+DATA_DIR = Path(__file__).resolve().parent / "data" / "jaxmd-jammed-disks"
 
 # The README's table: file -> (N, phi_J, V/N, N_c, rattlers, z). Hard-coded on
 # purpose, so that a change to the data files cannot silently change the oracle.
@@ -86,8 +66,13 @@ def external(request):
     return request.param, meta, rows, p, p.contact_statistics()
 
 
-def test_every_listed_file_is_present():
+def test_every_listed_file_is_present_and_unchanged():
+    assert (DATA_DIR / "README.md").is_file()
     assert sorted(f.name for f in DATA_DIR.glob("*.txt")) == sorted(README_TABLE)
+    sums = dict(reversed(line.split()) for line in (DATA_DIR / "SHA256SUMS").read_text().splitlines())
+    assert sorted(sums) == sorted(README_TABLE)
+    for name, digest in sums.items():
+        assert hashlib.sha256((DATA_DIR / name).read_bytes()).hexdigest() == digest, name
 
 
 def test_file_matches_readme_and_mixture(external):
@@ -123,7 +108,7 @@ def test_contact_network(external):
     assert s["n_rattlers"] == n_r
     np.testing.assert_allclose(s["z"], z, rtol=0, atol=5e-7)              # table: 6 decimals
     np.testing.assert_allclose(s["z"], 2 * n_c / (n - n_r), rtol=1e-15)
-    # isostatic (REFERENCE.md): N_c = 2 (N' - 1) + 1 = d_f N' - 1, the minimum at positive pressure
+    # isostatic (docs/references.md): N_c = 2 (N' - 1) + 1 = d_f N' - 1, the minimum at positive pressure
     n_prime = n - n_r
     assert s["n_contacts"] == 2 * (n_prime - 1) + 1
     assert s["n_contacts"] == s["n_contacts_iso"]

@@ -1,8 +1,8 @@
 """Tests of ``pyjam.save`` / ``pyjam.load`` (HDF5, docs/file-format.md).
 
 Round trips must be exact: positions, angles, sizes, box and strain bit for
-bit (so the energy is identical), and ``info`` (phi_J, z_J, history, options)
-as written. Bad files of every kind must raise ValueError with a message
+bit (so the energy is identical), ``info`` (the user's metadata) and
+``jam_result`` (phi_J, z_J, history, options) as written. Bad files of every kind must raise ValueError with a message
 that says what is wrong; a missing file FileNotFoundError.
 """
 
@@ -44,6 +44,7 @@ def assert_same_packing(a, b):
     assert a.energy() == b.energy()
     assert a.packing_fraction() == b.packing_fraction()
     assert a.info == b.info
+    assert a.jam_result == b.jam_result
 
 
 def write_real_file(path, n=None):
@@ -62,17 +63,18 @@ def test_round_trip_several_packings(tmp_path):
     assert isinstance(back, list) and len(back) == 3
     for a, b in zip(ps, back):
         assert_same_packing(a, b)
-    # the jamming metadata in detail
-    d0, d1 = back[0].info, back[1].info
-    for i_orig, i_back in ((ps[0].info, d0), (ps[1].info, d1)):
+    # the jamming record in detail
+    d0, d1 = back[0].jam_result, back[1].jam_result
+    for r_orig, r_back in ((ps[0].jam_result, d0), (ps[1].jam_result, d1)):
         for key in ("phi_J", "z_J", "n_contacts", "n_contacts_iso", "n_rattlers", "v_per_n", "converged",
                     "bracket", "steps", "seed"):
-            assert i_back[key] == i_orig[key], key
-        assert i_back["history"] == i_orig["history"]
-        assert len(i_back["history"]) == i_orig["steps"]
-        assert i_back["options"]["vtol"] == 1e-12
-        assert i_back["options"]["method"] == "fire"
-        assert i_back["options"]["ftol"] == i_orig["options"]["ftol"]
+            assert getattr(r_back, key) == getattr(r_orig, key), key
+        assert r_back.history == r_orig.history
+        assert len(r_back.history) == r_orig.steps
+        assert r_back.options.vtol == 1e-12
+        assert r_back.options.method == "fire"
+        assert r_back.ftol == r_orig.ftol
+    assert back[2].jam_result is None
     # the contact network is the same state
     for a, b in zip(ps, back):
         sa, sb = a.contact_statistics(), b.contact_statistics()
@@ -95,7 +97,7 @@ def test_single_packing_and_file_attrs(tmp_path):
         g = f["packings/000000"]
         assert bool(g.attrs["complete"]) is True
         assert g.attrs["shape"] == "disk"
-        assert g.attrs["phi_J"] == p.info["phi_J"]
+        assert g.attrs["phi_J"] == p.jam_result.phi_J
         assert g.attrs["packing_fraction"] == p.packing_fraction()
         assert int(g.attrs["n"]) == 24
     back = pyjam.load(path)
@@ -244,6 +246,6 @@ def test_history_can_be_left_out(tmp_path):
     pyjam.save(full, [p])
     pyjam.save(small, [p], history=False)
     q = pyjam.load(small)[0]
-    assert "history" not in q.info and q.info["phi_J"] == p.info["phi_J"]
-    assert "history" in pyjam.load(full)[0].info
+    assert q.jam_result.history is None and q.jam_result.phi_J == p.jam_result.phi_J
+    assert pyjam.load(full)[0].jam_result.history == p.jam_result.history
     assert small.stat().st_size < full.stat().st_size

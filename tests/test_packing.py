@@ -1,7 +1,7 @@
 """Tests of the Packing value type: areas and packing fraction, contact
 statistics and rattlers, nematic order, reproducibility, input validation.
 
-Conventions (CONVENTIONS.md): full axes, b = minor axis, a = alpha b; dimer
+Conventions (docs/conventions.md): full axes, b = minor axis, a = alpha b; dimer
 = two disks of diameter b with centres (alpha - 1) b apart; rattlers have
 fewer than 3 contacts (each overlapping monomer pair of dimers counts) and are
 removed recursively; z = 2 N_c / (N - N_r); N_c,iso = d_f N' - 1 - N_u.
@@ -24,7 +24,7 @@ def disks(xy, box, d=1.0):
 # areas and packing fraction
 # --------------------------------------------------------------------------
 
-# REFERENCE.md, "Dimer areas": A / b^2 by numerical integration, 7 decimals.
+# docs/references.md, "Dimer areas": A / b^2 by numerical integration, 7 decimals.
 DIMER_AREAS = [(1.0, 0.7853982), (1.1, 0.8852312), (1.2, 0.9840567), (1.4, 1.1744596),
                (1.5, 1.2637039), (1.6, 1.3471487), (1.8, 1.4890458), (2.0, 1.5707963)]
 
@@ -297,7 +297,12 @@ def make(**over):
 
 def test_valid_input_builds():
     p = make()
-    assert p.n == 3 and p.energy() >= 0.0
+    assert p.n == 3
+    # the three ellipses are far apart (nearest centres 4.1 apart, longest axis 2.1): no energy at all
+    assert p.energy() == 0.0 and len(p.contacts()) == 0
+    # two disks of diameter 1 at distance 0.9: V = (1 - 0.9)^2 / 2 exactly as the model says
+    q = disks([[1.0, 1.0], [1.9, 1.0], [5.0, 5.0]], 10.0)
+    assert q.energy() == pytest.approx(0.5 * 0.1 ** 2, rel=1e-12)
 
 
 @pytest.mark.parametrize("n", [31, 32, 100])
@@ -435,3 +440,152 @@ def test_nan_set_after_construction_is_refused():
     q.angles[0] = np.inf
     with pytest.raises(ValueError, match="NaN or infinite"):
         pyjam.minimize(q)
+
+
+# --------------------------------------------------------------------------
+# issue 7: coordinates far outside the box, complex input, typed statistics
+# --------------------------------------------------------------------------
+
+def grid_packing(strain):
+    """30 disks on a 1/64 grid in a box of side 8 (few significant bits: image shifts are exact)."""
+    rng = np.random.default_rng(17)
+    xy = rng.integers(0, 512, size=(30, 2)) / 64.0
+    return pyjam.Packing("disk", 1.0, xy, np.zeros(30), pyjam.bidisperse_sizes(30), 8.0, strain)
+
+
+@pytest.mark.parametrize("cells", [1, -3, 2 ** 33, -(2 ** 33)])
+@pytest.mark.parametrize("strain", [0.0, 0.375, -1.25])
+def test_lees_edwards_images_far_away_are_the_same_particle(cells, strain):
+    """(x + k gamma L + m L, y + k L) is the particle at (x, y), however large k and m: the energy,
+    gradient and contacts are bit for bit those of the packing in the box. Coordinates near 2^31 L
+    used to overflow the core's cell index and kill the interpreter."""
+    p = grid_packing(strain)
+    assert p.energy() > 0.0
+    q = p.copy()
+    L = p.box
+    moved = [0, 7, 29]
+    shift = np.array([cells * strain * L + 5 * cells * L, cells * L])
+    q.positions = q.positions.copy()
+    q.positions[moved] += shift
+    assert np.array_equal(q.positions[moved] - shift, p.positions[moved])   # the shift itself is exact
+    assert q.energy() == p.energy()
+    np.testing.assert_array_equal(q.gradient(), p.gradient())
+    cp, cq = p.contacts(), q.contacts()
+    np.testing.assert_array_equal(cq.i, cp.i)
+    np.testing.assert_array_equal(cq.rij, cp.rij)
+    np.testing.assert_array_equal(q.wrapped_positions(), p.positions)
+    # the wrong Lees-Edwards sign would move the image by 2 k gamma L (not a lattice vector)
+    if strain % 1.0 not in (0.0, 0.5) and abs(cells) < 2 ** 30:
+        r = p.copy()
+        r.positions = r.positions.copy()
+        r.positions[moved] += np.array([-cells * strain * L, cells * L])
+        assert r.energy() != p.energy()
+
+
+def test_coordinates_at_1e10_box_lengths_give_finite_results():
+    p = pyjam.random_packing("disk", 1.0, 30, 0.9, 3)
+    q = p.copy()
+    q.positions = q.positions.copy()
+    q.positions[0, 0] += 1.31e10          # the reported crash
+    q.positions[1] += 1e12
+    assert np.isfinite(q.energy())
+    assert len(q.contacts()) > 0 and np.all(np.isfinite(q.gradient()))
+    w = q.wrapped_positions()
+    assert np.all((w >= 0.0) & (w < q.box))
+    # particles 2.. are untouched: their mutual contacts are the same
+    far = {0, 1}
+    key = lambda c: {(i, j) for i, j in zip(c.i.tolist(), c.j.tolist()) if i not in far and j not in far}  # noqa: E731
+    assert key(q.contacts()) == key(p.contacts())
+
+
+def test_positions_inside_or_near_the_box_reach_the_core_unchanged():
+    """Only particles farther than one box length from the cell are wrapped: a minimizer's drift
+    across the boundary keeps its bits, so runs are reproducible exactly as before."""
+    p = pyjam.random_packing("ellipse", 1.5, 30, 0.85, 4)
+    p.strain = 0.3
+    pos = p.positions.copy()
+    pos[:5] += np.array([0.99, -0.99]) * p.box
+    p.positions = pos
+    np.testing.assert_array_equal(p.coordinates()[:, :2], pos)
+    pos[0, 1] = 2.5 * p.box
+    p.positions = pos
+    c = p.coordinates()
+    np.testing.assert_array_equal(c[1:, :2], pos[1:])
+    assert 0.0 <= c[0, 1] < p.box and 0.0 <= c[0, 0] < p.box
+
+
+@pytest.mark.parametrize("name", ["positions", "angles", "sizes"])
+def test_complex_and_boolean_arrays_are_refused(name):
+    base = {"positions": np.array(XY), "angles": np.array([0.0, 0.1, 0.2]), "sizes": np.array([1.0, 1.0, 1.4])}
+    for bad in (base[name] + 0j, base[name] > 0):
+        with pytest.raises(ValueError, match=name):
+            make(**{name: bad})
+
+
+@pytest.mark.parametrize("b", [-1.0, 0.0, np.nan, [1.0, -1.4], "1", 1 + 0j])
+def test_particle_area_refuses_bad_sizes(b):
+    """particle_area(b=-1) used to return a positive area."""
+    for shape, alpha in (("disk", 1.0), ("ellipse", 1.5), ("dimer", 1.5)):
+        with pytest.raises(ValueError, match=r"\bb\b"):
+            pyjam.particle_area(shape, alpha, b)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "x", None, True, [1, 2]])
+def test_bad_seed_is_refused_by_name(seed):
+    """A bad seed used to give numpy's 'expected non-negative integer' or a TypeError."""
+    with pytest.raises(ValueError, match="seed"):
+        pyjam.random_packing("disk", 1.0, 30, 0.5, seed)
+
+
+@pytest.mark.parametrize("kwargs, name", [({"newton_maxit": 2.5}, "newton_maxit"), ({"newton_maxit": 0}, "newton_maxit"),
+                                          ({"skin": -1.0}, "skin"), ({"newton_tol": "a"}, "newton_tol"),
+                                          ({"info": [1, 2]}, "info"), ({"jam_result": {}}, "jam_result")])
+def test_bad_packing_options(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        make(**kwargs)
+
+
+def test_contact_statistics_is_typed_and_indexable():
+    p = flower_with_chain()
+    s = p.contact_statistics()
+    assert isinstance(s, pyjam.ContactStatistics)
+    assert s.n_contacts == s["n_contacts"] == 12 and s.n_prime == p.n - 3
+    assert set(s) >= {"n_contacts", "n_rattlers", "rattlers", "z", "dof", "z_iso", "n_contacts_iso",
+                      "n_rotational_rattlers", "rotational_rattlers"}
+    assert dict(s)["z"] == s.z
+    with pytest.raises(KeyError):
+        s["nope"]
+    d = s.to_dict()
+    assert d["rattlers"] == [7, 8, 9]
+    back = pyjam.ContactStatistics.from_dict(d)
+    assert back == s
+    np.testing.assert_array_equal(back.rattlers, s.rattlers)
+
+
+def test_force_balance_check():
+    """max_generalized_force is the quantity the minimizer's force rule tests; an unrelaxed packing
+    is not at force balance, a relaxed one is."""
+    for shape, alpha in (("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5)):
+        p = pyjam.random_packing(shape, alpha, 30, 0.9, 2)
+        assert not p.is_force_balanced()
+        assert p.max_generalized_force() > 1e-3 * p.mean_contact_force() > 0
+        q, res = pyjam.minimize(p, ftol=1e-13)
+        assert res.converged
+        assert q.max_generalized_force() == pytest.approx(res.max_generalized_force, rel=1e-12)
+        assert q.max_generalized_force() < 1e-13
+        assert q.is_force_balanced() and q.is_force_balanced(rtol=1e-8)
+    # no overlaps at all: trivially balanced
+    assert make().is_force_balanced()
+    with pytest.raises(ValueError, match="rtol"):
+        make().is_force_balanced(rtol=0)
+
+
+def test_subset_keeps_box_and_strain():
+    p = pyjam.random_packing("dimer", 1.5, 30, 0.8, 1)
+    p.strain = 0.2
+    q = p.subset([0, 3, 5])
+    assert (q.n, q.box, q.strain, q.shape, q.alpha) == (3, p.box, 0.2, "dimer", 1.5)
+    np.testing.assert_array_equal(q.positions, p.positions[[0, 3, 5]])
+    mask = np.zeros(p.n, dtype=bool)
+    mask[[1, 2]] = True
+    np.testing.assert_array_equal(p.subset(mask).sizes, p.sizes[[1, 2]])

@@ -280,3 +280,122 @@ def test_extrapolated_onset_matches_a_tight_refinement_of_the_same_basin():
     assert r.jam_result.converged
     assert abs(r.jam_result.phi_J_extrapolated - ext) < 1e-8
     assert abs(r.jam_result.phi_J - ext) < 1e-7
+
+
+# --------------------------------------------------------------------------
+# issue 7: arguments refused by name, a given packing, one failure policy
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("phi", [float("nan"), float("inf"), -0.5, 0.0, 1.0, 2.0, "a", None])
+def test_rescale_to_refuses_bad_phi_and_leaves_the_packing_alone(phi):
+    """NaN used to leave NaN positions behind, -0.5 and 0 gave raw math errors, 2.0 gave phi = 2."""
+    p = pyjam.random_packing("disk", 1.0, 30, 0.5, 1)
+    pos, box = p.positions.copy(), p.box
+    with pytest.raises(ValueError, match="phi"):
+        pyjam.rescale_to(p, phi)
+    np.testing.assert_array_equal(p.positions, pos)
+    assert p.box == box
+
+
+def test_rescale_to_refuses_a_box_below_the_minimum_image_bound():
+    p = pyjam.random_packing("ellipse", 2.0, 6, 0.3, 1, sizes=np.ones(6))
+    with pytest.raises(ValueError, match=r"phi = 0.99 is too high"):
+        p.rescale_to(0.99)
+    assert p.packing_fraction() == pytest.approx(0.3, rel=1e-14)
+
+
+BAD_JAM_ARGUMENTS = [
+    ({"max_protocol_steps": 0}, "max_protocol_steps"),      # used to raise a raw IndexError
+    ({"max_protocol_steps": -1}, "max_protocol_steps"),
+    ({"max_protocol_steps": 2.5}, "max_protocol_steps"),
+    ({"ftol_factor": -1.0}, "ftol_factor"),                  # used to be accepted
+    ({"ftol_factor": "abc"}, "ftol_factor"),
+    ({"min_dphi": float("nan")}, "min_dphi"),                # used to be accepted
+    ({"min_dphi": 0.0}, "min_dphi"),
+    ({"min_dphi": 2e-3}, "min_dphi"),                        # not below dphi
+    ({"verify_factor": float("nan")}, "verify_factor"),      # used to say "ftol must be positive"
+    ({"verify_factor": 0.0}, "verify_factor"),
+    ({"verify_factor": 2.0}, "verify_factor"),
+    ({"ftol": "abc"}, "ftol"),
+    ({"ftol": -1e-10}, "ftol"),
+    ({"vtol": 10.0}, "vtol"),                                # used to say "box too small"
+    ({"vtol": "1e-12"}, "vtol"),
+    ({"phi0": "a"}, "phi0"),
+    ({"dphi": 1.5}, "dphi"),
+    ({"early_exit": "yes"}, "early_exit"),
+    ({"verify": 1}, "verify"),
+    ({"initial": "grid"}, "initial"),
+    ({"minimize_options": {"frobnicate": 1}}, "minimize_options"),
+    ({"minimize_options": {"ftol": 1e-3}}, "minimize_options"),
+    ({"minimize_options": [1, 2]}, "minimize_options"),
+    ({"on_failure": "ignore"}, "on_failure"),
+    ({"progress": 3}, "progress"),
+    ({"options": {"vtol": 1e-12}}, "options"),
+]
+
+
+@pytest.mark.parametrize("kwargs, name", BAD_JAM_ARGUMENTS)
+def test_jam_refuses_bad_options_by_name(kwargs, name):
+    with pytest.raises(ValueError, match=rf"\b{name}\b"):
+        pyjam.jam("disk", 1.0, 24, 1, **kwargs)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "x", None, True])
+def test_jam_refuses_bad_seeds_by_name(seed):
+    with pytest.raises(ValueError, match="seed"):
+        pyjam.jam("disk", 1.0, 24, seed)
+
+
+@pytest.mark.parametrize("shape, alpha, n", [("disk", 1.0, 3), ("disk", 1.0, 6), ("ellipse", 3.0, 9)])
+def test_jam_refuses_too_few_particles_by_name(shape, alpha, n):
+    """n = 3 used to say 'box too small'; the message names n and the smallest n that fits."""
+    with pytest.raises(ValueError, match=r"n = \d+ is too small.*needs n >= \d+"):
+        pyjam.jam(shape, alpha, n, 1)
+
+
+def test_jam_unknown_keyword_is_a_type_error_naming_it():
+    with pytest.raises(TypeError, match="frobnicate"):
+        pyjam.jam("disk", 1.0, 24, 1, frobnicate=3)
+
+
+def test_jam_from_a_given_packing_takes_its_shape_alpha_and_n():
+    """jam(..., packing=P) used to record the ignored shape and alpha (48 disks as 'ellipse, alpha 1.7')."""
+    disks48 = pyjam.random_packing("disk", 1.0, 48, 0.3, 5)
+    for shape, alpha, n, name in (("ellipse", 1.7, 48, "shape"), ("disk", 1.7, 48, "alpha"),
+                                  ("disk", 1.0, 24, r"\bn\b")):
+        with pytest.raises(ValueError, match=name):
+            pyjam.jam(shape, alpha, n, 1, packing=disks48)
+    for kwargs, name in (({"sizes": np.ones(48)}, "sizes"), ({"skin": 0.2}, "skin"), ({"initial": "rsa"}, "initial"),
+                         ({"seed": -2}, "seed")):
+        kw = dict(kwargs)
+        seed = kw.pop("seed", None)
+        with pytest.raises(ValueError, match=name):
+            pyjam.jam(None, None, None, seed, packing=disks48, **kw)
+    with pytest.raises(ValueError, match="packing"):
+        pyjam.jam(None, None, None, None, packing="not a packing")
+    p = pyjam.jam(None, None, None, None, packing=disks48)
+    r = p.jam_result
+    assert (r.shape, r.alpha, r.n, r.seed, r.initial) == ("disk", 1.0, 48, None, "given")
+    assert r.converged, r.message
+    q = pyjam.jam("disk", 1.0, 48, 11, packing=disks48)       # matching values are accepted; seed recorded
+    assert q.jam_result.seed == 11
+    np.testing.assert_array_equal(q.positions, p.positions)
+
+
+def test_jam_failure_policy():
+    """One step cannot reach the band: a ConvergenceWarning (a RuntimeWarning) and converged = False,
+    or a ConvergenceError with on_failure='raise'."""
+    with pytest.warns(pyjam.ConvergenceWarning, match="max_protocol_steps = 1"):
+        p = pyjam.jam("disk", 1.0, 24, 1, max_protocol_steps=1)
+    r = p.jam_result
+    assert not r.converged and r.steps == 1 and r.phi_J_extrapolated is None
+    assert "max_protocol_steps = 1" in r.message
+    with pytest.raises(pyjam.ConvergenceError, match="max_protocol_steps = 1"):
+        pyjam.jam("disk", 1.0, 24, 1, max_protocol_steps=1, on_failure="raise")
+    opts = pyjam.JamOptions(max_protocol_steps=1, on_failure="raise")
+    with pytest.raises(pyjam.ConvergenceError):
+        pyjam.jam("disk", 1.0, 24, 1, options=opts)
+    # keywords override the options object
+    with pytest.warns(pyjam.ConvergenceWarning):
+        pyjam.jam("disk", 1.0, 24, 1, options=opts, on_failure="warn")
+

@@ -2,26 +2,18 @@
 
 Oracles
 -------
-* A closed-form Hessian for DISKS and rigid DIMERS, derived here and built in
-  numpy from ``Packing.contacts()`` (independent of the finite differences of
-  ``pyjam.response.hessian``). Pair energy ``V = (1/2)(1 - r/sigma)^2`` of a
-  contact separation ``rho``:
-  ``dV/drho = -(h/sigma) e`` and
-  ``d2V/drho drho = e e^T / sigma^2 - h / (sigma r) (I - e e^T)``,
-  ``h = 1 - r/sigma``, ``e = rho / r``. For dimers ``rho`` joins monomer sites
-  ``r_k = r + s d u(theta)`` (``s = +1`` for monomer 0, ``-1`` for monomer 1,
-  ``d = b (alpha - 1)/2``, ``u = (cos, sin)``), so ``d rho / d theta_i =
-  s_i d_i u'_i`` and ``d2 rho / d theta_i^2 = -s_i d_i u_i`` (rigid-body chain
-  rule). Along the affine shear path of the seed's Eqs. 2-3 (centres
-  ``x -> x + gamma y``, ``theta' = -sin^2 theta``, ``theta'' = 2 sin^3 theta
-  cos theta``) the same algebra gives ``Xi = d(grad V)/d gamma`` and
-  ``d2E/dgamma2``, hence a closed-form G.
-* Exact counting (REFERENCE.md): disks have exactly two zero modes (the global
+* A closed-form Hessian for DISKS and rigid DIMERS
+  (:func:`pyjam.testing.closed_form_response`, derivation in its module
+  docstring), built in numpy from ``Packing.contacts()`` and independent of the
+  finite differences of ``pyjam.response.hessian``; along the affine shear path
+  of Schreck, Xu and O'Hern's Eqs. 2-3 it also gives ``Xi = d(grad V)/d gamma``,
+  ``d2E/dgamma2`` and hence a closed-form G.
+* Exact counting (docs/references.md, "Isostatic counting"): disks have exactly two zero modes (the global
   translations) once rattlers are removed; a dimer whose contacts all sit on
   one monomer ("rotational rattler") adds one exact zero mode; hypostatic
   ellipse packings have ``N_c,iso - N_c`` quartic modes whose quadratic
   stiffness vanishes at onset and grows linearly with phi - phi_J (Schreck et
-  al. 2012; the mechanism of the seed's beta = 1).
+  al. 2012; the mechanism of the paper's beta = 1).
 * The Schur complement: with the strain gamma as an extra coordinate, G < 0
   exactly when the extended Hessian [[H, Xi], [Xi^T, d2E/dgamma2]] has a
   negative eigenvalue while H itself does not (stable at fixed box, unstable
@@ -29,7 +21,11 @@ Oracles
   common at N = 48 (measured: 12-50 % of disk packings at dphi 1e-5..1e-2).
 
 Tolerances are stated per test with the measured value they leave margin to.
-Small packings (N = 48, one N = 240 ensemble) keep the file under a minute.
+States that need a property (a rattler without contacts, a sign of G, a
+rotational rattler, a ladder that unjams) are the first seed that has it
+(:func:`pyjam.testing.find_seed`), or are constructed, never one pinned FIRE
+trajectory. Small packings (N = 48, one N = 240 ensemble) keep the file under
+a minute.
 """
 
 import math
@@ -41,6 +37,8 @@ import pytest
 import pyjam
 from pyjam import response as R
 from pyjam.minimize import minimize, rotation_lengths
+from pyjam.testing import (closed_form_response, closed_form_shear_modulus, find_seed, jammed_packing,
+                           translation_modes, without_rattlers)
 
 N = 48
 LADDER = tuple(np.logspace(-5, -1, 9))      # 1e-5 ... 1e-1, 2 per decade
@@ -52,21 +50,20 @@ _jam_cache, _ladder_cache = {}, {}
 # --------------------------------------------------------------------------
 
 def jammed(shape, alpha, seed, n=N):
-    key = (shape, alpha, seed, n)
-    if key not in _jam_cache:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", RuntimeWarning)
-            p = pyjam.jam(shape, alpha, n, seed)
-        assert p.info["converged"], p.info["message"]
-        _jam_cache[key] = p
-    return _jam_cache[key]
+    """A converged jam (cached by pyjam.testing; warnings are errors there)."""
+    return jammed_packing(shape, alpha, n, seed)
 
 
 def ladder(shape, alpha, seed, dphis=LADDER, n=N):
-    """{dphi: Packing} along one compression ladder (states depend on the rungs asked for)."""
+    """{dphi: Packing} along one compression ladder (states depend on the rungs asked for).
+
+    A rung that unjams is kept (``compression_result.jammed`` says so); its warning is not repeated here.
+    """
     key = (shape, alpha, seed, n, tuple(dphis))
     if key not in _ladder_cache:
-        _ladder_cache[key] = dict(R.compression_ladder(jammed(shape, alpha, seed, n), list(dphis)))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", pyjam.ConvergenceWarning)
+            _ladder_cache[key] = dict(R.compression_ladder(jammed(shape, alpha, seed, n), list(dphis)))
     return _ladder_cache[key]
 
 
@@ -77,106 +74,8 @@ def rung(shape, alpha, seed, dphi, dphis=LADDER, n=N):
     return lad[key]
 
 
-def without_rattlers(q):
-    """The same packing with the rattlers deleted (their coordinates and contacts)."""
-    keep = np.flatnonzero(~q.contact_statistics()["rattlers"])
-    return pyjam.Packing(q.shape, q.alpha, q.positions[keep], q.angles[keep], q.sizes[keep], q.box,
-                         q.strain)
-
-
-# --------------------------------------------------------------------------
-# closed-form response of disks and dimers
-# --------------------------------------------------------------------------
-
-def closed_form_response(p, keep=None):
-    """(H, Xi, e_gg) in closed form for disks or dimers, rows/columns of the ``keep`` particles.
-
-    Coordinates per particle: (x, y) for disks, (x, y, theta) for dimers, as in
-    :class:`pyjam.response.Hessian`. All contacts are summed (particles not in
-    ``keep`` are held fixed, as in the finite-difference Hessian).
-    """
-    if p.shape not in ("disk", "dimer"):
-        raise ValueError("closed form only for disks and dimers")
-    c = p.contacts()
-    dof = p.dof_per_particle
-    n = p.n
-    i, j = c.i, c.j
-    b = np.asarray(p.sizes)
-    sig = 0.5 * (b[i] + b[j])
-    rij = c.rij
-    if p.shape == "dimer":
-        d = 0.5 * b * (p.alpha - 1.0)
-        th = p.angles
-        u = np.column_stack([np.cos(th), np.sin(th)])
-        up = np.column_stack([-np.sin(th), np.cos(th)])
-        th1 = -np.sin(th) ** 2                        # d theta / d gamma (affine rule)
-        th2 = 2.0 * np.sin(th) ** 3 * np.cos(th)      # d2 theta / d gamma2
-        si = np.where(c.k_i == 0, 1.0, -1.0) * d[i]
-        sj = np.where(c.k_j == 0, 1.0, -1.0) * d[j]
-        rho = rij + si[:, None] * u[i] - sj[:, None] * u[j]
-    else:
-        rho = rij.copy()
-    r = np.linalg.norm(rho, axis=1)
-    e = rho / r[:, None]
-    h = 1.0 - r / sig
-    np.testing.assert_allclose(h, c.overlap, rtol=1e-9, atol=1e-15)   # same contacts, same sites
-    eye = np.eye(2)
-    ee = e[:, :, None] * e[:, None, :]
-    K = ee / sig[:, None, None] ** 2 - (h / (sig * r))[:, None, None] * (eye - ee)
-    gv = -(h / sig)[:, None] * e                        # dV/drho
-    nc = len(c)
-    Ji = np.zeros((nc, 2, dof))
-    Jj = np.zeros((nc, 2, dof))
-    Ji[:, :, :2] = eye
-    Jj[:, :, :2] = -eye
-    rg = np.column_stack([rij[:, 1], np.zeros(nc)])     # d rij / d gamma (affine, Lees-Edwards)
-    if p.shape == "dimer":
-        Ji[:, :, 2] = si[:, None] * up[i]
-        Jj[:, :, 2] = -sj[:, None] * up[j]
-        rg = rg + si[:, None] * up[i] * th1[i, None] - sj[:, None] * up[j] * th1[j, None]
-        rgg = (si[:, None] * (-u[i] * th1[i, None] ** 2 + up[i] * th2[i, None])
-               - sj[:, None] * (-u[j] * th1[j, None] ** 2 + up[j] * th2[j, None]))
-    H = np.zeros((n * dof, n * dof))
-    xi = np.zeros(n * dof)
-    KJi = np.einsum("kab,kbc->kac", K, Ji)
-    KJj = np.einsum("kab,kbc->kac", K, Jj)
-    Krg = np.einsum("kab,kb->ka", K, rg)
-    e_gg = float(np.sum(rg * Krg))
-    for k in range(nc):
-        a, bb = dof * i[k], dof * j[k]
-        H[a:a + dof, a:a + dof] += Ji[k].T @ KJi[k]
-        H[bb:bb + dof, bb:bb + dof] += Jj[k].T @ KJj[k]
-        H[a:a + dof, bb:bb + dof] += Ji[k].T @ KJj[k]
-        H[bb:bb + dof, a:a + dof] += Jj[k].T @ KJi[k]
-        xi[a:a + dof] += Ji[k].T @ Krg[k]
-        xi[bb:bb + dof] += Jj[k].T @ Krg[k]
-        if p.shape == "dimer":
-            # d2 rho / d theta^2 and d(J)/d gamma terms, contracted with dV/drho
-            H[a + 2, a + 2] += gv[k] @ (-si[k] * u[i[k]])
-            H[bb + 2, bb + 2] += gv[k] @ (sj[k] * u[j[k]])
-            xi[a + 2] += gv[k] @ (-si[k] * u[i[k]] * th1[i[k]])
-            xi[bb + 2] += gv[k] @ (sj[k] * u[j[k]] * th1[j[k]])
-    if p.shape == "dimer":
-        e_gg += float(np.sum(gv * rgg))
-    if keep is None:
-        keep = np.arange(n)
-    idx = (dof * np.asarray(keep)[:, None] + np.arange(dof)).ravel()
-    return H[np.ix_(idx, idx)], xi[idx], e_gg
-
-
-def modulus_from(H, xi, e_gg, L, dof, zero_tol=1e-9):
-    """G = (e_gg - Xi^T H^+ Xi) / L^2 with translations and (near-)zero modes dropped."""
-    t = R._translations(H.shape[0] // dof, dof)
-    xi = xi - t @ (t.T @ xi)
-    w, v = np.linalg.eigh(H)
-    ok = w > zero_tol * np.abs(w).max()
-    return (e_gg - float(np.sum((v[:, ok].T @ xi) ** 2 / w[ok]))) / L ** 2
-
-
 def closed_form_G(p):
-    q = without_rattlers(p)
-    H, xi, e_gg = closed_form_response(q)
-    return modulus_from(H, xi, e_gg, q.box, q.dof_per_particle)
+    return closed_form_shear_modulus(p)
 
 
 def rel_max(a, b):
@@ -214,10 +113,19 @@ def test_fd_hessian_matches_closed_form(shape, alpha, seed, dphi):
 def test_fd_hessian_with_rattler_touching_within_step():
     """A rattler resting 1e-9 sigma from a kept particle must not stiffen the Hessian
     (it did before hessian() deleted rattlers: 4 of 70 disk Hessians at N=48 were off by
-    8-19 % of max|H|, and translations were no longer zero modes)."""
-    q = rung("disk", 1.0, 1, 1e-3).copy()      # one rattler, no contacts on it
-    st = q.contact_statistics()
-    (r,) = np.flatnonzero(st["rattlers"])
+    8-19 % of max|H|, and translations were no longer zero modes). The state: the first
+    seed whose disk packing at dphi = 1e-3 has a rattler without contacts."""
+    def contactless_rattlers(q):
+        st = q.contact_statistics()
+        c = q.contacts()
+        touching = np.zeros(q.n, dtype=bool)
+        touching[c.i] = touching[c.j] = True
+        return np.flatnonzero(st.rattlers & ~touching)
+
+    seed, base = find_seed(lambda s: rung("disk", 1.0, s, 1e-3),
+                           lambda q: q.compression_result.jammed and contactless_rattlers(q).size > 0)
+    q = base.copy()
+    r = int(contactless_rattlers(q)[0])
     x, L, b = q.positions, q.box, q.sizes
     dv = x[r] - x
     dv -= np.round(dv / L) * L
@@ -231,10 +139,11 @@ def test_fd_hessian_with_rattler_touching_within_step():
     pos = q.positions.copy()
     pos[r] -= (dist[k] - sig[k] * (1 + 1e-9)) * unit
     q.positions = pos
-    assert len(q.contacts()) == len(rung("disk", 1.0, 1, 1e-3).contacts())   # no new contact
+    assert len(q.contacts()) == len(base.contacts())   # no new contact
+    assert q.contact_statistics().rattlers[r]
     h = R.hessian(q)
     H, _, _ = closed_form_response(q, h.particles)
-    t = R._translations(len(h.particles), 2)
+    t = translation_modes(len(h.particles), 2)
     assert np.max(np.abs(h.matrix @ t)) < HESS_RTOL * np.max(np.abs(H))
     assert rel_max(h.matrix, H) < HESS_RTOL
 
@@ -269,7 +178,7 @@ def test_hessian_structure(shape, alpha, seed, dphi):
             row_index = d * pos[int(pi)] + c
             assert np.max(np.abs(col - H[row_index])) < 1e-6 * np.max(np.abs(H))
     # global translations are zero modes (measured <= 1e-9 of max|H|)
-    t = R._translations(len(keep), d)
+    t = translation_modes(len(keep), d)
     assert np.max(np.abs(H @ t)) < 1e-7 * np.max(np.abs(H))
 
 
@@ -324,42 +233,73 @@ def test_strain_method_step_must_stay_inside_the_contact_network():
     assert R.shear_modulus(q, "strain", strain_step=1e-7) == pytest.approx(g_c, rel=1e-4)
 
 
+STRAIN_PROBE = 2e-6
+
+
+def _relaxed_energies(q, hs=STRAIN_PROBE):
+    """Relaxed energies and contact sets at strain -hs, 0, +hs (affine step, then FIRE to ftol 1e-14)."""
+    e, nets = [], []
+    for gam in (-hs, 0.0, hs):
+        r = q.copy()
+        r.affine_shear(gam)
+        r, res = minimize(r, "fire", ftol=1e-14)
+        assert res.converged
+        c = r.contacts()
+        e.append(r.energy())
+        nets.append(set(zip(c.i.tolist(), c.j.tolist(), c.k_i.tolist(), c.k_j.tolist())))
+    return e, nets
+
+
+def _state_with_sign_of_G(shape, alpha, sign):
+    """The first seed whose relaxed packing at dphi = 1e-3 has G of the given sign (closed form, |G| > 1e-4)
+    and keeps its contact network over the strain probe (linear response holds only inside one network:
+    dimers seed 5 opens a contact within 2e-6 and its energy difference is 4 % off).
+
+    Returns (packing without rattlers, relaxed energies at -hs, 0, +hs).
+    """
+    def make(seed):
+        q = rung(shape, alpha, seed, 1e-3)
+        if not (q.compression_result.jammed and sign * closed_form_G(q) > 1e-4):
+            return None
+        q = without_rattlers(q)
+        e, nets = _relaxed_energies(q)
+        return (q, e) if nets[0] == nets[1] == nets[2] else None
+
+    return find_seed(make, lambda state: state is not None)[1]
+
+
+# Measured |g_e / G - 1| at hs = 2e-6 over seeds 1-8 with an unchanged contact network (disks and
+# dimers, both signs, |G| 3.6e-4 ... 3e-2): 2.4e-8 ... 2.7e-5.
+G_ENERGY_RTOL = 2e-4
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
 @pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.5)])
-def test_sign_of_G_is_shear_stability(shape, alpha):
+def test_sign_of_G_is_shear_stability(shape, alpha, sign):
     """G < 0 <=> the (q, gamma) Hessian has a negative eigenvalue while H is positive semidefinite.
 
-    Over seeds 1-4 at dphi = 1e-3 (measured: disks G = 4.4e-3, 1.8e-2, 3.6e-4, -7.0e-3;
-    dimers 3.9e-3, 1.4e-2, 1.4e-2, -9.3e-4), both signs occur.
+    Both signs occur at N = 48 and dphi = 1e-3 (measured over seeds 1-4: disks G = 4.4e-3,
+    1.8e-2, 3.6e-4, -7.0e-3; dimers 3.9e-3, 1.4e-2, 1.4e-2, -9.3e-4); the states are the
+    first seeds with each sign, so the test does not rest on one FIRE trajectory.
     """
-    signs = set()
-    for seed in (1, 2, 3, 4):
-        q = without_rattlers(rung(shape, alpha, seed, 1e-3))
-        h = R.hessian(q)
-        d = h.dof
-        g, det = R.shear_modulus(q, return_details=True)
-        wmax = np.max(np.abs(det["eigenvalues"]))
-        assert det["eigenvalues"][0] > -1e-9 * wmax          # stable at fixed box
-        t = R._translations(len(h.particles), d)
-        P = np.eye(len(h.xi)) - t @ t.T
-        ext = np.block([[P @ h.matrix @ P, (P @ h.xi)[:, None]], [(P @ h.xi)[None, :], np.array([[h.e_gg]])]])
-        wx = np.linalg.eigvalsh(ext)[0]
-        if g > 1e-6:
-            assert wx > -1e-9 * wmax
-        elif g < -1e-6:
-            assert wx < -1e-7 * wmax
-        signs.add(np.sign(g))
-        # relaxed energy E(gamma): its second difference is L^2 G (third, stress-free method)
-        hs = 2e-6
-        e = []
-        for gam in (-hs, 0.0, hs):
-            r = q.copy()
-            R.affine_shear(r, gam)
-            r, res = minimize(r, "fire", ftol=1e-14)
-            assert res.converged
-            e.append(r.energy())
-        g_e = (e[0] - 2 * e[1] + e[2]) / hs ** 2 / q.box ** 2
-        assert g_e == pytest.approx(g, rel=2e-2, abs=2e-5)    # measured rel 1e-6 ... 1e-3
-    assert signs == {-1.0, 1.0}
+    q, e = _state_with_sign_of_G(shape, alpha, sign)
+    h = R.hessian(q)
+    d = h.dof
+    g, det = R.shear_modulus(q, return_details=True)
+    assert np.sign(g) == sign
+    wmax = np.max(np.abs(det["eigenvalues"]))
+    assert det["eigenvalues"][0] > -1e-9 * wmax          # stable at fixed box
+    t = translation_modes(len(h.particles), d)
+    P = np.eye(len(h.xi)) - t @ t.T
+    ext = np.block([[P @ h.matrix @ P, (P @ h.xi)[:, None]], [(P @ h.xi)[None, :], np.array([[h.e_gg]])]])
+    wx = np.linalg.eigvalsh(ext)[0]
+    if sign > 0:
+        assert wx > -1e-9 * wmax
+    else:
+        assert wx < -1e-7 * wmax
+    # relaxed energy E(gamma): its second difference is L^2 G (a third, stress-free method)
+    g_e = (e[0] - 2 * e[1] + e[2]) / STRAIN_PROBE ** 2 / q.box ** 2
+    assert g_e == pytest.approx(g, rel=G_ENERGY_RTOL)
 
 
 # --------------------------------------------------------------------------
@@ -386,10 +326,14 @@ def test_modes_disks_two_translations(seed):
 
 
 def test_modes_dimers_rotational_rattlers_are_zero_modes():
-    """Dimers: zero modes = 2 translations + one per rotational rattler (N_u)."""
+    """Dimers: zero modes = 2 translations + one per rotational rattler (N_u). The states: the
+    rungs 1e-5, 1e-3, 1e-2 of the first seed that has a rotational rattler on one of them."""
+    def rungs(seed):
+        return [rung("dimer", 1.5, seed, dphi) for dphi in (1e-5, 1e-3, 1e-2)]
+
+    _, states = find_seed(rungs, lambda qs: any(q.contact_statistics().n_rotational_rattlers > 0 for q in qs))
     nus = []
-    for dphi in (1e-5, 1e-3, 1e-2):
-        q = rung("dimer", 1.5, 1, dphi)
+    for q in states:
         st = q.contact_statistics()
         m = R.modes(q)
         w = m.eigenvalues
@@ -410,7 +354,7 @@ def test_ellipse_quartic_modes_count_and_linear_stiffening():
     (measured: gap x2700 at onset, x480 at 1e-5; slope 0.97 from 1e-5 to 1e-3; bulk
     edge 6.4e-4 -> 7.0e-4 of max)."""
     p = jammed("ellipse", 1.5, 1)
-    missing = p.info["n_contacts_iso"] - p.info["n_contacts"]
+    missing = p.jam_result.n_contacts_iso - p.jam_result.n_contacts
     assert missing > 0
     lad = ladder("ellipse", 1.5, 1, (1e-5, 1e-3))
     soft, bulk = [], []
@@ -435,7 +379,7 @@ def test_ellipse_soft_modes_at_onset_equal_missing_contacts(alpha, seed):
     N_c,iso - N_c. Measured at N = 48 for alpha in {1.01, 1.1, 1.5, 2} x seeds 1-3: exact in
     12 of 12, gap ratios 235 ... 2677 (alpha 1.01 seed 1: 40 modes; alpha 2 seed 2: 5)."""
     p = jammed("ellipse", alpha, seed)
-    missing = p.info["n_contacts_iso"] - p.info["n_contacts"]
+    missing = p.jam_result.n_contacts_iso - p.jam_result.n_contacts
     w = R.modes(p).eigenvalues
     w = w[2:] / w.max()
     gaps = w[1:2 * missing + 20] / w[:2 * missing + 19]
@@ -451,13 +395,16 @@ def test_compress_reaches_phi_and_is_force_balanced():
     for shape, alpha in (("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5)):
         p = jammed(shape, alpha, 1)
         q = R.compress(p, 1e-3)
-        assert q.packing_fraction() == pytest.approx(p.info["phi_J"] + 1e-3, rel=1e-12)
-        assert q.info["dphi"] == 1e-3 and q.info["phi_J_reference"] == p.info["phi_J"]
+        assert q.packing_fraction() == pytest.approx(p.jam_result.phi_J + 1e-3, rel=1e-12)
+        rec = q.compression_result
+        assert rec.dphi == 1e-3 and rec.phi_J_reference == p.jam_result.phi_J
+        assert rec.jammed and rec.converged and rec.message == "" and rec.evaluations > 0
+        assert q.jam_result is p.jam_result        # the onset the rung descends from
         g = q.gradient()
         assert np.hypot(g[:, 0], g[:, 1]).max() < 1e-13
         if q.rotational:
             assert np.max(np.abs(g[:, 2]) / rotation_lengths(q)) < 1e-13
-        assert q.energy_per_particle() > p.info["v_per_n"]
+        assert q.energy_per_particle() > p.jam_result.v_per_n
 
 
 def test_ladder_increasing_and_contacts_grow():
@@ -466,9 +413,9 @@ def test_ladder_increasing_and_contacts_grow():
         out = list(R.compression_ladder(jammed("disk", 1.0, seed), [1e-2, 1e-4, 1e-1, 1e-3]))
         ds = [d for d, _ in out]
         assert ds == sorted(ds) == [1e-4, 1e-3, 1e-2, 1e-1]
-        zj = jammed("disk", 1.0, seed).info["z_J"]
+        zj = jammed("disk", 1.0, seed).jam_result.z_J
         for d, q in out:
-            assert q.packing_fraction() == pytest.approx(q.info["phi_J_reference"] + d, rel=1e-12)
+            assert q.packing_fraction() == pytest.approx(q.compression_result.phi_J_reference + d, rel=1e-12)
         zs.append([q.contact_statistics()["z"] - zj for _, q in out])
     zs = np.array(zs)
     # a contact may open (2/N' = 0.04), never many; clearly more contacts at 1e-1
@@ -476,17 +423,77 @@ def test_ladder_increasing_and_contacts_grow():
     assert np.all(zs[:, -1] > 0.5)
 
 
-def test_ladder_never_returns_unjammed_packing_silently():
-    """Disks N=48 seed 3 unjam between dphi 1e-3 and 3.2e-3 (V = 0, all rattlers) and re-jam
-    at 3.2e-2 (the same with FIRE dt_max 0.02, CG, L-BFGS and 1.05x steps: the landscape);
-    the ladder must say so."""
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always")
-        out = list(R.compression_ladder(jammed("disk", 1.0, 3), list(LADDER)))
-    flagged = any(issubclass(x.category, RuntimeWarning) for x in w)
-    for _, q in out:
-        assert q.energy_per_particle() > 1e-20 or (flagged and q.info["jammed"] is False)
-    assert flagged
+def _unjammed_start():
+    """Disks at phi = 0.5 placed without overlaps: no contact network, and compression keeps it so."""
+    p = pyjam.random_packing("disk", 1.0, 48, 0.5, 7, overlap_free=True)
+    assert p.energy() == 0.0
+    return p
+
+
+def test_ladder_reports_an_unjammed_rung():
+    """A rung without a contact network is yielded flagged, after a ConvergenceWarning (on_failure='warn')."""
+    p = _unjammed_start()
+    with pytest.warns(pyjam.ConvergenceWarning, match="unjammed at dphi") as record:
+        out = list(R.compression_ladder(p, [1e-3, 2e-3], phi_j=0.5))
+    assert [str(w.message).split("dphi = ")[1][:5] for w in record] == ["0.001", "0.002"]
+    assert [d for d, _ in out] == [1e-3, 2e-3]
+    for d, q in out:
+        rec = q.compression_result
+        assert rec.converged and not rec.jammed and "unjammed" in rec.message
+        assert rec.dphi == d and rec.phi_J_reference == 0.5
+        assert q.packing_fraction() == pytest.approx(0.5 + d, rel=1e-12)
+        assert q.contact_statistics().n_contacts == 0
+
+
+def test_ladder_raises_on_an_unjammed_rung_when_asked():
+    with pytest.raises(pyjam.ConvergenceError, match="unjammed at dphi = 0.001"):
+        list(R.compression_ladder(_unjammed_start(), [1e-3, 2e-3], phi_j=0.5, on_failure="raise"))
+
+
+def test_ladder_stops_at_an_unconverged_minimization():
+    p = jammed("disk", 1.0, 1)
+    with pytest.warns(pyjam.ConvergenceWarning, match="did not converge"):
+        out = list(R.compression_ladder(p, [1e-3, 1e-2], max_steps=1))
+    assert len(out) == 1                                   # the ladder ends at the failed rung
+    rec = out[0][1].compression_result
+    assert not rec.converged and not rec.jammed and "did not converge" in rec.message
+    with pytest.raises(pyjam.ConvergenceError, match="did not converge"):
+        list(R.compression_ladder(p, [1e-3, 1e-2], max_steps=1, on_failure="raise"))
+
+
+def test_ladder_never_returns_an_unjammed_packing_silently():
+    """Small disk packings can unjam under compression (V = 0, all rattlers) and jam again further up
+    (measured at N = 48: seed 3 between dphi 1e-3 and 3.2e-3; the same with FIRE dt_max 0.02, CG,
+    L-BFGS and 1.05x steps: the landscape). On the first seed whose ladder does, every rung with V = 0
+    must carry jammed = False, with a warning."""
+    def run(seed):
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            out = list(R.compression_ladder(jammed("disk", 1.0, seed), list(LADDER)))
+        return out, [x for x in w if issubclass(x.category, pyjam.ConvergenceWarning)]
+
+    _, (out, warns) = find_seed(run, lambda r: any(not q.compression_result.jammed for _, q in r[0]))
+    unjammed = [d for d, q in out if not q.compression_result.jammed]
+    assert len(warns) == len(unjammed) > 0
+    for d, q in out:
+        assert q.compression_result.converged
+        assert q.compression_result.jammed == (q.energy_per_particle() > 1e-20 and q.pressure() > 0)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"max_ratio": 1.0}, "max_ratio"), ({"max_ratio": 0.5}, "max_ratio"), ({"max_ratio": float("nan")}, "max_ratio"),
+    ({"max_ratio": "2"}, "max_ratio"), ({"ftol": 0.0}, "ftol"), ({"ftol": "abc"}, "ftol"),
+    ({"method": "newton"}, "method"), ({"max_steps": 0}, "max_steps"), ({"max_steps": 2.5}, "max_steps"),
+    ({"phi_j": float("nan")}, "phi_j"), ({"phi_j": -0.1}, "phi_j"), ({"on_failure": "ignore"}, "on_failure"),
+    ({"dphis": []}, "dphis"), ({"dphis": [1e-3, -1e-3]}, "dphis"), ({"dphis": [float("inf")]}, "dphis"),
+    ({"dphis": ["a"]}, "dphis"), ({"dphis": [0.5]}, "dphi"),
+])
+def test_ladder_refuses_bad_arguments_at_once(kwargs, name):
+    """Each refused before any computation (max_ratio <= 1 used to loop forever)."""
+    p = jammed("disk", 1.0, 1)
+    kw = dict({"dphis": [1e-3]}, **kwargs)
+    with pytest.raises(ValueError, match=name):
+        R.compression_ladder(p, kw.pop("dphis"), **kw)
 
 
 # --------------------------------------------------------------------------

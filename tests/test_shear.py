@@ -1,10 +1,12 @@
-"""Quasistatic shear and the affine shear step (the seed's Eqs. 2-3)."""
+"""Quasistatic shear and the affine shear step (Schreck, Xu and O'Hern, Eqs. 2-3)."""
 import math
+import warnings
 
 import numpy as np
 import pytest
 
 import pyjam
+from pyjam.testing import contact_set, jammed_packing
 
 
 def test_rotation_rule_is_the_affine_map_of_the_axis():
@@ -40,8 +42,15 @@ def test_strain_is_kept_unwrapped_and_geometry_periodic():
 
 @pytest.fixture(scope="module")
 def compressed_ellipses():
-    p = pyjam.jam("ellipse", 1.5, 48, 1, 1e-12)
-    return pyjam.compress(p, 1e-2)
+    return pyjam.compress(jammed_packing("ellipse", 1.5, 48, 1), 1e-2)
+
+
+@pytest.fixture(scope="module")
+def sheared_dimers():
+    """(records, packings) of dimers sheared to gamma = 0.03 in steps of 3e-3 (contacts change on the way)."""
+    q = pyjam.compress(jammed_packing("dimer", 1.5, 48, 1), 1e-2)
+    out = list(pyjam.quasistatic_shear(q, 3e-3, 0.03, keep_packings=True))
+    return [r for r, _ in out], [p for _, p in out]
 
 
 def test_initial_slope_of_stress_strain_is_the_shear_modulus(compressed_ellipses):
@@ -61,7 +70,6 @@ def test_initial_slope_of_stress_strain_is_the_shear_modulus(compressed_ellipses
 def test_shear_records_are_physical(compressed_ellipses):
     recs = list(pyjam.quasistatic_shear(compressed_ellipses, 2e-3, 0.02))
     assert recs[0].f_r == 0.0
-    assert all(0.0 <= r.f_r <= 1.0 for r in recs)
     assert all(r.pressure > 0 for r in recs)
     assert np.allclose([r.gamma for r in recs], np.arange(len(recs)) * 2e-3, atol=1e-15)
     # the stress grows from its residual value as the packing is sheared
@@ -70,12 +78,65 @@ def test_shear_records_are_physical(compressed_ellipses):
     assert recs[0].z == z0
 
 
-def test_love_stress_option_and_errors(compressed_ellipses):
-    v = next(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 1e-3))
-    l_ = next(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 1e-3, stress="love"))
-    assert l_.sigma_xy == pytest.approx(v.sigma_xy, rel=1e-10, abs=1e-16)
-    for kw, name in [({"dgamma": 0.0}, "dgamma"), ({"gamma_max": -1.0}, "gamma_max"),
-                     ({"stress": "x"}, "stress")]:
-        args = {"dgamma": 1e-3, "gamma_max": 1e-3, **kw}
-        with pytest.raises(ValueError, match=name):
-            next(pyjam.quasistatic_shear(compressed_ellipses, **args))
+@pytest.mark.parametrize("which", ["ellipses", "dimers"])
+def test_f_r_is_the_fraction_of_new_contacts(which, compressed_ellipses, sheared_dimers):
+    """f_r against a brute-force count: contacts by particle (and monomer) pair from an all-pairs
+    NumPy search at each recorded state, compared with the unsheared state's."""
+    if which == "dimers":
+        recs, states = sheared_dimers
+    else:
+        out = list(pyjam.quasistatic_shear(compressed_ellipses, 4e-3, 0.02, keep_packings=True))
+        recs, states = [r for r, _ in out], [p for _, p in out]
+    start = contact_set(states[0])
+    assert len(start) == len(states[0].contacts())
+    seen_new = False
+    for rec, p in zip(recs, states):
+        now = contact_set(p)
+        expected = len(now - start) / len(now)
+        assert rec.f_r == pytest.approx(expected, rel=1e-15, abs=0)
+        seen_new |= expected > 0
+    assert seen_new                          # contacts did change along the run
+
+
+def test_love_and_virial_stress_agree_on_sheared_states(compressed_ellipses, sheared_dimers):
+    """Both particles of a contact use one effective contact point, so the forms agree at any strain."""
+    runs = {
+        "ellipses": [p for _, p in pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.02, keep_packings=True)],
+        "dimers": sheared_dimers[1],
+    }
+    for name, states in runs.items():
+        assert states[-1].strain > 0.019
+        for p in states:
+            virial, love = p.stress("virial"), p.stress("love")
+            np.testing.assert_allclose(love, virial, rtol=1e-10, atol=1e-14 * np.abs(virial).max())
+    # and the records of a run with stress="love" match the virial run's step by step
+    v = list(pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.02))
+    lv = list(pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.02, stress="love"))
+    for a, b in zip(v, lv):
+        assert b.sigma_xy == pytest.approx(a.sigma_xy, rel=1e-10, abs=1e-16)
+        assert b.pressure == pytest.approx(a.pressure, rel=1e-10)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"dgamma": 0.0}, "dgamma"), ({"dgamma": "a"}, "dgamma"), ({"dgamma": float("nan")}, "dgamma"),
+    ({"gamma_max": -1.0}, "gamma_max"), ({"gamma_max": "a"}, "gamma_max"), ({"gamma_max": float("inf")}, "gamma_max"),
+    ({"stress": "x"}, "stress"), ({"ftol": "abc"}, "ftol"), ({"ftol": 0.0}, "ftol"), ({"method": "newton"}, "method"),
+    ({"max_steps": 0}, "max_steps"), ({"progress": 1}, "progress"), ({"keep_packings": "yes"}, "keep_packings"),
+    ({"on_failure": "ignore"}, "on_failure"),
+])
+def test_bad_arguments_are_refused_by_name(compressed_ellipses, kwargs, name):
+    """gamma_max='a' used to give a numpy ufunc error; errors now come at the call, not the first step."""
+    args = {"dgamma": 1e-3, "gamma_max": 1e-3, **kwargs}
+    with pytest.raises(ValueError, match=name):
+        pyjam.quasistatic_shear(compressed_ellipses, **args)
+
+
+def test_unconverged_relaxation_follows_the_failure_policy(compressed_ellipses):
+    with pytest.warns(pyjam.ConvergenceWarning, match="did not converge"):
+        recs = list(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3, max_steps=1))
+    assert recs[0].converged and not recs[1].converged and len(recs) == 3   # the run goes on
+    with pytest.raises(pyjam.ConvergenceError, match="gamma = 0.001"):
+        list(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3, max_steps=1, on_failure="raise"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert all(r.converged for r in pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3))
