@@ -29,7 +29,7 @@ What is measured
 (b) Error of phi_J against wall time for each minimizer (fire, cg, lbfgs) and
     each protocol knob: vtol (1e-10 ... 1e-16), ftol_factor (1e-2 ... 1e-5),
     the first increment dphi (1e-2, 1e-3, 1e-4), early_exit and accelerate,
-    one knob at a time from the default (pyjam.protocol.DEFAULTS with
+    one knob at a time from the default (pyjam.JamOptions() with
     vtol = 1e-12, marked in the table). Systems: quick mode disks at N = 120
     (ellipses are too slow for a 5-minute budget, mostly because of CG);
     default mode ellipses alpha = 1.5 at N = 120 and disks at N = 120 and
@@ -65,14 +65,14 @@ What is measured
       packings, so this is dominated by sample-to-sample scatter unless the
       bias is larger than std(phi_J) / sqrt(seeds).
 
-    Runs that do not converge (``info["converged"] = False``) or raise are
+    Runs that do not converge (``jam_result.converged = False``) or raise are
     counted as failures (failure rate in the table) and left out of the error
     statistics; their time is kept in the time statistics.
 (c) A cProfile of one N = 480 disk jam at vtol = 1e-16 (top 15 functions by
     cumulative time, ``jam_profile.txt``) and where the evaluations go by
     protocol phase: the fraction of energy evaluations (and of minimizer
     wall time) spent at phi < phi_J - 0.01 and within 0.01 of phi_J, from
-    ``info["history"]``; the same split is tabulated for every part (a) run.
+    ``jam_result.history``; the same split is tabulated for every part (a) run.
 """
 from __future__ import annotations
 
@@ -174,7 +174,7 @@ def _run_jam(pyjam, shape, alpha, n, seed, vtol, **kw):
     err = None
     p = None
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)   # recorded via info["converged"]
+        warnings.simplefilter("ignore", RuntimeWarning)   # recorded via jam_result.converged
         try:
             p = pyjam.jam(shape, alpha, n, seed, vtol, **kw)
         except Exception as exc:  # noqa: BLE001 - a crash is a recorded failure
@@ -189,7 +189,7 @@ def task_time(spec):
     p, err, wall, cpu = _run_jam(pyjam, shape, alpha, n, seed, vtol)
     out = dict(spec, wall=wall, cpu=cpu, error=err, converged=False)
     if p is not None:
-        i = p.info
+        i = p.jam_result.to_dict()
         out.update(converged=bool(i["converged"]), phi_J=i["phi_J"], z_J=i["z_J"], evaluations=int(i["evaluations"]),
                    steps=int(i["steps"]), protocol_time=i["wall_time"], message=i["message"], **phase_split(i))
     return out
@@ -203,7 +203,7 @@ def task_error(spec):
     out = dict(spec, wall=wall, cpu=cpu, error=err, converged=False)
     if p is None:
         return out
-    i = p.info
+    i = p.jam_result.to_dict()
     out.update(converged=bool(i["converged"]), phi_J=i["phi_J"], z_J=i["z_J"], evaluations=int(i["evaluations"]),
                steps=int(i["steps"]), message=i["message"], n_contacts=i["n_contacts"],
                n_contacts_iso=i["n_contacts_iso"])
@@ -214,7 +214,7 @@ def task_error(spec):
                                  method=REFINE["method"])
     out.update(ref_wall=rwall, ref_error=rerr)
     if q is not None:
-        ri = q.info
+        ri = q.jam_result.to_dict()
         ext = None
         if ri["converged"]:
             # one more jammed state, EXTRAP_DPHI above the refined one, minimized from it; sqrt(V/N) is linear
@@ -250,7 +250,7 @@ def task_profile(spec):
     s = io.StringIO()
     st = pstats.Stats(pr, stream=s)
     st.sort_stats("cumulative").print_stats(15)
-    i = p.info
+    i = p.jam_result.to_dict()
     return dict(spec, wall=wall, profile=s.getvalue(), converged=bool(i["converged"]), phi_J=i["phi_J"],
                 evaluations=int(i["evaluations"]), steps=int(i["steps"]), message=i["message"], **phase_split(i))
 
@@ -564,7 +564,7 @@ def main(argv=None):
     suffix = "_quick" if args.quick else ""
     os.makedirs(args.out, exist_ok=True)
     import pyjam
-    defaults = dict(pyjam.protocol.DEFAULTS)
+    defaults = pyjam.JamOptions().to_dict()
     settings, base = build_settings(defaults)
 
     items = []
@@ -677,7 +677,7 @@ def main(argv=None):
                 f"{len(rfail)}")
         print(note)
         md += ["## (b) Error of phi_J against run time", "",
-               "One knob at a time from the default (pyjam.protocol.DEFAULTS with vtol = 1e-12, marked "
+               "One knob at a time from the default (pyjam.JamOptions() with vtol = 1e-12, marked "
                "**[DEFAULT]**). Per-packing error: phi_J minus the onset of the same basin refined from the "
                "returned packing. Bias: mean over seeds of the paired difference to the tightest setting "
                f"({TIGHTEST}, marked [REF]). 'failed': runs with converged=False or an exception "
@@ -694,7 +694,7 @@ def main(argv=None):
                 f"{prof['wall']:.2f} s wall under the profiler, {prof['evaluations']:,} evaluations, "
                 f"{prof['steps']} steps, converged={prof['converged']}, phi_J={prof['phi_J']:.8f}\n"
                 f"pyjam {pyjam.__version__} commit {meta['git_commit'][:10]}\n\n"
-                f"Where time goes by protocol phase (from info['history']):\n"
+                f"Where time goes by protocol phase (from jam_result.history):\n"
                 f"  phi < phi_J - {NEAR}: {prof['steps_far']} steps, {prof['evals_far']:,} evaluations "
                 f"({1 - prof['frac_evals_near']:.1%}), {prof['time_far']:.2f} s minimizer time\n"
                 f"  phi >= phi_J - {NEAR}: {prof['steps_near']} steps, {prof['evals_near']:,} evaluations "

@@ -26,7 +26,7 @@ must not open or close a contact, so steps above ~h_min are invalid.
 Reference G
 -----------
 Disks and dimers: the closed-form Hessian, mixed strain derivative and
-d2E/dgamma2 of ``tests/test_response.py`` (independent of finite
+d2E/dgamma2 of ``pyjam.testing`` (independent of finite
 differences). Ellipses (no closed form here): the strain method with
 strain_step = 1e-7, 4 steps each way, ftol = 1e-14, cross-checked against the
 Hessian method at step 1e-8 (the difference is printed).
@@ -63,13 +63,12 @@ if __name__ == "__main__" and "--blas-threads" not in " ".join(sys.argv):
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests"))
 
 import pyjam  # noqa: E402
 from pyjam import response as R  # noqa: E402
 from pyjam.minimize import minimize  # noqa: E402
 
-from test_response import closed_form_G, without_rattlers  # noqa: E402
+from pyjam.testing import closed_form_shear_modulus as closed_form_G, without_rattlers  # noqa: E402
 
 RESULTS = os.path.join(HERE, "results")
 FD_STEPS = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]

@@ -1,8 +1,8 @@
-"""Jamming onset against aspect ratio for ellipses and dimers (the seed's Fig. 1).
+"""Jamming onset against aspect ratio for ellipses and dimers (the paper's Fig. 1).
 
 For every aspect ratio alpha and every seed, a static packing at jamming
 onset is generated with :func:`pyjam.jam` (compress/decompress protocol,
-V/N in [vtol, 2 vtol], vtol = 1e-12 as in the seed), and the packing fraction
+V/N in [vtol, 2 vtol], vtol = 1e-12 as in the paper), and the packing fraction
 phi_J and contact number z_J (rattlers removed) are averaged over seeds.
 
 alpha = 1 is the shared limit of both families: an ellipse or a dimer of
@@ -50,12 +50,12 @@ def _jam_task(task):
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
-            # an unconverged run is recorded in info["converged"] and counted in the table
+            # an unconverged run is recorded in jam_result.converged and counted in the table
             warnings.simplefilter("ignore", RuntimeWarning)
             p = pyjam.jam(shape, alpha, n, seed, vtol)
     except Exception as exc:  # noqa: BLE001 - a crash of one run is recorded, not fatal
         return task, None, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0
-    return task, p, None, p.info["wall_time"]
+    return task, p, None, p.jam_result.wall_time
 
 
 def _stats(x):
@@ -109,20 +109,20 @@ def main(argv=None):
                       f"ERROR {err}", flush=True)
                 continue
             results[task] = p
-            i = p.info
+            r = p.jam_result
             print(f"  [{k + 1:4d}/{len(tasks)}] {task[0]:7s} alpha={task[1]:<5g} seed={task[3]:<3d} "
-                  f"phi_J={i['phi_J']:.5f} z_J={i['z_J']:.3f} Nr={i['n_rattlers']:<3d} "
-                  f"conv={i['converged']} {i['wall_time']:.1f}s", flush=True)
+                  f"phi_J={r.phi_J:.5f} z_J={r.z_J:.3f} Nr={r.n_rattlers:<3d} "
+                  f"conv={r.converged} {r.wall_time:.1f}s", flush=True)
     elapsed = time.perf_counter() - t0
 
     rows = []
     for shape, alpha in series:
         keys = [(shape, alpha, args.n, s, args.vtol) for s in range(args.seeds)]
         ps = [results[t] for t in keys if t in results]
-        ok = [p for p in ps if p.info["converged"]]
-        phi = _stats([p.info["phi_J"] for p in ok])
-        z = _stats([p.info["z_J"] for p in ok])
-        nc_ratio = [p.info["n_contacts"] / p.info["n_contacts_iso"] for p in ok if p.info["n_contacts_iso"] > 0]
+        ok = [p for p in ps if p.jam_result.converged]
+        phi = _stats([p.jam_result.phi_J for p in ok])
+        z = _stats([p.jam_result.z_J for p in ok])
+        nc_ratio = [p.jam_result.n_contacts / p.jam_result.n_contacts_iso for p in ok if p.jam_result.n_contacts_iso > 0]
         rows.append({
             "shape": shape, "alpha": alpha, "n": args.n, "seeds": len(keys), "n_converged": len(ok),
             "n_errors": sum(t in errors for t in keys),
@@ -130,8 +130,8 @@ def main(argv=None):
             "z_J_mean": z[0], "z_J_std": z[1], "z_J_sem": z[2],
             "z_iso": 4.0 if shape == "disk" else 6.0,
             "Nc_over_Nciso_mean": float(np.mean(nc_ratio)) if nc_ratio else math.nan,
-            "rattlers_mean": float(np.mean([p.info["n_rattlers"] for p in ok])) if ok else math.nan,
-            "rot_rattlers_mean": float(np.mean([p.info.get("n_rotational_rattlers", 0) for p in ok])) if ok else math.nan,
+            "rattlers_mean": float(np.mean([p.jam_result.n_rattlers for p in ok])) if ok else math.nan,
+            "rot_rattlers_mean": float(np.mean([p.jam_result.n_rotational_rattlers for p in ok])) if ok else math.nan,
             "frac_converged": len(ok) / len(keys),
             "wall_time_mean": float(np.mean([times[t] for t in keys])),
         })

@@ -1,4 +1,4 @@
-"""Snapshots of static packings of dimers and ellipses at jamming onset (the seed's Fig. 4).
+"""Snapshots of static packings of dimers and ellipses at jamming onset (the paper's Fig. 4).
 
 One packing of dimers and one of ellipses (same N, aspect ratio and seed),
 each at V/N in [vtol, 2 vtol] from :func:`pyjam.jam`, drawn side by side to
@@ -9,7 +9,7 @@ between centres). The two packings are made in parallel (``--workers``).
 Run from the repository root (editable install)::
 
     python -P examples/fig4_snapshots.py                  # quick: N = 120
-    python -P examples/fig4_snapshots.py --full           # N = 240 (the seed's Fig. 4)
+    python -P examples/fig4_snapshots.py --full           # N = 240 (the paper's Fig. 4)
     python -P examples/fig4_snapshots.py --n 240 --alpha 1.5 --seed 3 --contacts
 
 Writes ``fig4_snapshots.png`` (and ``fig4_packings.h5``) to ``--out``
@@ -31,13 +31,13 @@ def _jam_task(task):
     shape, alpha, n, seed, vtol = task
     import pyjam
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)   # reported from info["converged"] below
+        warnings.simplefilter("ignore", RuntimeWarning)   # reported from jam_result.converged below
         return pyjam.jam(shape, alpha, n, seed, vtol)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--full", action="store_true", help="N = 240 as in the seed's Fig. 4")
+    ap.add_argument("--full", action="store_true", help="N = 240 as in the paper's Fig. 4")
     ap.add_argument("--n", type=int, default=None, help="particles (default 120, --full 240)")
     ap.add_argument("--alpha", type=float, default=1.5)
     ap.add_argument("--seed", type=int, default=0)
@@ -63,10 +63,10 @@ def main(argv=None):
     fig, axes = plt.subplots(1, 2, figsize=(12, 6.3))
     for ax, p in zip(axes, packings):
         pyjam.draw_packing(p, ax, contacts=args.contacts)
-        i = p.info
+        r = p.jam_result
         ax.set_title(f"{p.shape}s, alpha = {p.alpha:g}, N = {p.n}\n"
-                     f"phi_J = {i['phi_J']:.4f}, z_J = {i['z_J']:.3f}, N_r = {i['n_rattlers']}"
-                     + ("" if i["converged"] else "  (NOT converged)"), fontsize=10)
+                     f"phi_J = {r.phi_J:.4f}, z_J = {r.z_J:.3f}, N_r = {r.n_rattlers}"
+                     + ("" if r.converged else "  (NOT converged)"), fontsize=10)
     fig.tight_layout()
     png = os.path.join(args.out, "fig4_snapshots.png")
     fig.savefig(png, dpi=110, bbox_inches="tight")
@@ -79,10 +79,10 @@ def main(argv=None):
     print(f"{'shape':8s} {'phi_J':>9s} {'z_J':>7s} {'N_c':>5s} {'N_c,iso':>7s} {'N_r':>4s} {'N_u':>4s} "
           f"{'V/N':>9s} {'conv':>5s} {'steps':>6s} {'time':>7s}")
     for p in packings:
-        i = p.info
-        print(f"{p.shape:8s} {i['phi_J']:9.5f} {i['z_J']:7.3f} {i['n_contacts']:5d} {i['n_contacts_iso']:7d} "
-              f"{i['n_rattlers']:4d} {i.get('n_rotational_rattlers', 0):4d} {i['v_per_n']:9.2e} "
-              f"{str(i['converged']):>5s} {i['steps']:6d} {i['wall_time']:6.1f}s")
+        r = p.jam_result
+        print(f"{p.shape:8s} {r.phi_J:9.5f} {r.z_J:7.3f} {r.n_contacts:5d} {r.n_contacts_iso:7d} "
+              f"{r.n_rattlers:4d} {r.n_rotational_rattlers:4d} {r.v_per_n:9.2e} "
+              f"{str(r.converged):>5s} {r.steps:6d} {r.wall_time:6.1f}s")
     print(f"({elapsed:.1f} s on {args.workers} workers) wrote {png}, {h5}")
     return packings
 

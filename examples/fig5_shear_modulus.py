@@ -1,4 +1,4 @@
-"""Shear modulus G against phi - phi_J for ellipses and dimers (the seed's Fig. 5, Eq. 4).
+"""Shear modulus G against phi - phi_J for ellipses and dimers (the paper's Fig. 5, Eq. 4).
 
 For every shape, aspect ratio alpha and seed, a packing at jamming onset is
 made with :func:`pyjam.jam` (vtol = 1e-12) and compressed along ONE ladder
@@ -7,8 +7,8 @@ FIRE to a max generalized force of 1e-13 after every step) to
 ``phi_J + dphi`` for ``dphi`` = 1e-5 ... 1e-1 (2 per decade). At every rung we
 record the linear shear modulus G (Hessian method; ``hessian`` deletes the
 rattlers itself), the contact number z (rattlers removed recursively),
-pressure, V/N and the packing's own onset values phi_J, z_J (``info``). The
-data of the seed's Fig. 6 (z - z_J) come from the same runs; see
+pressure, V/N and the packing's own onset values phi_J, z_J (``jam_result``). The
+data of the paper's Fig. 6 (z - z_J) come from the same runs; see
 ``fig6_contact_number.py``, which imports this module.
 
 alpha = 1 is computed once with ``shape="disk"`` and drawn in both families.
@@ -20,15 +20,15 @@ Fits: weighted least squares of log <G> against log dphi over the fit window
 (default 1e-4 ... 1e-2 in quick mode, 1e-5 ... 1e-3 with --full; only points
 with a positive mean; weights 1/(relative sem)^2, floored at 2 %), uncertainties from a bootstrap over seeds (500
 resamples); the LSQ standard error is printed too. For ellipses the
-amplitude with beta fixed to the seed's value 1 is also reported, with the
-seed's G0 = 0.6 (alpha - 1)^-0.44, and the collapse G (alpha - 1)^0.44 / dphi
-is drawn (the seed's dot-dashed lines are the constant 0.6).
+amplitude with beta fixed to the paper's value 1 is also reported, with the
+paper's G0 = 0.6 (alpha - 1)^-0.44, and the collapse G (alpha - 1)^0.44 / dphi
+is drawn (the paper's dot-dashed lines are the constant 0.6).
 
 Lost rungs
 ----------
 ``compression_ladder`` can return an unjammed packing (V = 0) after a
 compression-induced rearrangement (measured for disks at N = 48 and 240; the
-ladder flags it with ``info["jammed"] = False``). Such a rung and every later
+ladder flags it with ``compression_result.jammed = False``). Such a rung and every later
 rung of that seed are discarded (phi_J no longer describes them) and counted
 in the table ("lost").
 
@@ -72,8 +72,8 @@ FULL = {"n_ellipse": 480, "n_dimer": 240, "seeds": 100,
 VTOL = 1e-12
 UNJAMMED_VPN = 1e-20          # V/N below this after a compression step: the packing unjammed
 
-#: The seed's Eqs. 4-5 and Figs. 5-6 (beta, amplitude law); dimers: beta = 0.5, G0 "weakly alpha-dependent".
-SEED = {"G": {"ellipse": (1.0, lambda a: 0.6 * (a - 1) ** -0.44), "dimer": (0.5, None), "disk": (0.5, None)},
+#: The paper's Eqs. 4-5 and Figs. 5-6 (beta, amplitude law); dimers: beta = 0.5, G0 "weakly alpha-dependent".
+PAPER = {"G": {"ellipse": (1.0, lambda a: 0.6 * (a - 1) ** -0.44), "dimer": (0.5, None), "disk": (0.5, None)},
         "dz": {"ellipse": (1.0, lambda a: 6.3 * (a - 1) ** -0.35), "dimer": (0.5, None), "disk": (0.5, None)}}
 
 FIELDS = ["shape", "alpha", "n", "seed", "dphi", "phi", "phi_J", "z_J", "z", "dz", "G", "G_affine",
@@ -102,13 +102,13 @@ def response_task(task):
             p = pyjam.jam(shape, alpha, n, seed, VTOL)
         except Exception as exc:  # noqa: BLE001 - recorded, not fatal
             return [dict(base, dphi=d, valid=0, note=f"jam raised {type(exc).__name__}: {exc}") for d in dphis]
-    info = p.info
-    if not info["converged"]:
+    onset = p.jam_result
+    if not onset.converged:
         return [dict(base, dphi=d, valid=0, note="jam not converged") for d in dphis]
     rows, lost = [], None
     try:
         for dphi, q in R.compression_ladder(p, dphis):
-            row = dict(base, dphi=dphi, phi=q.packing_fraction(), phi_J=info["phi_J"], z_J=info["z_J"],
+            row = dict(base, dphi=dphi, phi=q.packing_fraction(), phi_J=onset.phi_J, z_J=onset.z_J,
                        v_per_n=q.energy_per_particle(), pressure=q.pressure())
             st = q.contact_statistics()
             row.update(n_rattlers=st["n_rattlers"], n_contacts=st["n_contacts"],
@@ -119,7 +119,7 @@ def response_task(task):
                 rows.append(dict(row, valid=0, note=f"unjammed at dphi={lost:.3g}"))
                 continue
             g, det = R.shear_modulus(q, return_details=True)
-            row.update(z=st["z"], dz=st["z"] - info["z_J"], G=g, G_affine=det["affine"],
+            row.update(z=st["z"], dz=st["z"] - onset.z_J, G=g, G_affine=det["affine"],
                        n_zero_modes=det["n_zero_modes"], n_negative=det["n_negative"], valid=1, note="")
             rows.append(row)
     except Exception as exc:  # noqa: BLE001
@@ -315,7 +315,7 @@ def fit_power(dphis, M, window, beta_fixed=None, n_boot=500, seed=12345):
 
 
 def fit_table(rows, cfg, quantity, n_boot=500):
-    """One dict per (shape, alpha): fitted beta, amplitude (and at the seed's beta) with errors."""
+    """One dict per (shape, alpha): fitted beta, amplitude (and at the paper's beta) with errors."""
     key = "G" if quantity == "G" else "dz"
     window = cfg["fit"] if quantity == "G" else cfg["fit_dz"]
     table = []
@@ -323,7 +323,7 @@ def fit_table(rows, cfg, quantity, n_boot=500):
         dphis, seeds, M = matrix(rows, shape, alpha, quantity)
         if M.size == 0:
             continue
-        beta_seed, amp_law = SEED[key][shape]
+        beta_seed, amp_law = PAPER[key][shape]
         f = fit_power(dphis, M, window, beta_fixed=beta_seed, n_boot=n_boot)
         mean, sem, cnt = ensemble(M)
         Gneg = np.nanmean(M < 0) if quantity == "G" else math.nan
@@ -346,7 +346,7 @@ def fit_table(rows, cfg, quantity, n_boot=500):
 
 
 def amplitude_law(table, collapse_exp):
-    """Across ellipse aspect ratios: fit A(beta = seed's) ~ (alpha - 1)^-x; and the collapse values."""
+    """Across ellipse aspect ratios: fit A(beta = the paper's) ~ (alpha - 1)^-x; and the collapse values."""
     rs = [r for r in table if r["shape"] == "ellipse" and np.isfinite(r["amp_at_seed_beta"])
           and r["amp_at_seed_beta"] > 0]
     for r in table:
@@ -375,7 +375,7 @@ def print_table(table, label, amp_name):
     print(f"{label}: fit <Q> = A dphi^beta over dphi in [{table[0]['fit_lo']:g}, {table[0]['fit_hi']:g}] "
           f"(errors: bootstrap over seeds; se = LSQ standard error)")
     hdr = (f"{'shape':7s} {'alpha':>6s} {'N':>4s} {'seeds':>5s} {'pts':>3s} {'beta':>14s} {'se':>5s} "
-           f"{'seed beta':>9s} {amp_name:>17s} {amp_name + '(seed beta)':>20s} {'seed ' + amp_name:>9s}"
+           f"{'paper beta':>10s} {amp_name:>17s} {amp_name + '(paper beta)':>20s} {'paper ' + amp_name:>9s}"
            + (f" {'G<0':>5s}" if table[0]["quantity"] == "G" else "") + f" {'lost':>4s}")
     print(hdr)
     print("-" * len(hdr))
@@ -387,15 +387,15 @@ def print_table(table, label, amp_name):
               + (f" {r['frac_negative']:5.2f}" if r["quantity"] == "G" else "") + f" {r['lost_rungs']:4d}")
 
 
-def print_collapse(table, law, amp_name, x_seed, c_seed):
+def print_collapse(table, law, amp_name, x_paper, c_paper):
     rs = [r for r in table if r["shape"] == "ellipse"]
     if not rs:
         return
-    print(f"ellipses, {amp_name} at the seed's beta = 1 times (alpha-1)^{x_seed} (seed: {c_seed}): "
+    print(f"ellipses, {amp_name} at the paper's beta = 1 times (alpha-1)^{x_paper} (paper: {c_paper}): "
           + ", ".join(f"alpha {r['alpha']:g}: {r['collapse']:.3g}" for r in rs))
     if law:
         print(f"ellipses, {amp_name}(beta = 1) ~ (alpha-1)^-x over {law['n_alpha']} alphas: x = "
-              f"{law['exponent']:.3f} +- {law['exponent_se']:.3f} (seed {x_seed}), prefactor {law['prefactor']:.3g}")
+              f"{law['exponent']:.3f} +- {law['exponent_se']:.3f} (paper {x_paper}), prefactor {law['prefactor']:.3g}")
 
 
 # --------------------------------------------------------------------------
@@ -454,12 +454,12 @@ def plot_fig5(rows, cfg, path):
     ax.set_ylabel(r"$G$ ($\epsilon / b^2$)")
     ax.set_ylim(1e-6, 1)
     ax.legend(fontsize=6, ncol=2, loc="lower right")
-    ax.set_title("G (open: ellipses, filled: dimers; dotted: seed's 0.6 dphi/(alpha-1)^0.44)", fontsize=8)
+    ax.set_title("G (open: ellipses, filled: dimers; dotted: the paper's 0.6 dphi/(alpha-1)^0.44)", fontsize=8)
     ax = axes[1]
     plot_family(ax, rows, cfg, "G", collapse=0.44)
     ax.axhline(0.6, color="gray", ls="-.", lw=1)
     ax.set_ylabel(r"$G\,(\alpha-1)^{0.44} / (\phi-\phi_J)$")
-    ax.set_title("ellipse collapse (seed: 0.6 at small dphi)", fontsize=8)
+    ax.set_title("ellipse collapse (paper: 0.6 at small dphi)", fontsize=8)
     ax.legend(fontsize=6, loc="lower left")
     fig.suptitle(f"Fig. 5: ellipses N = {cfg['n_ellipse']}, dimers N = {cfg['n_dimer']}, {cfg['seeds']} seeds "
                  f"(mean +- sem; only positive means drawn)", fontsize=10)
@@ -483,7 +483,7 @@ def main(argv=None):
     plot_fig5(rows, cfg, png)
     print_table(table, "Shear modulus G (Eq. 4)", "G0")
     print_collapse(table, law, "G0", 0.44, 0.6)
-    print("seed: ellipses beta = 1, G0 = 0.6 (alpha-1)^-0.44 (+-0.03 in the exponent); dimers and disks "
+    print("paper: ellipses beta = 1, G0 = 0.6 (alpha-1)^-0.44 (+-0.03 in the exponent); dimers and disks "
           "beta = 0.5, G0 weakly alpha-dependent.")
     print(f"wrote {png}, {csv_path}")
     return table

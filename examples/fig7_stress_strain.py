@@ -1,4 +1,4 @@
-"""Shear stress, contact changes and nematic order under quasistatic shear (the seed's Figs. 7, 9, 10).
+"""Shear stress, contact changes and nematic order under quasistatic shear (the paper's Figs. 7, 9, 10).
 
 For each shape and aspect ratio: jam a packing, compress it to phi_J + dphi,
 then shear it quasistatically (Lees-Edwards, the Eq. 3 rotation rule, full
@@ -10,7 +10,7 @@ Run from the repository root::
 
     python -P examples/fig7_stress_strain.py              # quick: N = 48, 2 seeds, gamma to 0.2
     python -P examples/fig7_stress_strain.py --full       # N = 480 ellipses / 240 dimers, gamma to 1
-    python -P examples/fig7_stress_strain.py --dphi 1e-3  # the seed's Fig. 9
+    python -P examples/fig7_stress_strain.py --dphi 1e-3  # the paper's Fig. 9
 
 Writes ``fig7_stress_strain.png`` and ``fig7_stress_strain.csv`` to ``--out``.
 """
