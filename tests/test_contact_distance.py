@@ -2,12 +2,12 @@
 
 sigma_ij is the centre-to-centre distance at which ellipse i and ellipse j
 touch when moved along ``rij = r_i - r_j`` at fixed orientations (FULL axes
-``a >= b``, angles counter-clockwise from +x; see CONVENTIONS.md).
+``a >= b``, angles counter-clockwise from +x; see docs/conventions.md).
 
 The truth comes from ``geometry_oracle``: a Minkowski-sum construction that
 never uses the Perram-Wertheim function, and an implicit-function
 ``touching_gap`` that says whether two placed ellipses overlap.  The first
-block of tests checks the oracle itself (against REFERENCE.md, exact cases
+block of tests checks the oracle itself (against docs/references.md, exact cases
 and mpmath); the rest holds pyjam to it.
 """
 
@@ -26,7 +26,7 @@ from geometry_oracle import (
 
 PI = math.pi
 
-# REFERENCE.md, "Exact contact distances of ellipses":
+# docs/references.md, "Exact contact distances of ellipses":
 # (alpha, b_i, b_j, theta_i, theta_j, psi, sigma_ij); a = alpha * b for both.
 REFERENCE_TABLE = [
     (1.4, 1.0, 1.0, 0.0, 0.0, PI / 2, 1.000000000000),

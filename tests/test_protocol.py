@@ -1,6 +1,6 @@
 """Small-N physics regression of the jamming protocol ``pyjam.jam`` (Schreck, Xu and O'Hern, Appendix C).
 
-Oracles (REFERENCE.md, "Isostatic counting"): a jammed packing at positive
+Oracles (docs/references.md, "Isostatic counting"): a jammed packing at positive
 pressure in a periodic 2D box has at least ``N_c = d_f N' - 1`` contacts among
 its ``N'`` non-rattlers (dimers: minus the rotational rattlers ``N_u``). Disks
 reach it exactly, ``N_c = 2 (N' - 1) + 1``, so ``z_J = 4 - 2/N'``; dimers are
@@ -51,7 +51,7 @@ def check_onset(p, vtol):
     assert np.hypot(g[:, 0], g[:, 1]).max() < ftol * (1 + 1e-6)
     if p.rotational:  # generalized force of the scaled rotation: |tau_i| / l_i
         assert np.max(np.abs(g[:, 2]) / rotation_lengths(p)) < ftol * (1 + 1e-6)
-    # every step's minimization converged (REFERENCE.md: never trust an unconverged state)
+    # every step's minimization converged (never trust an unconverged state)
     assert all(rec["converged"] for rec in i.history)
     stats = p.contact_statistics()
     assert stats["n_contacts"] == i.n_contacts
@@ -80,7 +80,7 @@ def test_disks_isostatic_exactly(seed):
 
 @pytest.mark.parametrize("n, seed", [(24, 1), (48, 1)])
 def test_disks_vtol_1e16(n, seed):
-    """The band of the LAMMPS runs of REFERENCE.md: still exactly isostatic."""
+    """The band of the LAMMPS and jax-md runs of docs/references.md: still exactly isostatic."""
     p, warns = jammed("disk", 1.0, n, seed, vtol=1e-16)
     nprime = check_onset(p, 1e-16)
     assert not warns
