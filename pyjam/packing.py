@@ -3,7 +3,8 @@
 A packing is N particles of one shape and aspect ratio in a square periodic
 box of side ``box`` (origin at the lower-left corner; positions need not be
 wrapped: any farther than one box length from it are wrapped into it,
-Lees-Edwards aware, before the Fortran core sees them) under an accumulated Lees-Edwards strain ``strain``. Sizes are FULL
+Lees-Edwards aware, before the Fortran core sees them) under an accumulated
+Lees-Edwards strain ``strain``. Sizes are FULL
 minor axes ``b_i`` (monomer diameters for dimers); the major axis is
 ``a_i = alpha * b_i``. Units: length = minor axis of the small particles,
 energy = eps.

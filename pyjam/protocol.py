@@ -49,7 +49,8 @@ def _split_options(options, vtol, kwargs):
     unknown = sorted(set(kwargs) - _OPTION_NAMES - _PACKING_OPTION_NAMES)
     if unknown:
         raise TypeError(f"jam() got unexpected keyword argument(s) {', '.join(map(repr, unknown))}; options are "
-                        f"{', '.join(sorted(_OPTION_NAMES))}, packing options {', '.join(sorted(_PACKING_OPTION_NAMES))}")
+                        f"{', '.join(sorted(_OPTION_NAMES))}, packing options "
+                        f"{', '.join(sorted(_PACKING_OPTION_NAMES))}")
     changes = {k: v for k, v in kwargs.items() if k in _OPTION_NAMES}
     if vtol is not None:
         changes["vtol"] = vtol

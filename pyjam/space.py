@@ -118,8 +118,8 @@ def wrap_far_positions(positions, box, strain=0.0, near=NEAR_CELLS) -> np.ndarra
     """
     pos = np.array(positions, dtype=float)
     lo, hi = -near * box, (1.0 + near) * box
-    far = ~np.all((pos >= lo) & (pos < hi), axis=-1)
-    if np.any(far):
+    if pos.size and (pos.min() < lo or not pos.max() < hi):     # fast path: two reductions
+        far = ~np.all((pos >= lo) & (pos < hi), axis=-1)
         pos[far] = wrap_positions(pos[far], box, strain)
     return pos
 

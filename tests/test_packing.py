@@ -537,9 +537,10 @@ def test_bad_seed_is_refused_by_name(seed):
         pyjam.random_packing("disk", 1.0, 30, 0.5, seed)
 
 
-@pytest.mark.parametrize("kwargs, name", [({"newton_maxit": 2.5}, "newton_maxit"), ({"newton_maxit": 0}, "newton_maxit"),
-                                          ({"skin": -1.0}, "skin"), ({"newton_tol": "a"}, "newton_tol"),
-                                          ({"info": [1, 2]}, "info"), ({"jam_result": {}}, "jam_result")])
+@pytest.mark.parametrize("kwargs, name", [
+    ({"newton_maxit": 2.5}, "newton_maxit"), ({"newton_maxit": 0}, "newton_maxit"), ({"skin": -1.0}, "skin"),
+    ({"newton_tol": "a"}, "newton_tol"), ({"info": [1, 2]}, "info"), ({"jam_result": {}}, "jam_result"),
+])
 def test_bad_packing_options(kwargs, name):
     with pytest.raises(ValueError, match=name):
         make(**kwargs)

@@ -475,7 +475,7 @@ def test_ladder_never_returns_an_unjammed_packing_silently():
     _, (out, warns) = find_seed(run, lambda r: any(not q.compression_result.jammed for _, q in r[0]))
     unjammed = [d for d, q in out if not q.compression_result.jammed]
     assert len(warns) == len(unjammed) > 0
-    for d, q in out:
+    for _, q in out:
         assert q.compression_result.converged
         assert q.compression_result.jammed == (q.energy_per_particle() > 1e-20 and q.pressure() > 0)
 

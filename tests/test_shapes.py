@@ -89,7 +89,8 @@ def test_sites_offsets_and_lengths():
     np.testing.assert_allclose(s[1], [[3.0, 4.35], [3.0, 3.65]], atol=1e-15)
     assert shapes.site_positions("ellipse", 1.5, pos, th, b).shape == (2, 1, 2)
     # total length a = alpha b; dimers: two disks of b with centres (alpha - 1) b apart
-    np.testing.assert_allclose(2 * shapes.monomer_offsets("dimer", 1.5, b) + b, shapes.circumscribed_length("dimer", 1.5, b))
+    np.testing.assert_allclose(2 * shapes.monomer_offsets("dimer", 1.5, b) + b,
+                               shapes.circumscribed_length("dimer", 1.5, b))
     assert shapes.minimum_box_side("ellipse", 1.5, b) == pytest.approx(2 * 1.5 * 1.4)
     np.testing.assert_allclose(shapes.rotation_lengths("ellipse", 1.5, b), 0.25 * b, rtol=1e-15)
     np.testing.assert_allclose(shapes.rotation_lengths("ellipse", 1.0, b), 0.01 * b, rtol=1e-15)   # the floor

@@ -104,7 +104,7 @@ def test_love_and_virial_stress_agree_on_sheared_states(compressed_ellipses, she
         "ellipses": [p for _, p in pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.02, keep_packings=True)],
         "dimers": sheared_dimers[1],
     }
-    for name, states in runs.items():
+    for states in runs.values():
         assert states[-1].strain > 0.019
         for p in states:
             virial, love = p.stress("virial"), p.stress("love")

@@ -167,3 +167,26 @@ def test_box_value_type():
             pyjam.Box(bad)
     with pytest.raises(ValueError, match="strain"):
         pyjam.Box(L, float("nan"))
+
+
+def _imports(module):
+    """Names of the pyjam modules a pyjam source file imports (relative imports, any depth)."""
+    import ast
+    import pathlib
+    tree = ast.parse(pathlib.Path(module.__file__).read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            if node.module:
+                out.add(node.module.split(".")[0])
+            else:
+                out.update(a.name for a in node.names)
+    return out
+
+
+def test_array_level_modules_and_measurements_keep_the_import_graph_acyclic():
+    """space and shapes know nothing above them; the measurements do not reach into the protocol."""
+    from pyjam import response, shapes, shear
+    assert _imports(space) <= {"_validate"}
+    assert _imports(shapes) <= {"_validate"}
+    assert "protocol" not in _imports(response) and "protocol" not in _imports(shear)
