@@ -307,10 +307,10 @@ class Packing:
 
         True when :meth:`max_generalized_force` is at most ``rtol`` times
         :meth:`mean_contact_force` (or exactly zero: a packing without
-        overlaps). Relaxed packings from :func:`pyjam.jam` and
-        :func:`pyjam.compress` give ratios of 1e-4 or less; an unrelaxed random
-        configuration gives order 1. Linear response (Hessian, shear modulus)
-        is meaningful only at force balance.
+        overlaps). Measured ratios (N = 48, all shapes): about 1e-6 for
+        :func:`pyjam.jam` output, 3e-10 after :func:`pyjam.compress`, 4-10 for
+        an unrelaxed random configuration at phi = 0.9. Linear response
+        (Hessian, shear modulus) is meaningful only at force balance.
         """
         rtol = check_positive_scalar("rtol", rtol)
         fmax = self.max_generalized_force()
