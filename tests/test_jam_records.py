@@ -188,3 +188,30 @@ def test_band_search_gives_up_with_a_reason():
         args.update(kw)
         with pytest.raises(ValueError, match=name):
             BandSearch(args.pop("vtol"), args.pop("phi"), args.pop("dphi"), **args)
+
+
+# --------------------------------------------------------------------------
+# pyjam.testing helpers
+# --------------------------------------------------------------------------
+
+def test_find_seed_returns_the_first_qualifying_seed():
+    from pyjam.testing import find_seed
+    made = []
+
+    def make(seed):
+        made.append(seed)
+        return seed * seed
+
+    assert find_seed(make, lambda v: v > 10, seeds=range(1, 9)) == (4, 16)
+    assert made == [1, 2, 3, 4]
+    with pytest.raises(LookupError, match="none of 3 seeds"):
+        find_seed(make, lambda v: v < 0, seeds=[1, 2, 3])
+
+
+def test_contact_set_agrees_with_the_core_records():
+    from pyjam.testing import contact_set
+    for shape, alpha in (("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5)):
+        p = pyjam.random_packing(shape, alpha, 60, 0.85, 3)
+        p.strain = 0.31
+        c = p.contacts()
+        assert contact_set(p) == set(zip(c.i.tolist(), c.j.tolist(), c.k_i.tolist(), c.k_j.tolist()))
