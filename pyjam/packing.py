@@ -235,6 +235,10 @@ class Packing:
         Raises ValueError if positions or angles were set to NaN / inf after
         construction (the attributes are plain arrays).
         """
+        for name in ("positions", "angles"):
+            kind = np.asarray(getattr(self, name)).dtype.kind
+            if kind not in "iuf":
+                raise ValueError(f"{name} must be a real array, got dtype kind {kind!r} (set after construction)")
         if not (np.all(np.isfinite(self.positions)) and np.all(np.isfinite(self.angles))):
             raise ValueError("positions or angles contain NaN or infinite values")
         n = self._sizes.shape[0]

@@ -522,6 +522,13 @@ def test_complex_and_boolean_arrays_are_refused(name):
             make(**{name: bad})
 
 
+def test_complex_positions_set_after_construction_are_refused():
+    p = make()
+    p.positions = p.positions + 1j
+    with pytest.raises(ValueError, match="positions must be a real array"):
+        p.energy()
+
+
 @pytest.mark.parametrize("b", [-1.0, 0.0, np.nan, [1.0, -1.4], "1", 1 + 0j])
 def test_particle_area_refuses_bad_sizes(b):
     """particle_area(b=-1) used to return a positive area."""
