@@ -10,7 +10,7 @@ every number to the ``.json`` beside it. Timings are medians over repeats of wal
 time, with the load average at start and end; speed ratios are taken in one run.
 One BLAS thread (the machine is shared).
 
-States (cached as HDF5 in ``--cache``, default /tmp/pyjam-bench-hessian, through
+States (cached as HDF5 in ``--cache``, default /tmp/pyjam-bench-hessian-v2, through
 ``pyjam.save`` / ``pyjam.load``; delete the directory to regenerate):
 
 * ``pyjam.jam("ellipse", 1.5, 480, seed)`` and ``pyjam.jam("dimer", 1.5, 240, seed)``
@@ -99,7 +99,7 @@ def ladder_states(cache, shape, alpha, n, seed, dphis=(1e-7, 1e-6, 1e-3)):
         p = pyjam.jam(shape, alpha, n, seed)
         return [p] + [q for _, q in pyjam.compression_ladder(p, list(dphis))]
     ps = cached(cache, f"{shape}_{alpha}_{n}_seed{seed}_ladder", make)
-    return ps[0], {float(q.info["dphi"]): q for q in ps[1:]}
+    return ps[0], {float(q.compression_result.dphi): q for q in ps[1:]}
 
 
 def large_state(cache, n, phi, seed=1, shape="ellipse", alpha=1.5, ftol=1e-12):
@@ -121,7 +121,7 @@ def part_a(q, repeats):
     hf, tf, tf_min = median_time(lambda: pyjam.hessian(q, "fd"), max(2, repeats // 3))
     Ha, Hf = ha.matrix.toarray(), hf.matrix.toarray()
     st = q.contact_statistics()
-    return {"n": q.n, "dphi": q.info["dphi"], "coordinates": ha.n_coordinates, "n_rattlers": st["n_rattlers"],
+    return {"n": q.n, "dphi": q.compression_result.dphi, "coordinates": ha.n_coordinates, "n_rattlers": st["n_rattlers"],
             "h_min": float(q.contacts().overlap.min()), "fd_step": hf.step,
             "H_rel_max": rel_max(Ha, Hf), "xi_rel_max": rel_max(ha.xi, hf.xi),
             "e_gg_rel": abs(ha.e_gg / hf.e_gg - 1), "xi_c_rel_max": rel_max(ha.xi_compression, hf.xi_compression),
@@ -214,14 +214,14 @@ def strain_route_newton(q, strain_step, n_steps=4):
         c = p.contacts()
         return set(zip(c.i.tolist(), c.j.tolist(), c.k_i.tolist(), c.k_j.tolist()))
 
-    p0 = Hm._without(q, np.flatnonzero(~q.contact_statistics()["rattlers"]))
+    p0 = q.subset(~q.contact_statistics().rattlers)
     f0 = newton_relax(p0)
     k0 = keys(p0)
     gam, sig, fmaxes, same = [0.0], [float(p0.stress()[0, 1])], [f0], True
     for sgn in (1.0, -1.0):
         p = p0.copy()
         for k in range(1, n_steps + 1):
-            pyjam.affine_shear(p, sgn * strain_step)
+            p.affine_shear(sgn * strain_step)
             fmaxes.append(newton_relax(p))
             same &= keys(p) == k0
             gam.append(sgn * k * strain_step)
@@ -234,7 +234,8 @@ def part_c(label, q, strain_steps, fire_step):
     st = q.contact_statistics()
     c = q.contacts()
     (g_h, det), t_h, _ = median_time(lambda: pyjam.shear_modulus(q, return_details=True), 3)
-    rec = {"state": label, "n": q.n, "dphi": q.info["dphi"], "h_min": float(c.overlap.min()),
+    dphi = q.compression_result.dphi
+    rec = {"state": label, "n": q.n, "dphi": dphi, "h_min": float(c.overlap.min()),
            "h_median": float(np.median(c.overlap)), "n_rattlers": st["n_rattlers"],
            "n_rotational_rattlers": st["n_rotational_rattlers"], "G_hessian": g_h, "t_hessian": t_h,
            "n_zero_modes": det["n_zero_modes"], "n_negative": det["n_negative"], "strain": []}
@@ -244,12 +245,11 @@ def part_c(label, q, strain_steps, fire_step):
         if "G_hessian_polished" not in rec:
             # the Hessian route on the Newton-polished start of the Newton strain route
             rec["G_hessian_polished"] = pyjam.shear_modulus(p0)
-            rec["contacts_polished_minus_ladder"] = len(p0.contacts()) - len(Hm._without(
-                q, np.flatnonzero(~st["rattlers"])).contacts())
+            rec["contacts_polished_minus_ladder"] = len(p0.contacts()) - len(q.subset(~st.rattlers).contacts())
         rec["strain"].append({"route": "Newton", "strain_step": ss, "ftol": fm, "G": g_s,
                               "rel_diff": abs(g_s / rec["G_hessian_polished"] - 1), "same_contacts": same,
                               "t": time.perf_counter() - t0})
-        print(f"  (c) {label} dphi={q.info['dphi']:g} Newton strain_step={ss:g}: G_h={rec['G_hessian_polished']:.6g} "
+        print(f"  (c) {label} dphi={dphi:g} Newton strain_step={ss:g}: G_h={rec['G_hessian_polished']:.6g} "
               f"G_s={g_s:.6g} rel {rec['strain'][-1]['rel_diff']:.2e} (max force {fm:.1e}, same contacts {same})",
               flush=True)
     if fire_step:
@@ -262,7 +262,7 @@ def part_c(label, q, strain_steps, fire_step):
         rec["strain"].append({"route": "FIRE", "strain_step": fire_step, "ftol": 1e-14, "G": g_s,
                               "rel_diff": abs(g_s / g_h - 1), "same_contacts": None,
                               "t": time.perf_counter() - t0})
-        print(f"  (c) {label} dphi={q.info['dphi']:g} FIRE strain_step={fire_step:g}: G_h={g_h:.6g} G_s={g_s:.6g} "
+        print(f"  (c) {label} dphi={dphi:g} FIRE strain_step={fire_step:g}: G_h={g_h:.6g} G_s={g_s:.6g} "
               f"rel {abs(g_s / g_h - 1):.2e}", flush=True)
     return rec
 
@@ -361,7 +361,7 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no N = 7680")
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--cache", default="/tmp/pyjam-bench-hessian")
+    ap.add_argument("--cache", default="/tmp/pyjam-bench-hessian-v2")
     ap.add_argument("--out", default=os.path.join(HERE, "results"))
     args = ap.parse_args()
     repeats = args.repeats or (3 if args.quick else 9)
@@ -372,10 +372,10 @@ def main():
     print("states ...", flush=True)
     ell_j, ell = ladder_states(args.cache, "ellipse", 1.5, 480, args.seed)
     dim_j, dim = ladder_states(args.cache, "dimer", 1.5, 240, args.seed)
-    phi_big = ell_j.info["phi_J"] + 0.01
+    phi_big = ell_j.jam_result.phi_J + 0.01
     sizes = [480, 1920] + ([] if args.quick else [7680])
     big = [ell[1e-3]] + [large_state(args.cache, n, phi_big, args.seed) for n in sizes[1:]]
-    res["states"] = {"ellipse_480_phi_J": ell_j.info["phi_J"], "dimer_240_phi_J": dim_j.info["phi_J"],
+    res["states"] = {"ellipse_480_phi_J": ell_j.jam_result.phi_J, "dimer_240_phi_J": dim_j.jam_result.phi_J,
                      "phi_large": phi_big}
     print("(a) ...", flush=True)
     res["a"] = part_a(ell[1e-3], repeats)

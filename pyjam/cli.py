@@ -51,14 +51,14 @@ def _cmd_jam(args):
         io.save(out, [p], mode="w" if k == 0 else "a",
                 attrs={"command": " ".join(sys.argv)} if k == 0 else None, history=not args.no_history)
         bar.update(k + 1, force=True)
-        i = p.info
-        ext = i.get("phi_J_extrapolated")
-        line = (f"seed {seed}: phi_J = {i['phi_J']:.7f}"
+        r = p.jam_result
+        ext = r.phi_J_extrapolated
+        line = (f"seed {seed}: phi_J = {r.phi_J:.7f}"
                 + (f" (onset V->0: {ext:.8f})" if ext is not None else "")
-                + f"  z_J = {i['z_J']:.4f}  rattlers = {i['n_rattlers']}  "
-                f"N_c = {i['n_contacts']} (isostatic {i['n_contacts_iso']})  V/N = {i['v_per_n']:.3e}  "
-                f"steps = {i['steps']}  evals = {i['evaluations']}  {i['wall_time']:.1f}s"
-                + ("" if i["converged"] else f"  NOT CONVERGED: {i['message']}"))
+                + f"  z_J = {r.z_J:.4f}  rattlers = {r.n_rattlers}  "
+                f"N_c = {r.n_contacts} (isostatic {r.n_contacts_iso})  V/N = {r.v_per_n:.3e}  "
+                f"steps = {r.steps}  evals = {r.evaluations}  {r.wall_time:.1f}s"
+                + ("" if r.converged else f"  NOT CONVERGED: {r.message}"))
         if args.quiet:
             print(line)
         else:
@@ -66,12 +66,12 @@ def _cmd_jam(args):
     bar.close()
     if args.count > 1:
         import numpy as np
-        phis = np.array([p.info["phi_J"] for p in packings])
-        zs = np.array([p.info["z_J"] for p in packings])
+        phis = np.array([p.jam_result.phi_J for p in packings])
+        zs = np.array([p.jam_result.z_J for p in packings])
         print(f"mean over {args.count}: phi_J = {phis.mean():.6f} +- {phis.std(ddof=1):.6f}  "
               f"z_J = {zs.mean():.4f} +- {zs.std(ddof=1):.4f}")
     print(f"wrote {out}")
-    return 0 if all(p.info["converged"] for p in packings) else 1
+    return 0 if all(p.jam_result.converged for p in packings) else 1
 
 
 def _cmd_info(args):
@@ -79,28 +79,47 @@ def _cmd_info(args):
     packings = io.load(args.file)
     print(f"{args.file}: {len(packings)} packing(s)")
     for k, p in enumerate(packings):
-        i = p.info
+        r = p.jam_result
         extra = ""
-        if "phi_J" in i:
-            extra = (f" phi_J={i['phi_J']:.7f} z_J={i.get('z_J', float('nan')):.4f} "
-                     f"rattlers={i.get('n_rattlers')} seed={i.get('seed')} converged={i.get('converged')}")
+        if r is not None:
+            extra = (f" phi_J={r.phi_J:.7f} z_J={r.z_J:.4f} "
+                     f"rattlers={r.n_rattlers} seed={r.seed} converged={r.converged}")
         print(f"  [{k}] {p.shape} alpha={p.alpha:g} N={p.n} L={p.box:.6f} strain={p.strain:g} "
               f"phi={p.packing_fraction():.7f}{extra}")
     return 0
 
 
 def _cmd_show(args):
+    import os
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from . import io
-    from .plot import draw_packing
+
+    from . import io, plot
     p = io.load(args.file, index=args.index)
     fig, ax = plt.subplots(figsize=(7, 7))
-    draw_packing(p, ax, contacts=args.contacts)
-    out = args.output or args.file.rsplit(".", 1)[0] + f"-{args.index}.png"
+    plot.draw_packing(p, ax, contacts=args.contacts, forces=args.forces, color=args.color,
+                      colorbar=args.color != "size")
+    out = args.output or os.path.splitext(args.file)[0] + f"-{args.index}.png"
     fig.savefig(out, dpi=args.dpi, bbox_inches="tight")
     print(f"wrote {out}")
+    return 0
+
+
+def _cmd_export(args):
+    import os
+
+    from . import io
+    from .interop import save_gsd
+    out = args.output or os.path.splitext(args.file)[0] + ".gsd"
+    packings = io.load(args.file)
+    try:
+        save_gsd(out, packings, forces=args.forces)
+    except ImportError as e:
+        print(f"pyjam: error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} ({len(packings)} frame(s))")
     return 0
 
 
@@ -138,9 +157,19 @@ def build_parser():
     s.add_argument("file")
     s.add_argument("--index", type=int, default=0)
     s.add_argument("--contacts", action="store_true", help="draw the contact network")
+    s.add_argument("--forces", action="store_true", help="draw force chains (line width proportional to the force)")
+    s.add_argument("--color", default="size", choices=["size", "contacts", "orientation", "nematic"],
+                   help="colour particles by size, contact number, orientation (theta mod pi) or nematic "
+                        "alignment cos 2(theta - theta_0)")
     s.add_argument("--dpi", type=int, default=150)
     s.add_argument("-o", "--output")
     s.set_defaults(func=_cmd_show)
+    e = sub.add_parser("export", help="write a pyjam HDF5 file as a GSD trajectory (HOOMD-blue, OVITO, freud), "
+                                      "one frame per packing")
+    e.add_argument("file")
+    e.add_argument("-o", "--output", help="GSD file to write (default: FILE with the suffix .gsd)")
+    e.add_argument("--forces", action="store_true", help="also write net force and torque per particle")
+    e.set_defaults(func=_cmd_export)
     r = sub.add_parser("random", help="a random packing: print its energy, phi and z")
     r.add_argument("--shape", default="ellipse", choices=["ellipse", "dimer", "disk"])
     r.add_argument("--alpha", type=float, default=None, help="aspect ratio (default 1.5; 1 for disks)")

@@ -52,9 +52,9 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import shapes
 from .errors import check_on_failure, report_failure
-from .geometry import minimum_image, particle_area, squared_distance_ratios
-from .protocol import affine_shear
+from .geometry import minimum_image, squared_distance_ratios
 
 __all__ = ["DENSE_LIMIT", "DENSE_MAX", "Hessian", "Modes", "fd_step", "hessian", "modes", "moments_of_inertia",
            "shear_modulus"]
@@ -142,14 +142,6 @@ class Hessian:
 # helpers
 # --------------------------------------------------------------------------
 
-def _without(packing, keep):
-    """The packing restricted to particles ``keep`` (same box and strain)."""
-    from .packing import Packing
-    return Packing(packing.shape, packing.alpha, packing.positions[keep], packing.angles[keep],
-                   np.asarray(packing.sizes)[keep], packing.box, packing.strain,
-                   newton_tol=packing.newton_tol, newton_maxit=packing.newton_maxit, skin=packing.skin)
-
-
 def _min_gap(p, chunk=2048):
     """Smallest relative gap r/sigma - 1 over non-overlapping nearby pairs (inf if none)."""
     a, b = p.major_axes, np.asarray(p.sizes)
@@ -223,16 +215,13 @@ def _check_state(p, c, on_failure, overlap_floor, force_tol, where):
                        f"so is the Hessian (the packing is at, not above, jamming); compress it further",
                        on_failure, stacklevel=4)
     elif len(c):
-        fscale = float(np.mean(np.hypot(c.force[:, 0], c.force[:, 1])))
-        g = p.gradient()
-        res = float(np.max(np.hypot(g[:, 0], g[:, 1])))
-        if p.rotational:
-            res = max(res, float(np.max(np.abs(g[:, 2]) / np.asarray(p.sizes))))
+        fscale = p.mean_contact_force()
+        res = p.max_generalized_force()
         if res > force_tol * fscale:
-            report_failure(f"{where}: the packing is not at force balance: largest residual force (torque / b) "
-                           f"{res:.3g} = {res / fscale:.3g} x the mean contact force (force_tol = {force_tol:g}); "
-                           f"the linear response assumes an energy minimum: relax it first", on_failure,
-                           stacklevel=4)
+            report_failure(f"{where}: the packing is not at force balance: largest generalized force "
+                           f"(Packing.max_generalized_force) {res:.3g} = {res / fscale:.3g} x the mean contact force "
+                           f"(force_tol = {force_tol:g}); the linear response assumes an energy minimum: relax it "
+                           f"first", on_failure, stacklevel=4)
 
 
 # --------------------------------------------------------------------------
@@ -282,7 +271,7 @@ def hessian(packing, method="analytic", *, step=None, rattler_threshold=3, inclu
         z = np.zeros(0)
         return Hessian(sp.csr_array((0, 0)), z, 0.0, np.zeros(0, dtype=int), d, z.copy(), 0.0, method,
                        packing.copy(), np.zeros(0, dtype=int))
-    p = packing.copy() if include_rattlers else _without(packing, keep)
+    p = packing.subset(keep)
     c = p.contacts()
     _check_state(p, c, on_failure, overlap_floor, force_tol, "hessian")
     rot = np.zeros(0, dtype=int)
@@ -327,7 +316,7 @@ def _finite_differences(p, step):
             H[:, col] = (gp - gm) / (2 * step)
             col += 1
     H = 0.5 * (H + H.T)
-    sp_, sm = affine_shear(p.copy(), step), affine_shear(p.copy(), -step)
+    sp_, sm = p.copy().affine_shear(step), p.copy().affine_shear(-step)
     xi = (sp_.gradient()[:, :d].ravel() - sm.gradient()[:, :d].ravel()) / (2 * step)
     e_gg = (_dE_dgamma(sp_) - _dE_dgamma(sm)) / (2 * step)
     cp, cm = _scaled(p, math.exp(step)), _scaled(p, math.exp(-step))
@@ -474,20 +463,10 @@ def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, 
 def moments_of_inertia(packing):
     """Mass (area, unit areal density) and moment of inertia about the centre per particle.
 
-    Ellipse: ``m (a^2 + b^2) / 16``; disk: ``m b^2 / 8``; dimer: two disks of
-    mass m/2 at distance d from the centre, ``m (b^2/8 + d^2)`` (the lens
-    overlap is neglected in the moment, not in the mass).
+    See :func:`pyjam.shapes.moments_of_inertia` (ellipse ``m (a^2 + b^2) / 16``,
+    disk ``m b^2 / 8``, dimer: the union of its two disks, exactly).
     """
-    m = particle_area(packing.shape, packing.alpha, packing.sizes)
-    a, b = packing.major_axes, np.asarray(packing.sizes)
-    if packing.shape == "ellipse":
-        inertia = m * (a * a + b * b) / 16.0
-    elif packing.shape == "dimer":
-        d = 0.5 * (a - b)
-        inertia = m * (b * b / 8.0 + d * d)
-    else:
-        inertia = m * b * b / 8.0
-    return m, inertia
+    return shapes.moments_of_inertia(packing.shape, packing.alpha, packing.sizes)
 
 
 @dataclasses.dataclass

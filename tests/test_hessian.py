@@ -7,7 +7,7 @@ Oracles
   overlap or gap, so no contact opens or closes inside the stencil).
 * For single pairs at extreme shapes, the Perram-Wertheim energy in 50-digit arithmetic
   (mpmath), differentiated numerically: independent of every double-precision formula.
-* The closed-form disk and dimer pair Hessians of ``tests/test_response.py``.
+* The closed-form disk and dimer pair Hessians (:func:`pyjam.testing.closed_form_response`).
 * Differences along the affine shear (Eqs. 2-3, ``pyjam.affine_shear``) and the affine
   compression ``r -> s r`` (box and centres scaled, orientations fixed) for Xi, d2E/dgamma2
   and their compression analogues; the strain route for G.
@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 import scipy.optimize
 import scipy.sparse as sp
-from test_response import closed_form_response
 
 import pyjam
 import pyjam.hessian as _hessian_module  # noqa: F401  (pyjam.hessian is also the function)
 from pyjam.errors import ConvergenceError, ConvergenceWarning
 from pyjam.geometry import squared_distance_ratios
 from pyjam.minimize import minimize
+from pyjam.testing import closed_form_response
 
 Hm = __import__("sys").modules["pyjam.hessian"]
 _api = pyjam._core.pyjam_api
@@ -231,7 +231,7 @@ def test_packing_hessian_matches_central_differences(shape, alpha, strain):
                                                   ("dimer", 2.0, 0.84, 1)])
 def test_hessian_equals_closed_form_pair_hessians(shape, alpha, phi, seed):
     """Disks and dimers: the Fortran Hessian, Xi and d2E/dgamma2 equal the closed forms of
-    tests/test_response.py to rounding (measured: H <= 3.4e-16 of max|H|, Xi <= 5.4e-16, E_gg 2.2e-16)."""
+    pyjam.testing.closed_form_response to rounding (measured: H <= 3.4e-16 of max|H|, Xi <= 5.4e-16, E_gg 2.2e-16)."""
     q = relaxed(shape, alpha, phi, seed)
     h = pyjam.hessian(q)
     H, xi, e_gg = closed_form_response(q, h.particles)
