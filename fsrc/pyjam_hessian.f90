@@ -31,13 +31,16 @@
 !! M^-1 = adj(M) / det M use adj(M) = (1 - lambda) adj(A) + lambda adj(B)
 !! projected on u_i, v_i, u_j, v_j (sums of non-negative weights, as in
 !! pw_coefficients) and det M from n_a ... c_ab. The curvature in lambda is
-!! written sign-definite (F = min_x of a function linear in lambda):
+!! written sign-definite: F = min_x G, G = lambda (x - r_i)^T A^-1 (x - r_i)
+!! + (1 - lambda) (x - r_j)^T B^-1 (x - r_j) is linear in lambda, so
+!! F_lambda,lambda = -G_lx G_xx^-1 G_xl with G_xl = -2 w at the contact point,
+!! G_xx = 2 (lambda A^-1 + (1 - lambda) B^-1) = 2 A^-1 M B^-1:
 !!     F_lambda,lambda = -2 [lambda d_b w^T A w + (1 - lambda) d_a w^T B w] / det M,
 !! a sum of non-positive terms (nothing cancels at alpha = 1 or 100, nor for
 !! very different sizes). Finally s = sqrt(F*) = r/sigma, h = 1 - s:
 !!     V_k = -h F_k / (2 s),   V_kl = F_k F_l / (4 s^3) - h F*_kl / (2 s).
 !!
-!! Affine paths, per pair (the seed's Eqs. 2-3 for the shear):
+!! Affine paths, per pair (the paper's Eqs. 2-3 for the shear):
 !!     shear:       dp/dgamma = (r_y, 0, -sin^2 theta_i, -sin^2 theta_j),
 !!                  d2p/dgamma2 = (0, 0, 2 sin^3 cos theta_i, same for j);
 !!     compression: r -> s r at fixed orientations, d/d ln s:
@@ -51,15 +54,8 @@ module pyjam_hessian
     implicit none
     private
     public :: system_hessian, disk_pair_hessian, dimer_pair_hessian, ellipse_pair_hessian
-    public :: hessian_entries_per_pair
 
 contains
-
-    !> COO entries written per overlapping pair: 4 blocks of nd x nd.
-    pure integer function hessian_entries_per_pair(nd)
-        integer, intent(in) :: nd
-        hessian_entries_per_pair = 4 * nd * nd
-    end function hessian_entries_per_pair
 
     !> One disk-disk (or monomer-monomer) overlap: dV/drho and d2V/drho2.
     !! singular: coincident centres (overlapping, no direction: left out).

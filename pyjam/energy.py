@@ -224,7 +224,7 @@ class EnergyModel:
         vals : ndarray of float64
             ``d2V / dq_row dq_col`` (units eps / b^2, eps / b, eps).
         xi : ndarray, shape (N * nd,)
-            ``d (grad_q V) / d gamma`` along the affine shear of the seed's Eqs. 2-3.
+            ``d (grad_q V) / d gamma`` along the affine shear of the paper's Eqs. 2-3.
         xi_c : ndarray, shape (N * nd,)
             ``d (grad_q V) / d ln s`` along the affine compression ``r -> s r`` at
             fixed orientations (s < 1 compresses).

@@ -13,7 +13,7 @@ central differences of the analytic gradient (dense, O(N^2)) for cross-checks.
 
 With the Hessian come the mixed derivatives along two affine paths:
 
-* simple shear (the seed's Eqs. 2-3: centres ``x -> x + gamma y``, orientations
+* simple shear (the paper's Eqs. 2-3: centres ``x -> x + gamma y``, orientations
   ``cot theta -> cot theta + gamma``, Lees-Edwards images shifted by
   ``gamma L``): ``Xi = d(grad_q V)/d gamma`` and ``E_gg = d^2E/d gamma^2``;
 * compression ``r -> s r`` of box and centres at fixed orientations (``s < 1``
@@ -86,7 +86,7 @@ class Hessian:
     matrix : scipy.sparse.csr_array, shape (M, M), M = dof * len(particles)
         ``d^2 V / dq dq``, exactly symmetric. Dense copy: ``matrix.toarray()``.
     xi : ndarray (M,)
-        ``d (grad_q V) / d gamma`` along the affine simple shear (Eqs. 2-3).
+        ``d (grad_q V) / d gamma`` along the affine simple shear (the paper's Eqs. 2-3).
     e_gg : float
         ``d^2 E / d gamma^2`` along that path (includes ``grad_theta V . d^2theta/dgamma^2``).
     particles : ndarray of int
