@@ -53,6 +53,7 @@ py.install_sources([
     'pyjam/energy.py',
     'pyjam/cli.py',
     'pyjam/minimize.py',
+    'pyjam/newton.py',
     'pyjam/protocol.py',
     'pyjam/io.py',
     'pyjam/interop.py',

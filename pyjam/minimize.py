@@ -39,10 +39,11 @@ import numpy as np
 import scipy.optimize
 
 from . import _core
+from . import newton as _newton
 
 __all__ = ["minimize", "MinimizeResult", "rotation_lengths", "METHODS"]
 
-METHODS = ("fire", "cg", "lbfgs")
+METHODS = ("fire", "cg", "lbfgs", "newton")
 _api = _core.pyjam_api
 
 
@@ -72,6 +73,15 @@ class MinimizeResult:
         The quantity the force rule tests: max(|F_i|, |tau_i| / l_i).
     wall_time : float
         Seconds.
+    newton_iterations : int
+        ``method="newton"``: Newton iterations (``iterations`` adds the FIRE steps of a fallback); 0 otherwise.
+    fallback : str or None
+        ``"fire"`` if Newton stalled and FIRE took over for part of the run (``message`` says how much).
+    negative_curvature_steps : int
+        ``method="newton"``: steps taken along a negative eigen-direction (unstable states left).
+    stable : bool or None
+        ``method="newton"``: the returned state's Hessian (shifted by ``mu_floor``) has no negative
+        pivot (True), has one that could not be used (False), or was not checked (None).
     """
     converged: bool
     stop: str
@@ -84,6 +94,10 @@ class MinimizeResult:
     max_torque: float
     max_generalized_force: float
     wall_time: float
+    newton_iterations: int = 0
+    fallback: str | None = None
+    negative_curvature_steps: int = 0
+    stable: bool | None = None
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -114,14 +128,17 @@ def _final_measures(packing, model, q, rl):
 
 
 def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max_steps=None,
-             rot_len="auto", de_tol=1e-12, e_min=1e-12, dt_start=0.05, dt_max=0.5, copy=True):
+             rot_len="auto", de_tol=1e-12, e_min=1e-12, dt_start=0.05, dt_max=0.5, newton_params=None,
+             copy=True):
     """Minimize the energy of a packing at fixed box and strain.
 
     Parameters
     ----------
     packing : Packing
-    method : {"fire", "cg", "lbfgs"}
-        FIRE in Fortran, or scipy.optimize's nonlinear CG / L-BFGS-B.
+    method : {"fire", "cg", "lbfgs", "newton"}
+        FIRE in Fortran, scipy.optimize's nonlinear CG / L-BFGS-B, or the
+        regularized Newton iteration on the exact sparse Hessian
+        (:mod:`pyjam.newton`; falls back to FIRE where it stalls and says so).
     ftol : float
         Force rule threshold on the largest generalized force (eps / b).
     etol : float, optional
@@ -136,6 +153,8 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
         The seed's energy rule parameters (per particle), ``rule="energy"``.
     dt_start, dt_max : float
         FIRE time steps (unit masses in the scaled coordinates).
+    newton_params : pyjam.newton.NewtonParams or mapping, optional
+        Knobs of ``method="newton"`` (defaults: :class:`pyjam.newton.NewtonParams`).
     copy : bool
         Work on a copy (default) or update ``packing`` in place.
 
@@ -147,22 +166,32 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if rule not in ("force", "energy"):
         raise ValueError(f"rule must be 'force' or 'energy', got {rule!r}")
-    if rule == "energy" and method == "fire":
+    if rule == "energy" and method in ("fire", "newton"):
         raise ValueError("rule='energy' (the seed's energy-change rule) is available for method 'cg' or 'lbfgs'")
     if not (np.isfinite(ftol) and ftol > 0):
         raise ValueError(f"ftol must be positive, got {ftol!r}")
     if etol is not None and not (np.isfinite(etol) and etol > 0):
         raise ValueError(f"etol must be positive, got {etol!r}")
+    nparams = _newton.NewtonParams.coerce(newton_params)
     p = packing.copy() if copy else packing
     n = p.n
     if max_steps is None:
-        max_steps = 100 * n + 100000 if method == "fire" else 20 * n + 10000
+        max_steps = 100 * n + 100000 if method in ("fire", "newton") else 20 * n + 10000
     rl = rotation_lengths(p, rot_len) if p.rotational else np.ones(n)
     model = p.model()
     q = np.ascontiguousarray(p.coordinates(rl))
     t0 = time.perf_counter()
+    extra = {}
     if method == "fire":
         res = _fire(model, q, rl, ftol, etol or 0.0, int(max_steps), dt_start, dt_max)
+    elif method == "newton":
+        def fire(x, tol, et, steps):
+            return _fire(model, x, rl, tol, et or 0.0, int(steps), dt_start, dt_max)
+        o = _newton.relax(model, q, rl, ftol=float(ftol), etol=etol, max_steps=int(max_steps), params=nparams,
+                          fire=fire)
+        res = (o.stop, o.iterations, o.evaluations, o.message)
+        extra = {"newton_iterations": o.newton_iterations, "fallback": o.fallback,
+                 "negative_curvature_steps": o.negative_curvature_steps, "stable": o.stable}
     else:
         res = _scipy(model, q, rl, method, ftol, etol, rule, int(max_steps), de_tol, e_min)
     p.set_coordinates(q, rl)
@@ -172,7 +201,7 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     if stop == "force" and not gmax < ftol:  # pragma: no cover - defensive
         converged, stop, message = False, "force_check", f"final generalized force {gmax:.3e} >= ftol {ftol:.3e}"
     result = MinimizeResult(converged, stop, message, method, iters, evals + 1, e / n, fmax, tmax, gmax,
-                            time.perf_counter() - t0)
+                            time.perf_counter() - t0, **extra)
     return p, result
 
 

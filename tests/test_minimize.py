@@ -33,9 +33,10 @@ CASES = {
     "dimer": ("dimer", 1.5, 0.90, 1),
     "ellipse": ("ellipse", 1.5, 0.90, 1),
 }
-FTOL_REACHABLE = {"fire": 1e-12, "cg": 1e-8, "lbfgs": 1e-8}
+FTOL_REACHABLE = {"fire": 1e-12, "cg": 1e-8, "lbfgs": 1e-8, "newton": 1e-12}
 FIELDS = {"converged", "stop", "message", "method", "iterations", "evaluations", "energy_per_particle",
-          "max_force", "max_torque", "max_generalized_force", "wall_time"}
+          "max_force", "max_torque", "max_generalized_force", "wall_time", "newton_iterations", "fallback",
+          "negative_curvature_steps", "stable"}
 STOPS_OK = {"force", "energy_below", "energy_change"}
 STOPS_FAIL = {"max_steps", "line_search"}
 
