@@ -83,6 +83,8 @@ __all__ = ["NewtonParams", "NewtonOutcome", "relax", "MATRICES"]
 
 #: Accepted ``NewtonParams.matrix`` values.
 MATRICES = ("full", "gauss-newton")
+#: Accepted ``NewtonParams.indefinite`` values.
+INDEFINITE = ("gauss-newton", "shift")
 _U = float(np.finfo(float).eps)
 
 
@@ -103,6 +105,15 @@ class NewtonParams:
         which a negative eigenvalue counts as round-off. In (0, 1e-3].
     stall_window : int
         Iterations without halving the force or V that count as a stall (>= 2).
+    indefinite : {"gauss-newton", "shift"}
+        What a step does where ``H + mu I`` is indefinite: use the Gauss-Newton
+        matrix instead (default), or raise ``mu`` until it is positive definite.
+    rattlers : {"gauss-newton", "hessian"}
+        The rattlers' coordinates (particles with fewer than 3 contacts, recursively) take
+        Gauss-Newton steps, decoupled from the rest (default), or the exact Hessian like
+        everything else. Near a rattler's contact the exact Hessian has the rolling
+        curvature ``-f/r`` and a step as large as the noise of its tangential force
+        allows; Gauss-Newton pushes the rattler straight out of the contact.
     fire_burst : int or None
         Largest number of FIRE steps per fallback burst (>= 1); None: ``1000 + 10 N``
         (about the cost of 40 Newton iterations at N = 480).
@@ -117,6 +128,8 @@ class NewtonParams:
     mu_floor: float = 1e-12
     stall_window: int = 10
     fire_burst: int | None = None
+    indefinite: str = "gauss-newton"
+    rattlers: str = "gauss-newton"
     max_escapes: int = 20
     check_stability: bool = True
 
@@ -131,6 +144,10 @@ class NewtonParams:
             object.__setattr__(self, name, float(v))
         if self.mu_floor > 1e-3:
             raise ValueError(f"mu_floor must be in (0, 1e-3], got {self.mu_floor!r}")
+        if self.indefinite not in INDEFINITE:
+            raise ValueError(f"indefinite must be one of {INDEFINITE}, got {self.indefinite!r}")
+        if self.rattlers not in ("gauss-newton", "hessian"):
+            raise ValueError(f"rattlers must be 'gauss-newton' or 'hessian', got {self.rattlers!r}")
         if self.fire_burst is not None:
             v = self.fire_burst
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
@@ -175,6 +192,7 @@ class NewtonOutcome:
     fire_iterations: int = 0
     fallbacks: int = 0
     negative_curvature_steps: int = 0
+    gauss_newton_steps: int = 0
     stable: bool | None = None
     fallback: str | None = None
 
@@ -207,10 +225,13 @@ def _hessian(model, q, rl, s):
     return sp.csc_array((vals * s[rows] * s[cols], (rows, cols)), shape=(m, m))
 
 
-def _gauss_newton(model, q, rl, s):
+def _gauss_newton(model, q, rl, s, c=None):
     """``J^T J`` with ``J = dh/dq`` (scaled) from the contact records: ``dh/dr_i = -F_ij / h``, ``dh/dtheta = -tau / h``."""
     n, nd = q.shape
-    c = model.contacts(_raw(q, rl), np.ones(n))
+    if c is None:
+        c = model.contacts(_raw(q, rl), np.ones(n))
+    keep = c["overlap"] > 0.0
+    c = {k: v[keep] for k, v in c.items()}
     h = c["overlap"]
     m = q.size
     if h.size == 0:
@@ -228,6 +249,34 @@ def _gauss_newton(model, q, rl, s):
         vals = np.concatenate([-f[:, 0], -f[:, 1], -c["torque_i"] / h, f[:, 0], f[:, 1], -c["torque_j"] / h])
     J = sp.csr_array((vals * s[cols], (rows, cols)), shape=(h.size, m))
     return (J.T @ J).tocsc()
+
+
+def _rattler_coordinates(model, q, rl, nd, threshold=3):
+    """Coordinate mask of the rattlers (recursively fewer than ``threshold`` contacts) and the contacts."""
+    n = q.shape[0]
+    c = model.contacts(_raw(q, rl), np.ones(n))
+    i, j = c["i"], c["j"]
+    alive = np.ones(i.size, dtype=bool)
+    rattler = np.zeros(n, dtype=bool)
+    while True:
+        counts = np.bincount(i[alive], minlength=n) + np.bincount(j[alive], minlength=n)
+        new = (~rattler) & (counts < threshold)
+        if not new.any():
+            break
+        rattler |= new
+        alive &= ~(rattler[i] | rattler[j])
+    return np.repeat(rattler, nd), c
+
+
+def _split_matrix(H, G, mask):
+    """The exact Hessian on the non-rattlers, the Gauss-Newton matrix on the rattlers (block diagonal)."""
+    Hc, Gc = H.tocoo(), G.tocoo()
+    keep_h = ~(mask[Hc.row] | mask[Hc.col])
+    keep_g = mask[Gc.row] & mask[Gc.col]
+    rows = np.concatenate([Hc.row[keep_h], Gc.row[keep_g]])
+    cols = np.concatenate([Hc.col[keep_h], Gc.col[keep_g]])
+    vals = np.concatenate([Hc.data[keep_h], Gc.data[keep_g]])
+    return sp.csc_array((vals, (rows, cols)), shape=H.shape)
 
 
 def _factorize(A):
@@ -261,7 +310,7 @@ def _noise(e, m):
     return _U * (math.sqrt(2.0 * max(e, 0.0) * m) + e)
 
 
-def relax(model, q, rl, *, ftol, etol, max_steps, params, fire):
+def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
     """Relax ``q`` (scaled coordinates, (N, nd), modified in place) by regularized Newton.
 
     Parameters
@@ -300,6 +349,8 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire):
         out.fallback = "fire"
         out.fallbacks += 1
         stop, steps, evals, msg = fire(q, tol, etol, max(1, min(steps_max, budget())))
+        if trace is not None:
+            trace.append(("F", out.newton_iterations, tol, stop, steps))
         out.fire_iterations += int(steps)
         out.evaluations += int(evals)
         e, g = model.energy_gradient(q, rl)
@@ -356,25 +407,32 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire):
         gv = _project(g.copy())
         gf = gv.ravel()
         gnorm = float(np.linalg.norm(gf))
-        H = _hessian(model, q, rl, s) if params.matrix == "full" else _gauss_newton(model, q, rl, s)
+        if params.matrix == "full":
+            H, kind = _hessian(model, q, rl, s), "N"
+            if params.rattlers == "gauss-newton":
+                mask, contacts = _rattler_coordinates(model, q, rl, nd)
+                if mask.any():
+                    H = _split_matrix(H, _gauss_newton(model, q, rl, s, contacts), mask)
+                    kind = "R"
+        else:
+            H, kind = _gauss_newton(model, q, rl, s), "G"
         scale = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
         floor = params.mu_floor * scale
         noise = _noise(e, m)
-        tried_curvature = False
         accepted = False
         for _ in range(60):
             mu = max(theta * gnorm, floor)
             lu, nneg = _factorize((H + mu * eye).tocsc())
             out.factorizations += 1
-            if lu is None:
-                theta *= 16.0
+            if nneg and kind in "NR" and params.indefinite == "gauss-newton":
+                # H + mu I indefinite: the Gauss-Newton matrix J^T J (positive semi-definite; it pushes a
+                # rattler out of its contacts instead of rolling it around them)
+                H, kind = _gauss_newton(model, q, rl, s), "G"
+                scale = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
+                floor = params.mu_floor * scale
+                out.gauss_newton_steps += 1
                 continue
-            if nneg and not tried_curvature:
-                tried_curvature = True
-                if _curvature_step(model, q, rl, e, g, H, lu, m, params, out):
-                    accepted = True
-                    break
-            if nneg or nneg is None:
+            if lu is None or nneg or nneg is None:
                 theta *= 16.0
                 continue
             d = _project(-lu.solve(gf).reshape(n, nd))
@@ -392,6 +450,9 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire):
             else:
                 rho = None
                 ok = float(np.linalg.norm(_project(gn.copy()))) < (1.0 - 1e-4) * gnorm and en <= e + 100.0 * noise
+            if trace is not None:
+                trace.append((kind, out.newton_iterations, e / n, gm, theta, mu, nneg, pred, e - en, rho, ok,
+                              float(np.max(np.abs(d)))))
             if ok:
                 q[...] = qn
                 if rho is None or rho > 0.75:
@@ -419,7 +480,8 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire):
         elif out.stop == "max_steps":
             out.message = (f"Newton reached max_steps = {max_steps} (Newton iterations + FIRE steps) with max "
                            f"generalized force {gm:.3e} >= ftol {ftol:.3e}")
-    notes = [f"{out.newton_iterations} Newton iterations ({out.factorizations} factorizations)"]
+    notes = [f"{out.newton_iterations} Newton iterations ({out.factorizations} factorizations, "
+             f"{out.gauss_newton_steps} on the Gauss-Newton matrix)"]
     if out.negative_curvature_steps:
         notes.append(f"{out.negative_curvature_steps} negative-curvature step(s) (an unstable state was left)")
     if out.fallback:

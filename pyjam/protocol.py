@@ -42,6 +42,11 @@ _OPTION_NAMES = frozenset(f.name for f in dataclasses.fields(JamOptions))
 _PACKING_OPTION_NAMES = frozenset(("newton_tol", "newton_maxit", "skin"))
 #: Compression of the probe behind ``phi_J_extrapolated``.
 ONSET_PROBE_DPHI = 1e-6
+#: ``method="newton"``: steps are relaxed by FIRE (early exit) until the onset is near, i.e. until a
+#: jammed state has been seen or a FIRE relaxation needed this many evaluations; from then on by
+#: Newton (``benchmarks/bench_newton.py``: far below onset one FIRE relaxation costs ~80 evaluations,
+#: 2 ms at N = 480, less than one Newton iteration).
+NEWTON_SWITCH_EVALUATIONS = 2000
 
 
 def _split_options(options, vtol, kwargs):
@@ -166,14 +171,21 @@ def jam(shape, alpha, n, seed, vtol=None, *, options=None, sizes=None, packing=N
                         phi_min=0.5 * opts.phi0, phi_max=area / p.minimum_box_side ** 2,
                         accelerate=opts.accelerate)
     converged, message = False, ""
+    near_onset = opts.method != "newton"
     for step in range(opts.max_protocol_steps):
         phi = search.phi
-        p, res = _relax(p, opts.method, ftol, etol, mopts)
+        method = opts.method if near_onset else "fire"
+        p, res = _relax(p, method, ftol, etol, mopts)
         total_evals += res.evaluations
         vpn = res.energy_per_particle
         rec = {"step": step, "phi": phi, "v_per_n": vpn, "dphi": search.dphi, "iterations": res.iterations,
                "evaluations": res.evaluations, "max_force": res.max_generalized_force,
-               "stop": res.stop, "converged": res.converged, "wall_time": res.wall_time}
+               "stop": res.stop, "converged": res.converged, "wall_time": res.wall_time, "method": method}
+        if method == "newton":
+            rec["newton_iterations"] = res.newton_iterations
+            rec["fallback"] = res.fallback
+        near_onset = near_onset or search.bracket[1] is not None or res.evaluations >= NEWTON_SWITCH_EVALUATIONS \
+            or vpn > 2.0 * opts.vtol
         history.append(rec)
         if progress is not None:
             progress(step, phi, vpn, search.dphi)
@@ -183,7 +195,7 @@ def jam(shape, alpha, n, seed, vtol=None, *, options=None, sizes=None, packing=N
             break
         if search.in_band(vpn) and res.stop == "force" and opts.verify:
             ftol_v = opts.verify_ftol()
-            p, res_v = _relax(p, opts.method, ftol_v, opts.vtol, mopts)
+            p, res_v = _relax(p, method, ftol_v, opts.vtol, mopts)
             total_evals += res_v.evaluations
             rec["verify"] = {"ftol": ftol_v, "stop": res_v.stop, "v_per_n": res_v.energy_per_particle,
                              "evaluations": res_v.evaluations, "converged": res_v.converged}

@@ -275,6 +275,23 @@ class CompressionResult:
         Empty, or what went wrong.
     evaluations : int
         Energy + gradient evaluations since the previous rung.
+    quasistatic : bool or None
+        ``method="newton"`` (predictor-corrector): True if every step from the start of the
+        ladder to this rung followed one continuous branch (no instability, no unjamming);
+        None for the other methods (not tracked).
+    contact_events : tuple of dict
+        Contacts that opened or closed on the way from the previous rung, each
+        ``{"dphi_lo", "dphi_hi", "kind" ("opened" | "closed"), "i", "j", "k_i", "k_j"}``:
+        the change happened for an excess in ``(dphi_lo, dphi_hi]``.
+    branch_end : dict or None
+        Where the quasistatic branch ended, if it did before this rung (and after the
+        previous one): ``{"dphi_lo", "dphi_hi", "reason", "detail"}`` with reason
+        "unstable" (an eigenvalue of the Hessian crossed zero: the relaxation left a
+        saddle along a negative-curvature direction), "jump" (the relaxed state moved
+        far from the branch's prediction: a rearrangement), or "unjammed" (no contact
+        network at positive pressure).
+    substeps : int
+        Predictor-corrector steps since the previous rung.
     """
     dphi: float
     phi_J_reference: float
@@ -282,11 +299,23 @@ class CompressionResult:
     converged: bool
     message: str = ""
     evaluations: int = 0
+    quasistatic: Optional[bool] = None
+    contact_events: tuple = ()
+    branch_end: Optional[dict] = None
+    substeps: int = 0
+
+    def __post_init__(self):
+        object.__setattr__(self, "contact_events", tuple(dict(e) for e in self.contact_events))
+        if self.branch_end is not None:
+            object.__setattr__(self, "branch_end", dict(self.branch_end))
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        d["contact_events"] = [dict(e) for e in self.contact_events]
+        return d
 
     @classmethod
     def from_dict(cls, d) -> "CompressionResult":
-        return cls(**_strict_from_dict(cls, d, optional=("message", "evaluations")))
+        return cls(**_strict_from_dict(cls, d, optional=("message", "evaluations", "quasistatic", "contact_events",
+                                                         "branch_end", "substeps")))
 

@@ -483,7 +483,7 @@ def test_ladder_never_returns_an_unjammed_packing_silently():
 @pytest.mark.parametrize("kwargs, name", [
     ({"max_ratio": 1.0}, "max_ratio"), ({"max_ratio": 0.5}, "max_ratio"), ({"max_ratio": float("nan")}, "max_ratio"),
     ({"max_ratio": "2"}, "max_ratio"), ({"ftol": 0.0}, "ftol"), ({"ftol": "abc"}, "ftol"),
-    ({"method": "newton"}, "method"), ({"max_steps": 0}, "max_steps"), ({"max_steps": 2.5}, "max_steps"),
+    ({"method": "sgd"}, "method"), ({"max_steps": 0}, "max_steps"), ({"max_steps": 2.5}, "max_steps"),
     ({"phi_j": float("nan")}, "phi_j"), ({"phi_j": -0.1}, "phi_j"), ({"on_failure": "ignore"}, "on_failure"),
     ({"dphis": []}, "dphis"), ({"dphis": [1e-3, -1e-3]}, "dphis"), ({"dphis": [float("inf")]}, "dphis"),
     ({"dphis": ["a"]}, "dphis"), ({"dphis": [0.5]}, "dphi"),
