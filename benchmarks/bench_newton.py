@@ -1,0 +1,282 @@
+"""Benchmarks of the Newton relaxation and the predictor-corrector ladder (issue 8, items 3-4).
+
+Run from the repository root with the installed (editable) package::
+
+    python -P benchmarks/bench_newton.py [--repeats 3] [--jam-seeds 3]
+
+Tables go to stdout and ``benchmarks/results/newton.md``, every number to
+``newton.json``. Wall times are medians over repeats, speed ratios are taken in
+the same run; one BLAS thread. States are made here from seeds (jam, then
+compression), cached in ``--cache`` (default /tmp/pyjam-bench-newton).
+
+(a) ``minimize(method="newton")`` against FIRE from the same start: the jammed
+    N = 480 ellipse packing (alpha 1.5, vtol 1e-12) compressed affinely by dphi,
+    dphi = 1e-6 ... 1e-1; both to ftol = 1e-14 (FIRE's cap 100 N + 1e5 steps).
+(b) Which matrix: exact Hessian, Gauss-Newton, shifted Hessian where indefinite,
+    exact Hessian on the rattlers, on jammed and unjammed starts.
+(c) One quasistatic shear step (dgamma 1e-3) at dphi = 1e-2, N = 480 ellipses and dimers.
+(d) ``jam``: disks N = 480, vtol = 1e-16, FIRE-only against method="newton" (phi_J, z_J,
+    wall time per seed); ellipses alpha 1.5, N = 480, vtol = 1e-12.
+(e) Knobs against run time: Newton ftol, stall_window, the ladder's resolution.
+(f) scipy's CG and L-BFGS-B: the force floor each reaches near jamming.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+import warnings
+
+if __name__ == "__main__":
+    for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_v, "1")
+
+import numpy as np  # noqa: E402
+
+import pyjam  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+warnings.simplefilter("ignore", pyjam.ConvergenceWarning)
+
+
+def median_time(fn, repeats):
+    ts, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return out, float(np.median(ts))
+
+
+def cached(cache, name, make):
+    path = os.path.join(cache, name + ".h5")
+    if os.path.exists(path):
+        return pyjam.load(path)
+    ps = make()
+    os.makedirs(cache, exist_ok=True)
+    pyjam.save(path, ps, attrs={"made_by": "benchmarks/bench_newton.py"})
+    return pyjam.load(path)
+
+
+def jammed(cache, shape, alpha, n, seed, vtol=1e-12):
+    return cached(cache, f"{shape}_{alpha}_{n}_seed{seed}_vtol{vtol:g}",
+                  lambda: [pyjam.jam(shape, alpha, n, seed, vtol)])[0]
+
+
+def compressed(p, dphi):
+    q = p.copy()
+    q.rescale_to(p.jam_result.phi_J + dphi)
+    return q
+
+
+def part_a(p, dphis, repeats):
+    out = []
+    for dphi in dphis:
+        start = compressed(p, dphi)
+        (qn, rn), tn = median_time(lambda: pyjam.minimize(start, "newton", ftol=1e-14), repeats)
+        (qf, rf), tf = median_time(lambda: pyjam.minimize(start, "fire", ftol=1e-14), 1)
+        dx = qn.positions - qf.positions
+        dx -= dx.mean(axis=0)
+        out.append({"dphi": dphi, "t_newton": tn, "t_fire": tf, "ratio": tf / tn,
+                    "newton_force": qn.max_generalized_force(), "fire_force": qf.max_generalized_force(),
+                    "newton_converged": rn.converged, "fire_converged": rf.converged,
+                    "newton_iterations": rn.newton_iterations, "newton_total_iterations": rn.iterations,
+                    "fallback": rn.fallback, "fire_steps": rf.iterations, "max_dx_newton_fire": float(np.abs(dx).max())})
+        print(f"  (a) dphi {dphi:g}: newton {tn:.3f}s ({rn.newton_iterations} it, F {out[-1]['newton_force']:.1e}) "
+              f"fire {tf:.2f}s ({rf.iterations} steps, F {out[-1]['fire_force']:.1e}) ratio {tf / tn:.1f}", flush=True)
+    return out
+
+
+def part_b(p, repeats):
+    variants = {"full (default)": {}, "gauss-newton": {"matrix": "gauss-newton"},
+                "shift where indefinite": {"indefinite": "shift"}, "Hessian on rattlers": {"rattlers": "hessian"}}
+    out = []
+    for dphi in (2e-6, 2e-3, -3e-6, -1e-5):
+        start = compressed(p, dphi)
+        for name, kw in variants.items():
+            (q, r), t = median_time(lambda: pyjam.minimize(start, "newton", ftol=1e-14, etol=1e-16,
+                                                           newton_params=dict(kw, fire_burst=None) if kw else None),
+                                    repeats)
+            out.append({"dphi": dphi, "variant": name, "t": t, "converged": r.converged, "stop": r.stop,
+                        "newton_iterations": r.newton_iterations, "iterations": r.iterations,
+                        "fallback": r.fallback, "force": q.max_generalized_force(), "v_per_n": q.energy_per_particle()})
+            print(f"  (b) dphi {dphi:g} {name}: {t:.3f}s {r.stop} {r.newton_iterations} it fallback {r.fallback}",
+                  flush=True)
+    return out
+
+
+def part_c(states, repeats):
+    out = []
+    for label, q in states:
+        def step(method):
+            x = q.copy()
+            x.affine_shear(1e-3)
+            return pyjam.minimize(x, method, ftol=1e-13)
+        (xn, rn), tn = median_time(lambda: step("newton"), repeats)
+        (xf, rf), tf = median_time(lambda: step("fire"), max(1, repeats // 2))
+        out.append({"state": label, "t_newton": tn, "t_fire": tf, "ratio": tf / tn, "newton_iterations": rn.newton_iterations,
+                    "fallback": rn.fallback, "fire_steps": rf.iterations, "newton_force": xn.max_generalized_force(),
+                    "fire_force": xf.max_generalized_force(), "sigma_xy_rel_diff":
+                    abs(xn.stress()[0, 1] / xf.stress()[0, 1] - 1)})
+        print(f"  (c) {label}: newton {tn:.3f}s fire {tf:.3f}s ratio {tf / tn:.1f}", flush=True)
+    return out
+
+
+def part_d(seeds):
+    out = []
+    for shape, alpha, vtol, ss in (("disk", 1.0, 1e-16, seeds), ("ellipse", 1.5, 1e-12, seeds[:1])):
+        for seed in ss:
+            row = {"shape": shape, "alpha": alpha, "vtol": vtol, "seed": seed}
+            for method in ("fire", "newton"):
+                t0 = time.perf_counter()
+                p = pyjam.jam(shape, alpha, 480, seed, vtol, method=method)
+                row[method] = {"t": time.perf_counter() - t0, "phi_J": p.jam_result.phi_J, "z_J": p.jam_result.z_J,
+                               "converged": p.jam_result.converged, "evaluations": p.jam_result.evaluations}
+            row["ratio"] = row["fire"]["t"] / row["newton"]["t"]
+            out.append(row)
+            print(f"  (d) {shape} seed {seed}: fire {row['fire']['t']:.2f}s newton {row['newton']['t']:.2f}s "
+                  f"ratio {row['ratio']:.2f}; phi_J {row['fire']['phi_J']:.6f} / {row['newton']['phi_J']:.6f}",
+                  flush=True)
+    return out
+
+
+def part_e(p, repeats):
+    out = {"ftol": [], "stall_window": [], "resolution": []}
+    start = compressed(p, 1e-5)
+    ref, _ = pyjam.minimize(start, "newton", ftol=1e-14)
+    for ftol in (1e-8, 1e-10, 1e-12, 1e-14):
+        (q, r), t = median_time(lambda: pyjam.minimize(start, "newton", ftol=ftol), repeats)
+        dx = q.positions - ref.positions
+        dx -= dx.mean(axis=0)
+        out["ftol"].append({"ftol": ftol, "t": t, "max_dx_vs_1e-14": float(np.abs(dx).max()),
+                            "newton_iterations": r.newton_iterations})
+    start = compressed(p, -1e-5)
+    for w in (4, 10, 30):
+        (q, r), t = median_time(lambda: pyjam.minimize(start, "newton", ftol=1e-14, etol=1e-16,
+                                                       newton_params={"stall_window": w}), repeats)
+        out["stall_window"].append({"stall_window": w, "t": t, "stop": r.stop, "fallback": r.fallback,
+                                    "newton_iterations": r.newton_iterations, "fire_steps": r.iterations - r.newton_iterations})
+    disk = pyjam.jam("disk", 1.0, 60, 1)
+    for res in (0.2, 0.05, 0.01):
+        t0 = time.perf_counter()
+        rungs = list(pyjam.compression_ladder(disk, [2e-4, 4e-4, 6e-4], resolution=res))
+        t = time.perf_counter() - t0
+        end = next((q.compression_result.branch_end for _, q in rungs if q.compression_result.branch_end), None)
+        out["resolution"].append({"resolution": res, "t": t, "branch_end": end,
+                                  "substeps": sum(q.compression_result.substeps for _, q in rungs)})
+    print("  (e) done", flush=True)
+    return out
+
+
+def part_f(p):
+    out = []
+    start = compressed(p, 1e-3)
+    for method in ("cg", "lbfgs"):
+        for ftol in (1e-8, 1e-10, 1e-12, 1e-14):
+            t0 = time.perf_counter()
+            q, r = pyjam.minimize(start, method, ftol=ftol)
+            out.append({"method": method, "ftol": ftol, "converged": r.converged, "stop": r.stop,
+                        "force": q.max_generalized_force(), "t": time.perf_counter() - t0,
+                        "evaluations": r.evaluations})
+            print(f"  (f) {method} ftol {ftol:g}: {r.stop} force {out[-1]['force']:.2e}", flush=True)
+    return out
+
+
+def fmt_md(res):
+    L = ["# pyjam Newton relaxation benchmark", "",
+         f"{res['date']}, {res['platform']}, load average {res['load_start']:.2f} -> {res['load_end']:.2f}; "
+         f"command `{res['command']}`; medians of {res['repeats']} repeats (wall time), ratios from the same run.", "",
+         "## (a) minimize: Newton vs FIRE from the same start (N = 480 ellipses alpha 1.5, jam state compressed "
+         "affinely by dphi, ftol = 1e-14)", "",
+         "| dphi | Newton (s) | iterations | fallback | max gen. force | FIRE (s) | FIRE steps | FIRE force | "
+         "FIRE / Newton | max dx Newton-FIRE |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in res["a"]:
+        L.append(f"| {r['dphi']:g} | {r['t_newton']:.3f} | {r['newton_iterations']} | {r['fallback']} | "
+                 f"{r['newton_force']:.1e} | {r['t_fire']:.2f} | {r['fire_steps']} | {r['fire_force']:.1e} | "
+                 f"**{r['ratio']:.0f}** | {r['max_dx_newton_fire']:.1e} |")
+    L += ["", "## (b) which matrix (same states; ftol 1e-14, etol 1e-16)", "",
+          "| dphi | variant | time (s) | stop | Newton it. | all it. | fallback | force | V/N |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in res["b"]:
+        L.append(f"| {r['dphi']:g} | {r['variant']} | {r['t']:.3f} | {r['stop']} | {r['newton_iterations']} | "
+                 f"{r['iterations']} | {r['fallback']} | {r['force']:.1e} | {r['v_per_n']:.2e} |")
+    L += ["", "## (c) one quasistatic shear step (dgamma = 1e-3, ftol 1e-13) at dphi = 1e-2, N = 480", "",
+          "| state | Newton (s) | iterations | FIRE (s) | FIRE steps | FIRE / Newton | Sigma_xy rel. diff |",
+          "|---|---|---|---|---|---|---|"]
+    for r in res["c"]:
+        L.append(f"| {r['state']} | {r['t_newton']:.3f} | {r['newton_iterations']} | {r['t_fire']:.3f} | "
+                 f"{r['fire_steps']} | **{r['ratio']:.1f}** | {r['sigma_xy_rel_diff']:.1e} |")
+    L += ["", "## (d) jam, N = 480: FIRE-only vs method='newton' (same seeds, same protocol)", "",
+          "| shape | vtol | seed | FIRE (s) | Newton (s) | FIRE / Newton | phi_J FIRE | phi_J Newton | z_J FIRE | "
+          "z_J Newton |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in res["d"]:
+        L.append(f"| {r['shape']} | {r['vtol']:g} | {r['seed']} | {r['fire']['t']:.2f} | {r['newton']['t']:.2f} | "
+                 f"{r['ratio']:.2f} | {r['fire']['phi_J']:.6f} | {r['newton']['phi_J']:.6f} | {r['fire']['z_J']:.4f} | "
+                 f"{r['newton']['z_J']:.4f} |")
+    e = res["e"]
+    L += ["", "## (e) knobs against run time", "", "Newton ftol (start: dphi = 1e-5; error against ftol = 1e-14):", "",
+          "| ftol | time (s) | iterations | max dx |", "|---|---|---|---|"]
+    L += [f"| {r['ftol']:g} | {r['t']:.3f} | {r['newton_iterations']} | {r['max_dx_vs_1e-14']:.1e} |" for r in e["ftol"]]
+    L += ["", "stall_window (the FIRE-fallback threshold; start: dphi = -1e-5, a decompression to below onset):", "",
+          "| stall_window | time (s) | stop | Newton it. | FIRE steps |", "|---|---|---|---|---|"]
+    L += [f"| {r['stall_window']} | {r['t']:.3f} | {r['stop']} | {r['newton_iterations']} | {r['fire_steps']} |"
+          for r in e["stall_window"]]
+    L += ["", "ladder resolution (60 disks, seed 1, rungs 2e-4, 4e-4, 6e-4; the 5 % FIRE path unjams at 5.63e-4):", "",
+          "| resolution | time (s) | substeps | branch end |", "|---|---|---|---|"]
+    for r in e["resolution"]:
+        b = r["branch_end"]
+        be = "none" if b is None else f"{b['reason']} in ({b['dphi_lo']:.4g}, {b['dphi_hi']:.4g}]"
+        L.append(f"| {r['resolution']:g} | {r['t']:.2f} | {r['substeps']} | {be} |")
+    L += ["", "## (f) scipy CG / L-BFGS-B near jamming (N = 480 ellipses, dphi = 1e-3 affine start)", "",
+          "| method | ftol | stop | reached force | time (s) | evaluations |", "|---|---|---|---|---|---|"]
+    L += [f"| {r['method']} | {r['ftol']:g} | {r['stop']} | {r['force']:.1e} | {r['t']:.2f} | {r['evaluations']} |"
+          for r in res["f"]]
+    L.append("")
+    return "\n".join(L)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--jam-seeds", type=int, default=3)
+    ap.add_argument("--cache", default="/tmp/pyjam-bench-newton")
+    ap.add_argument("--out", default=os.path.join(HERE, "results"))
+    ap.add_argument("--parts", default="abcdef")
+    args = ap.parse_args()
+    res = {"date": time.strftime("%Y-%m-%d %H:%M"), "platform": platform.platform(), "repeats": args.repeats,
+           "load_start": os.getloadavg()[0], "command": "python -P benchmarks/bench_newton.py " + " ".join(sys.argv[1:])}
+    ell = jammed(args.cache, "ellipse", 1.5, 480, 1)
+    for k in "abcdef":
+        res.setdefault(k, [] if k != "e" else {"ftol": [], "stall_window": [], "resolution": []})
+    if "a" in args.parts:
+        res["a"] = part_a(ell, [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1], args.repeats)
+    if "b" in args.parts:
+        res["b"] = part_b(ell, args.repeats)
+    if "c" in args.parts:
+        dim = jammed(args.cache, "dimer", 1.5, 480, 1)
+        states = []
+        for label, p in (("ellipses 1.5", ell), ("dimers 1.5", dim)):
+            q = cached(args.cache, f"{label.split()[0]}_480_dphi1e-2",
+                       lambda p=p: [pyjam.compress(p, 1e-2)])[0]
+            states.append((label, q))
+        res["c"] = part_c(states, args.repeats)
+    if "d" in args.parts:
+        res["d"] = part_d(list(range(1, args.jam_seeds + 1)))
+    if "e" in args.parts:
+        res["e"] = part_e(ell, args.repeats)
+    if "f" in args.parts:
+        res["f"] = part_f(ell)
+    res["load_end"] = os.getloadavg()[0]
+    os.makedirs(args.out, exist_ok=True)
+    md = fmt_md(res)
+    with open(os.path.join(args.out, "newton.md"), "w") as f:
+        f.write(md)
+    with open(os.path.join(args.out, "newton.json"), "w") as f:
+        json.dump(res, f, indent=1, default=float)
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
