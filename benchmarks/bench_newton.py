@@ -162,7 +162,7 @@ def part_e(p, repeats):
     disk = pyjam.jam("disk", 1.0, 60, 1)
     for res in (0.2, 0.05, 0.01):
         t0 = time.perf_counter()
-        rungs = list(pyjam.compression_ladder(disk, [2e-4, 4e-4, 6e-4], resolution=res))
+        rungs = list(pyjam.compression_ladder(disk, [2e-4, 4e-4, 6e-4], method="newton", resolution=res))
         t = time.perf_counter() - t0
         end = next((q.compression_result.branch_end for _, q in rungs if q.compression_result.branch_end), None)
         out["resolution"].append({"resolution": res, "t": t, "branch_end": end,

@@ -49,7 +49,7 @@ def _phi_j(packing, phi_j):
     return float(packing.packing_fraction())
 
 
-def compression_ladder(packing, dphis=None, *, phi_j=None, method="newton", ftol=1e-13, max_ratio=2.0,
+def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1e-13, max_ratio=2.0,
                        max_steps=None, on_failure="warn", resolution=0.05):
     """Yield ``(dphi, Packing)`` at ``phi_J + dphi`` for increasing ``dphi``.
 
@@ -59,7 +59,7 @@ def compression_ladder(packing, dphis=None, *, phi_j=None, method="newton", ftol
     Schreck, Xu and O'Hern's Section 3 prescribes. Earlier steps are never
     redone.
 
-    With ``method="newton"`` (the default) the ladder follows the quasistatic
+    With ``method="newton"`` (opt-in; the default stays "fire", see the issue note) the ladder follows the quasistatic
     branch: every step is a **predictor** (the affine compression plus the
     Hessian's linear non-affine response, ``H dq = -Xi_c d ln s``, solved by
     sparse LDL^T) and a **corrector** (``pyjam.minimize(method="newton")``).

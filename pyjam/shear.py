@@ -68,7 +68,7 @@ def _record(p, gamma, keys0, stress, converged, evals):
                        float(p.contact_number()[0]), float(f_r), p.nematic_order(), bool(converged), int(evals))
 
 
-def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="newton", ftol=1e-13, stress="virial",
+def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", ftol=1e-13, stress="virial",
                       max_steps=None, progress=None, keep_packings=False, on_failure="warn"):
     """Shear a packing quasistatically and yield one :class:`ShearRecord` per step.
 
@@ -82,7 +82,7 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="newton", f
     gamma_max : float
         Total strain magnitude, positive (the paper: 1).
     method, ftol, max_steps
-        Relaxation after each step (:func:`pyjam.minimize`; default "newton": the
+        Relaxation after each step (:func:`pyjam.minimize`; "newton" is the
         exact-Hessian Newton iteration, with FIRE bursts where it stalls).
     stress : {"virial", "love"}
         Stress definition recorded.

@@ -242,7 +242,7 @@ def test_ladder_rung_equals_a_fine_quasistatic_path(shape, alpha, method):
     takes ~45 s there.)"""
     p = jammed_packing(shape, alpha, 48, 2)
     dphi = 1e-3
-    rungs = dict(pyjam.compression_ladder(p, [1e-5, dphi]))
+    rungs = dict(pyjam.compression_ladder(p, [1e-5, dphi], method="newton"))
     q = rungs[dphi]
     rec = q.compression_result
     assert rec.converged and rec.jammed and rec.quasistatic and rec.branch_end is None
@@ -259,7 +259,7 @@ def test_ladder_locates_the_end_of_the_branch():
     p = pyjam.jam("disk", 1.0, 60, 1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", pyjam.ConvergenceWarning)
-        out = list(pyjam.compression_ladder(p, [2e-4, 4e-4, 6e-4]))
+        out = list(pyjam.compression_ladder(p, [2e-4, 4e-4, 6e-4], method="newton"))
     recs = [q.compression_result for _, q in out]
     assert recs[0].quasistatic and recs[1].quasistatic
     end = recs[2].branch_end
@@ -279,4 +279,4 @@ def test_ladder_refuses_a_bad_resolution():
     p = jammed_packing("disk", 1.0, 48, 1)
     for bad in (0.0, 1.0, -0.1, float("nan")):
         with pytest.raises(ValueError, match="resolution"):
-            pyjam.compression_ladder(p, [1e-3], resolution=bad)
+            pyjam.compression_ladder(p, [1e-3], method="newton", resolution=bad)

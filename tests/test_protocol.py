@@ -220,7 +220,7 @@ def test_accelerate_same_onset(seed):
     (("disk", 1.0, 24, 1), {"vtol": 0.0}, "vtol"),
     (("disk", 1.0, 24, 1), {"vtol": -1e-12}, "vtol"),
     (("disk", 1.0, 24, 1), {"vtol": float("nan")}, "vtol"),
-    (("disk", 1.0, 24, 1), {"method": "newton"}, "method"),
+    (("disk", 1.0, 24, 1), {"method": "sgd"}, "method"),
     (("disk", 1.0, 24, 1), {"dphi": 0.0}, "dphi"),
     (("disk", 1.0, 24, 1), {"phi0": 1.2}, "phi0"),
 ])

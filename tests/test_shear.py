@@ -120,7 +120,7 @@ def test_love_and_virial_stress_agree_on_sheared_states(compressed_ellipses, she
 @pytest.mark.parametrize("kwargs, name", [
     ({"dgamma": 0.0}, "dgamma"), ({"dgamma": "a"}, "dgamma"), ({"dgamma": float("nan")}, "dgamma"),
     ({"gamma_max": -1.0}, "gamma_max"), ({"gamma_max": "a"}, "gamma_max"), ({"gamma_max": float("inf")}, "gamma_max"),
-    ({"stress": "x"}, "stress"), ({"ftol": "abc"}, "ftol"), ({"ftol": 0.0}, "ftol"), ({"method": "newton"}, "method"),
+    ({"stress": "x"}, "stress"), ({"ftol": "abc"}, "ftol"), ({"ftol": 0.0}, "ftol"), ({"method": "sgd"}, "method"),
     ({"max_steps": 0}, "max_steps"), ({"progress": 1}, "progress"), ({"keep_packings": "yes"}, "keep_packings"),
     ({"on_failure": "ignore"}, "on_failure"),
 ])
