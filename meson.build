@@ -17,6 +17,7 @@ fortranobject_c = incdir_f2py / 'fortranobject.c'
 # Internal modules (pure numerics) and the facade; f2py parses only the facade.
 fcore_src = files(
   'fsrc/pyjam_kinds.f90',
+  'fsrc/pyjam_periodic.f90',
   'fsrc/pyjam_contact.f90',
   'fsrc/pyjam_neighbours.f90',
   'fsrc/pyjam_interactions.f90',

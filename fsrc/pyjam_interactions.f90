@@ -18,6 +18,7 @@ module pyjam_interactions
     use pyjam_kinds, only: dp
     use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
     use pyjam_neighbours, only: update_pairs
+    use pyjam_periodic, only: wrap_point
     implicit none
     private
     public :: shape_disk, shape_dimer, shape_ellipse
@@ -28,6 +29,9 @@ module pyjam_interactions
     !> reals per contact record: fx, fy (force on i), rx, ry (r_ij), overlap,
     !! torque on i, torque on j, pix, piy, pjx, pjy (contact point from i, j)
     integer, parameter :: n_contact_reals = 11
+    !> centres farther than this many box lengths from the origin are mapped
+    !! into the primary box before an evaluation (see positions_near)
+    real(dp), parameter :: far_box_lengths = 2.0_dp**20
 
 contains
 
@@ -109,10 +113,11 @@ contains
     !> Total energy and gradient over a pair list.
     !! stats(1) += Newton updates, stats(2) += PW solves, stats(3) += solves
     !! that hit maxit (ellipses only).
-    pure subroutine system_energy(shape, nd, n, q, rot_len, a, b, box, g, &
+    pure subroutine system_energy(shape, nd, n, ldx, xs, rot_len, a, b, box, g, &
             tol, maxit, npairs, pairs, work, energy, grad, stats)
-        integer, intent(in) :: shape, nd, n
-        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, tol
+        integer, intent(in) :: shape, nd, n, ldx
+        real(dp), intent(in) :: xs(ldx, *)   !! site positions in rows 1, 2
+        real(dp), intent(in) :: rot_len(n), a(n), b(n), box, g, tol
         integer, intent(in) :: maxit, npairs, pairs(2, npairs)
         real(dp), intent(in) :: work(2, 3 * n)
         real(dp), intent(out) :: energy, grad(nd, n)
@@ -131,9 +136,9 @@ contains
             do p = 1, npairs
                 i = pairs(1, p)
                 j = pairs(2, p)
-                dx = q(1, i) - q(1, j)
-                dy = q(2, i) - q(2, j)
-                call min_image(dx, dy, box, inv_box, shift)
+                dx = xs(1, i) - xs(1, j)
+                dy = xs(2, i) - xs(2, j)
+                call min_image_near(dx, dy, box, inv_box, shift)
                 call disk_pair(dx, dy, 0.5_dp * (b(i) + b(j)), hit, v, gx, gy, h)
                 if (.not. hit) cycle
                 energy = energy + v
@@ -144,9 +149,9 @@ contains
             do p = 1, npairs
                 si = pairs(1, p)
                 sj = pairs(2, p)
-                dx = work(1, n + si) - work(1, n + sj)
-                dy = work(2, n + si) - work(2, n + sj)
-                call min_image(dx, dy, box, inv_box, shift)
+                dx = xs(1, si) - xs(1, sj)
+                dy = xs(2, si) - xs(2, sj)
+                call min_image_near(dx, dy, box, inv_box, shift)
                 i = (si + 1) / 2
                 j = (sj + 1) / 2
                 call disk_pair(dx, dy, 0.5_dp * (b(i) + b(j)), hit, v, gx, gy, h)
@@ -163,9 +168,9 @@ contains
             do p = 1, npairs
                 i = pairs(1, p)
                 j = pairs(2, p)
-                dx = q(1, i) - q(1, j)
-                dy = q(2, i) - q(2, j)
-                call min_image(dx, dy, box, inv_box, shift)
+                dx = xs(1, i) - xs(1, j)
+                dy = xs(2, i) - xs(2, j)
+                call min_image_near(dx, dy, box, inv_box, shift)
                 call ellipse_pair(dx, dy, work(1, i), work(2, i), a(i), b(i), &
                     work(1, j), work(2, j), a(j), b(j), tol, maxit, &
                     hit, v, gr, gti, gtj, h, lam, wx, wy, iters)
@@ -206,43 +211,73 @@ contains
         n_sites = merge(2 * n, n, shape == shape_dimer)
     end function n_sites
 
-    !> Fill the scratch array (cos, sin, and dimer sites) for coordinates q.
-    pure subroutine prepare_work(shape, nd, n, q, rot_len, a, b, work)
-        integer, intent(in) :: shape, nd, n
-        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n)
-        real(dp), intent(inout) :: work(2, 3 * n)
-        real(dp) :: d
+    !> True if every centre lies within `far_box_lengths` box lengths of the
+    !! origin. Beyond that the evaluation maps positions into the primary box
+    !! first (see prepare_work), so that no separation can overflow and the
+    !! cell list and the minimum image agree exactly for any finite input.
+    pure logical function positions_near(nd, n, q, box)
+        integer, intent(in) :: nd, n
+        real(dp), intent(in) :: q(nd, n), box
+        real(dp) :: lim
         integer :: i
-        if (shape == shape_disk) return
+        logical :: ok
+        lim = far_box_lengths * box
+        ok = .true.
         do i = 1, n
-            work(1, i) = cos(q(3, i) / rot_len(i))
-            work(2, i) = sin(q(3, i) / rot_len(i))
+            ok = ok .and. abs(q(1, i)) <= lim .and. abs(q(2, i)) <= lim
         end do
+        positions_near = ok
+    end function positions_near
+
+    !> Fill the scratch array for coordinates q: cos and sin of theta
+    !! (columns 1..n, not for disks); the site positions the pair loops read
+    !! (columns n+1..3n for the 2n monomers of dimers, from the wrapped
+    !! centres if `far`; columns n+1..2n for the wrapped centres of far disks
+    !! and ellipses, which otherwise read q directly).
+    pure subroutine prepare_work(shape, nd, n, q, rot_len, a, b, box, g, far, work)
+        integer, intent(in) :: shape, nd, n
+        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g
+        logical, intent(in) :: far
+        real(dp), intent(inout) :: work(2, 3 * n)
+        real(dp) :: d, x, y
+        integer :: i
+        if (shape /= shape_disk) then
+            do i = 1, n
+                work(1, i) = cos(q(3, i) / rot_len(i))
+                work(2, i) = sin(q(3, i) / rot_len(i))
+            end do
+        end if
         if (shape == shape_dimer) then
             do i = 1, n
                 d = 0.5_dp * (a(i) - b(i))
-                work(1, n + 2 * i - 1) = q(1, i) + d * work(1, i)
-                work(2, n + 2 * i - 1) = q(2, i) + d * work(2, i)
-                work(1, n + 2 * i) = q(1, i) - d * work(1, i)
-                work(2, n + 2 * i) = q(2, i) - d * work(2, i)
+                x = q(1, i)
+                y = q(2, i)
+                if (far) call wrap_point(q(1, i), q(2, i), box, g, x, y)
+                work(1, n + 2 * i - 1) = x + d * work(1, i)
+                work(2, n + 2 * i - 1) = y + d * work(2, i)
+                work(1, n + 2 * i) = x - d * work(1, i)
+                work(2, n + 2 * i) = y - d * work(2, i)
+            end do
+        else if (far) then
+            do i = 1, n
+                call wrap_point(q(1, i), q(2, i), box, g, work(1, n + i), work(2, n + i))
             end do
         end if
     end subroutine prepare_work
 
-    !> Keep the pair list current for q (sites for dimers).
-    subroutine refresh_pairs(shape, nd, n, q, a, b, box, g, skin, ref, g_ref, maxp, &
-            pairs, state, work, info)
-        integer, intent(in) :: shape, nd, n, maxp
-        real(dp), intent(in) :: q(nd, n), a(n), b(n), box, g, skin
+    !> Keep the pair list current for the sites xs(1:2, 1:ns).
+    subroutine refresh_pairs(shape, n, ldx, xs, a, b, box, g, skin, ref, g_ref, maxp, &
+            pairs, state, info)
+        integer, intent(in) :: shape, n, ldx, maxp
+        real(dp), intent(in) :: xs(ldx, *), a(n), b(n), box, g, skin
         real(dp), intent(inout) :: ref(2, n_sites(shape, n)), g_ref(1)
         integer, intent(inout) :: pairs(2, maxp), state(3)
-        real(dp), intent(in) :: work(2, 3 * n)
         integer, intent(out) :: info
         if (shape == shape_dimer) then
-            call update_pairs(2 * n, 2, work(:, n + 1:3 * n), b, 2, box, g, skin, ref, &
+            call update_pairs(2 * n, ldx, xs, b, 2, box, g, skin, ref, &
                 g_ref, maxp, pairs, state, info)
         else
-            call update_pairs(n, nd, q, a, 1, box, g, skin, ref, g_ref, maxp, pairs, &
+            call update_pairs(n, ldx, xs, a, 1, box, g, skin, ref, g_ref, maxp, pairs, &
                 state, info)
         end if
     end subroutine refresh_pairs
@@ -257,16 +292,28 @@ contains
         integer, intent(inout) :: pairs(2, maxp), state(3), stats(3)
         real(dp), intent(out) :: energy, grad(nd, n)
         integer, intent(out) :: info
-        call prepare_work(shape, nd, n, q, rot_len, a, b, work)
-        call refresh_pairs(shape, nd, n, q, a, b, box, g, skin, ref, g_ref, maxp, &
-            pairs, state, work, info)
+        logical :: far
+        far = .not. positions_near(nd, n, q, box)
+        call prepare_work(shape, nd, n, q, rot_len, a, b, box, g, far, work)
+        if (shape == shape_dimer .or. far) then
+            call refresh_pairs(shape, n, 2, work(1, n + 1), a, b, box, g, skin, ref, &
+                g_ref, maxp, pairs, state, info)
+        else
+            call refresh_pairs(shape, n, nd, q, a, b, box, g, skin, ref, g_ref, maxp, &
+                pairs, state, info)
+        end if
         if (info /= 0) then
             energy = 0.0_dp
             grad = 0.0_dp
             return
         end if
-        call system_energy(shape, nd, n, q, rot_len, a, b, box, g, tol, maxit, &
-            state(1), pairs, work, energy, grad, stats)
+        if (shape == shape_dimer .or. far) then
+            call system_energy(shape, nd, n, 2, work(1, n + 1), rot_len, a, b, box, g, &
+                tol, maxit, state(1), pairs, work, energy, grad, stats)
+        else
+            call system_energy(shape, nd, n, nd, q, rot_len, a, b, box, g, tol, maxit, &
+                state(1), pairs, work, energy, grad, stats)
+        end if
     end subroutine evaluate
 
     !> Scratch, pair list and contact records in one go.
@@ -282,13 +329,23 @@ contains
         integer, intent(inout) :: cint(4, maxc)
         real(dp), intent(inout) :: creal(n_contact_reals, maxc)
         integer, intent(out) :: info
+        logical :: far
         nc = 0
-        call prepare_work(shape, nd, n, q, rot_len, a, b, work)
-        call refresh_pairs(shape, nd, n, q, a, b, box, g, skin, ref, g_ref, maxp, &
-            pairs, state, work, info)
-        if (info /= 0) return
-        call system_contacts(shape, nd, n, q, rot_len, a, b, box, g, tol, maxit, &
-            state(1), pairs, work, want_points, maxc, nc, cint, creal)
+        far = .not. positions_near(nd, n, q, box)
+        call prepare_work(shape, nd, n, q, rot_len, a, b, box, g, far, work)
+        if (shape == shape_dimer .or. far) then
+            call refresh_pairs(shape, n, 2, work(1, n + 1), a, b, box, g, skin, ref, &
+                g_ref, maxp, pairs, state, info)
+            if (info /= 0) return
+            call system_contacts(shape, nd, n, 2, work(1, n + 1), rot_len, a, b, box, &
+                g, tol, maxit, state(1), pairs, work, want_points, maxc, nc, cint, creal)
+        else
+            call refresh_pairs(shape, n, nd, q, a, b, box, g, skin, ref, g_ref, maxp, &
+                pairs, state, info)
+            if (info /= 0) return
+            call system_contacts(shape, nd, n, nd, q, rot_len, a, b, box, g, tol, &
+                maxit, state(1), pairs, work, want_points, maxc, nc, cint, creal)
+        end if
     end subroutine evaluate_contacts
 
     !> Contact records over a pair list (see n_contact_reals for the layout).
@@ -296,10 +353,11 @@ contains
     !! dimers and -1 otherwise. Contact points are computed only if
     !! want_points; otherwise those slots are zero. Returns nc, the number of
     !! contacts found; only the first maxc are stored.
-    subroutine system_contacts(shape, nd, n, q, rot_len, a, b, box, g, &
+    subroutine system_contacts(shape, nd, n, ldx, xs, rot_len, a, b, box, g, &
             tol, maxit, npairs, pairs, work, want_points, maxc, nc, cint, creal)
-        integer, intent(in) :: shape, nd, n
-        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, tol
+        integer, intent(in) :: shape, nd, n, ldx
+        real(dp), intent(in) :: xs(ldx, *)   !! site positions in rows 1, 2
+        real(dp), intent(in) :: rot_len(n), a(n), b(n), box, g, tol
         integer, intent(in) :: maxit, npairs, pairs(2, npairs)
         real(dp), intent(in) :: work(2, 3 * n)
         logical, intent(in) :: want_points
@@ -319,14 +377,9 @@ contains
         do p = 1, npairs
             i = pairs(1, p)
             j = pairs(2, p)
-            if (shape == shape_dimer) then
-                dx = work(1, n + i) - work(1, n + j)
-                dy = work(2, n + i) - work(2, n + j)
-            else
-                dx = q(1, i) - q(1, j)
-                dy = q(2, i) - q(2, j)
-            end if
-            call min_image(dx, dy, box, inv_box, shift)
+            dx = xs(1, i) - xs(1, j)
+            dy = xs(2, i) - xs(2, j)
+            call min_image_near(dx, dy, box, inv_box, shift)
             select case (shape)
             case (shape_disk)
                 sig = 0.5_dp * (b(i) + b(j))

@@ -24,11 +24,34 @@
 !! falls back to all pairs, which is cheap for the small boxes concerned.
 module pyjam_neighbours
     use pyjam_kinds, only: dp
+    use pyjam_periodic, only: far_image, real_floor
     implicit none
     private
     public :: min_image, pairs_valid, build_pairs, update_pairs
 
+    !> separations below this many box lengths take min_image's fast path
+    real(dp), parameter :: near_image = 2.0_dp**29
+
 contains
+
+    !> Minimum-image separation under Lees-Edwards boundary conditions.
+    !!
+    !! Correct for every finite (dx, dy): separations within 2^29 box lengths
+    !! take the fast path (min_image_near); farther ones are reduced with
+    !! exact remainders (pyjam_periodic::far_image, out of line). On return
+    !! |dx|, |dy| <= L/2.
+    pure subroutine min_image(dx, dy, box, inv_box, shift)
+        real(dp), intent(inout) :: dx, dy   !! separation, replaced by its minimum image
+        real(dp), intent(in) :: box         !! box side L
+        real(dp), intent(in) :: inv_box     !! 1 / L (a multiply is cheaper than a divide)
+        real(dp), intent(in) :: shift       !! g L, g the wrapped strain, |g| <= 1/2
+        ! NaN fails the test and takes the far path too (no int() of NaN)
+        if (abs(dx) * inv_box < near_image .and. abs(dy) * inv_box < near_image) then
+            call min_image_near(dx, dy, box, inv_box, shift)
+        else
+            call far_image(dx, dy, box, shift)
+        end if
+    end subroutine min_image
 
     include 'pyjam_min_image.inc'
 
@@ -122,10 +145,13 @@ contains
             do i = n, 1, -1
                 sy = pos(2, i) / box
                 sx = (pos(1, i) - g * pos(2, i)) / box
-                sy = sy - floor(sy)
-                sx = sx - floor(sx)
-                ix = min(int(sx * ncx), ncx - 1)
-                iy = min(int(sy * ncy), ncy - 1)
+                ! fractional parts with a REAL floor: floor() returns a default
+                ! integer, which overflows for |s| > 2^31 (a crash, issue 7)
+                sy = sy - real_floor(sy)
+                sx = sx - real_floor(sx)
+                ! clamped, so that no input (not even NaN) indexes outside head
+                ix = max(0, min(int(sx * ncx), ncx - 1))
+                iy = max(0, min(int(sy * ncy), ncy - 1))
                 c = 1 + ix + ncx * iy
                 cell(i) = c
                 next(i) = head(c)

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import pyjam
+from pyjam.energy import EnergyModel
 
 from geometry_oracle import contact_distance_minkowski
 
@@ -697,3 +698,114 @@ def test_coincident_centres(shape, alpha):
         # by symmetry the (sub)gradient chosen at r = 0 is zero
         np.testing.assert_array_equal(g[:, :2], 0.0)
     np.testing.assert_allclose(g[0, :2], -g[1, :2], rtol=0, atol=1e-15)
+
+
+# --------------------------------------------------------------------------
+# finite but far coordinates (issue 7, defect 1): the core must neither crash
+# nor return garbage. Far from the primary box (beyond about 2^20 box lengths)
+# the core maps positions into it exactly (fmod) and evaluates there; the
+# reference below applies the same Lees-Edwards wrap in NumPy.
+# --------------------------------------------------------------------------
+
+def le_wrap_numpy(pos, box, strain):
+    """Positions mapped into [0, L)^2 by the Lees-Edwards lattice, exact remainders."""
+    g = strain - np.floor(strain + 0.5)
+    x, y = pos[:, 0], pos[:, 1]
+    yw = np.mod(y, box)
+    xs = np.mod(x, box) - np.mod((y - yw) * g, box)
+    return np.column_stack([np.mod(xs, box), yw])
+
+
+def model_of(p):
+    return EnergyModel(p.shape, p.major_axes, p.sizes, p.box, p.strain)
+
+
+def far_case(shape, alpha, offset, axis, strain, seed=3):
+    """A dense packing and the same one moved far away along ``axis`` (0, 1 or both)."""
+    p = dense(shape, alpha, strain, seed=seed)
+    q = p.coordinates().copy()
+    rng = np.random.default_rng(seed)
+    if offset >= 1e100:
+        # no float near 1e300 is within a box length of another: spread the
+        # particles over [offset, 1.05 offset), whose remainders are pseudo-random
+        for ax in axis:
+            q[:, ax] = offset * (1.0 + rng.uniform(0.0, 0.05, p.n))
+    else:
+        for ax in axis:
+            q[:, ax] += offset
+    return p, q
+
+
+def test_far_coordinate_does_not_kill_the_interpreter():
+    """The issue's reproduction (N = 30 disks, one x moved by 1.31e10 box units) in a subprocess."""
+    import subprocess
+    import sys
+    code = (
+        "import numpy as np, pyjam\n"
+        "from pyjam.energy import EnergyModel\n"
+        "p = pyjam.random_packing('disk', 1.0, 30, 0.9, 7)\n"
+        "m = EnergyModel('disk', p.major_axes, p.sizes, p.box)\n"
+        "for dx in (1.28e10, 1.31e10, 1e12, 1e300, -1e300):\n"
+        "    q = p.coordinates().copy(); q[0, 0] += dx\n"
+        "    e, g = m.energy_gradient(q, np.ones(30))\n"
+        "    c = m.contacts(q, np.ones(30), points=True)\n"
+        "    assert np.isfinite(e) and np.all(np.isfinite(g)), dx\n"
+        "print('ok')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stderr[-2000:])
+
+
+FAR_CASES = [(1.31e10, (0,), 0.37), (-1e12, (0,), 0.37), (1e12, (1,), 0.0), (1e12, (0, 1), 1.0),
+             (3e15, (0, 1), 0.0), (1e300, (0,), 0.37), (-1e300, (0, 1), 0.0), (1.7e308, (0, 1), 0.0)]
+
+
+@pytest.mark.parametrize("offset, axis, strain", FAR_CASES)
+@pytest.mark.parametrize("case", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5)], ids=case_id)
+def test_far_coordinates_equal_wrapped_ones(case, offset, axis, strain):
+    shape, alpha = case
+    p, q = far_case(shape, alpha, offset, axis, strain)
+    m = model_of(p)
+    rl = np.ones(p.n)
+    e, g = m.energy_gradient(q, rl)
+    c = m.contacts(q, rl, points=True)
+    qw = q.copy()
+    qw[:, :2] = le_wrap_numpy(q[:, :2], p.box, strain)
+    assert np.all((qw[:, :2] >= 0) & (qw[:, :2] <= p.box))
+    ew, gw = model_of(p).energy_gradient(qw, rl)
+    cw = model_of(p).contacts(qw, rl, points=True)
+    assert ew > 0.1  # a dense configuration: the comparison can fail
+    np.testing.assert_allclose(e, ew, rtol=1e-13)
+    np.testing.assert_allclose(g, gw, rtol=0, atol=1e-13 * np.max(np.abs(gw)))
+    assert len(c["i"]) == len(cw["i"])
+    for k in ("i", "j", "k_i", "k_j"):
+        np.testing.assert_array_equal(c[k], cw[k])
+    for k in ("force", "rij", "overlap", "torque_i", "torque_j", "p_i", "p_j"):
+        np.testing.assert_allclose(c[k], cw[k], rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(cw[k]))))
+
+
+def test_far_packing_matches_all_pairs_reference():
+    """N = 1920 disks spread over [1e12, 2e12)^2: the cell list misses no pair."""
+    p = pyjam.random_packing("disk", 1.0, 1920, 0.88, seed=11)
+    rng = np.random.default_rng(5)
+    q = 1e12 * (1.0 + rng.uniform(0.0, 1.0, size=(p.n, 2)))
+    e, _ = model_of(p).energy_gradient(q, np.ones(p.n))
+    ref = disk_energy_numpy(le_wrap_numpy(q, p.box, 0.0), p.sizes, p.box, 0.0)
+    assert ref > 1.0
+    np.testing.assert_allclose(e, ref, rtol=1e-12)
+
+
+def test_moving_far_and_back_keeps_the_list_exact():
+    """Far, near, far: the pair list is rebuilt as needed and every energy is exact."""
+    p = dense("ellipse", 1.5, 0.37)
+    m = model_of(p)
+    rl = np.ones(p.n)
+    q0 = p.coordinates().copy()
+    e0 = m.energy_gradient(q0, rl)[0]
+    for off in (1e12, 0.0, 1e300, 0.0, -1e10):
+        q = q0.copy()
+        q[:, 0] += off
+        qw = q.copy()
+        qw[:, :2] = le_wrap_numpy(q[:, :2], p.box, 0.37)
+        np.testing.assert_allclose(m.energy_gradient(q, rl)[0], model_of(p).energy_gradient(qw, rl)[0],
+                                   rtol=1e-13)
+    np.testing.assert_allclose(m.energy_gradient(q0, rl)[0], e0, rtol=1e-15)
