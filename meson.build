@@ -17,10 +17,12 @@ fortranobject_c = incdir_f2py / 'fortranobject.c'
 # Internal modules (pure numerics) and the facade; f2py parses only the facade.
 fcore_src = files(
   'fsrc/pyjam_kinds.f90',
+  'fsrc/pyjam_status.f90',
   'fsrc/pyjam_periodic.f90',
   'fsrc/pyjam_contact.f90',
   'fsrc/pyjam_neighbours.f90',
   'fsrc/pyjam_interactions.f90',
+  'fsrc/pyjam_checks.f90',
   'fsrc/pyjam_fire.f90',
   'fsrc/pyjam_api.f90',
 )
@@ -50,6 +52,7 @@ py.install_sources([
     'pyjam/geometry.py',
     'pyjam/packing.py',
     'pyjam/energy.py',
+    'pyjam/fire.py',
     'pyjam/cli.py',
     'pyjam/minimize.py',
     'pyjam/protocol.py',

@@ -1,21 +1,90 @@
-!> The only module f2py sees: a thin facade over the pyjam core.
+!> The only module f2py sees: a thin, guarded facade over the pyjam core.
 !!
 !! iso_c_binding kinds are written out (f2py maps `real(dp)` to C float);
-!! arrays are explicit-shape with their sizes as leading arguments; no
-!! derived types and no module state: every workspace (pair list, cos/sin
-!! cache) belongs to the caller, so calls are re-entrant and packings can be
-!! pickled and sent to other processes. Errors return in `info`; nothing
-!! here stops the process.
+!! arrays are explicit-shape with their sizes as dummy arguments (f2py infers
+!! each from its own array, and every size is checked here against the
+!! others, so no wrongly sized workspace can be written past its end); no
+!! derived types and no module state: every workspace (pair list, scratch)
+!! belongs to the caller, so calls are re-entrant and packings can be pickled
+!! and sent to other processes. Nothing here stops the process.
+!!
+!! Every routine validates all its arguments before touching any array and
+!! returns a status in `info` (module pyjam_status; `status_message` gives the
+!! text):
+!!    0  success
+!!    1  the pair list is too small: state(3) = pairs needed; enlarge `pairs`
+!!       (reset state(1) = -1) and call again. Nothing else changed (fire:
+!!       q, v and fire_state hold the point reached; call again to go on)
+!!    2  (contacts) more than maxc contacts: nc = contacts found
+!!   -1  shape_id not 0 (disk), 1 (dimer) or 2 (ellipse)
+!!   -2  nd not 2 (disks) or 3 (dimers, ellipses)
+!!   -3  n < 1
+!!   -4  ref columns /= pair-list sites (2n dimers, n otherwise)
+!!   -5  pairs has no column
+!!   -6  work columns /= workspace_sizes' nwork (n disks, 4n dimers, 2n ellipses)
+!!   -7  state: not 3 entries, or state(1) outside [-1, maxp], or state(2:3) < 0
+!!   -8  stats: not 3 entries
+!!   -9  maxit < 1
+!!  -10  tol not positive and finite
+!!  -11  box outside [2^-100, 2^100] (or NaN)
+!!  -12  q contains NaN or infinite values
+!!  -13  rot_len not positive and finite
+!!  -14  axes: not 2^-100 <= b <= a <= 2^100
+!!  -15  box not above twice the largest a
+!!  -16  skin < 0, or largest site extent + skin >= box / 2
+!!  -17  g not finite or |g| > 1/2
+!!  -18  maxc < 0
+!!  -20 .. -30  (fire) ftol, etol, max_steps, dt_max, n_min, f_inc, f_dec,
+!!       alpha_start, f_alpha, fire_state, v invalid (see pyjam_status)
+!!  -40 .. -44  (contact_distance) m < 0; r not finite or zero; angles not
+!!       finite; axes not 0 < b <= a finite; axes of a pair spanning more
+!!       than a factor 2^100 (`bad` = first offending pair)
+!! Counters that can pass 2^31 (Newton updates, pair-list builds, FIRE steps
+!! and evaluations) are 64-bit.
 module pyjam_api
-    use, intrinsic :: iso_c_binding, only: c_double, c_int
-    use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
-    use pyjam_interactions, only: evaluate, evaluate_contacts, n_contact_reals
+    use, intrinsic :: iso_c_binding, only: c_double, c_int, c_int64_t
+    use pyjam_status, only: status_text, status_ok, status_contacts_full, err_n, &
+        err_shape_id, err_maxit, err_tol, err_m, err_maxc, err_q
+    use pyjam_contact, only: pw_contact_distance
+    use pyjam_interactions, only: evaluate, evaluate_contacts, n_contact_reals, &
+        n_sites, n_work_columns, shape_disk, shape_ellipse
+    use pyjam_checks, only: check_system, check_fire, check_pair
     use pyjam_fire, only: fire_relax
     implicit none
     private
-    public :: contact_distance, energy_gradient, contacts, contact_record_size, fire
+    public :: status_message, workspace_sizes, contact_record_size, contact_distance
+    public :: energy_gradient, contacts, fire
 
 contains
+
+    !> The text of a status code ("unknown status code" for any other value).
+    subroutine status_message(code, text)
+        integer(c_int), intent(in) :: code
+        character(len=96), intent(out) :: text
+        text = status_text(code)
+    end subroutine status_message
+
+    !> Workspace sizes for n particles of one shape: pair-list sites (columns
+    !! of ref), columns of work, entries of state and stats, reals per contact
+    !! record. info -1 / -3 for an invalid shape_id / n.
+    subroutine workspace_sizes(shape_id, n, nsites, nwork, nstate, nstats, nrec, info)
+        integer(c_int), intent(in) :: shape_id, n
+        integer(c_int), intent(out) :: nsites, nwork, nstate, nstats, nrec, info
+        nsites = 0
+        nwork = 0
+        nstate = 3
+        nstats = 3
+        nrec = n_contact_reals
+        info = status_ok
+        if (shape_id < shape_disk .or. shape_id > shape_ellipse) then
+            info = err_shape_id
+        else if (n < 1) then
+            info = err_n
+        else
+            nsites = n_sites(shape_id, n)
+            nwork = n_work_columns(shape_id, n)
+        end if
+    end subroutine workspace_sizes
 
     !> Number of reals in one contact record.
     subroutine contact_record_size(nrec)
@@ -24,38 +93,46 @@ contains
     end subroutine contact_record_size
 
     !> Ellipse contact distances sigma for m separations r = r_i - r_j (nonzero),
-    !! with d sigma / d r, d sigma / d theta_i, d sigma / d theta_j.
-    !! iters(k) > maxit flags a solve that did not meet tol.
+    !! with d sigma / d r, d sigma / d theta_i, d sigma / d theta_j, any scale
+    !! of the lengths (pyjam_contact::pw_contact_distance).
+    !! iters(k) > maxit flags a solve that did not meet tol. On info < 0
+    !! nothing is computed (outputs zero) and bad = the first offending pair
+    !! (0 if the offence is tol, maxit or m).
     subroutine contact_distance(m, r, ti, tj, ai, bi, aj, bj, tol, maxit, &
-            sigma, lam, iters, dsdr, dsdti, dsdtj)
+            sigma, lam, iters, dsdr, dsdti, dsdtj, bad, info)
         integer(c_int), intent(in) :: m, maxit
         real(c_double), intent(in) :: r(2, m), ti(m), tj(m), ai(m), bi(m), aj(m), bj(m)
         real(c_double), intent(in) :: tol
         real(c_double), intent(out) :: sigma(m), lam(m), dsdr(2, m), dsdti(m), dsdtj(m)
-        integer(c_int), intent(out) :: iters(m)
-        real(c_double) :: na, nb, da, db, cab, lam0, fstar, ci, si, cj, sj, rr, s
-        real(c_double) :: dfdr(2), dfdti, dfdtj, wx, wy, c, proj(4)
-        integer :: k, it
+        integer(c_int), intent(out) :: iters(m), bad, info
+        integer :: k
+        sigma = 0.0_c_double
+        lam = 0.0_c_double
+        dsdr = 0.0_c_double
+        dsdti = 0.0_c_double
+        dsdtj = 0.0_c_double
+        iters = 0
+        bad = 0
+        info = status_ok
+        if (m < 0) then
+            info = err_m
+        else if (maxit < 1) then
+            info = err_maxit
+        else if (.not. (tol > 0.0_c_double .and. tol <= huge(tol))) then
+            info = err_tol
+        end if
+        if (info /= status_ok) return
         do k = 1, m
-            ci = cos(ti(k))
-            si = sin(ti(k))
-            cj = cos(tj(k))
-            sj = sin(tj(k))
-            call pw_coefficients(r(1, k), r(2, k), ci, si, ai(k), bi(k), cj, sj, &
-                aj(k), bj(k), na, nb, da, db, cab, lam0, proj)
-            call pw_maximize(na, nb, da, db, cab, lam0, tol, maxit, 0.0_c_double, &
-                lam(k), fstar, it)
-            iters(k) = it
-            call pw_gradient(proj, ci, si, ai(k), bi(k), cj, sj, aj(k), bj(k), da, db, &
-                cab, lam(k), dfdr, dfdti, dfdtj, wx, wy)
-            rr = sqrt(r(1, k)**2 + r(2, k)**2)
-            s = sqrt(fstar)
-            sigma(k) = rr / s
-            ! sigma = |r| / sqrt(F):  d sigma = d|r| / s - |r| dF / (2 s^3)
-            c = -rr / (2.0_c_double * s**3)
-            dsdr(:, k) = r(:, k) / (rr * s) + c * dfdr
-            dsdti(k) = c * dfdti
-            dsdtj(k) = c * dfdtj
+            call check_pair(r(1, k), r(2, k), ti(k), tj(k), ai(k), bi(k), aj(k), bj(k), info)
+            if (info /= status_ok) then
+                bad = k
+                return
+            end if
+        end do
+        do k = 1, m
+            call pw_contact_distance(r(1, k), r(2, k), ti(k), tj(k), ai(k), bi(k), &
+                aj(k), bj(k), tol, maxit, sigma(k), lam(k), iters(k), dsdr(:, k), &
+                dsdti(k), dsdtj(k))
         end do
     end subroutine contact_distance
 
@@ -64,64 +141,114 @@ contains
     !! shape_id: 0 disk, 1 dimer, 2 ellipse; q(nd, n) as in pyjam_interactions;
     !! a, b FULL axes (dimers: a = total length, b = monomer diameter);
     !! box = L; g = strain wrapped to [-1/2, 1/2]; skin = Verlet skin;
-    !! tol, maxit: PW Newton knobs. ref(2, ns), g_ref, pairs, state: the list
-    !! over ns sites (ns = 2n for dimers, n otherwise; see
-    !! pyjam_neighbours::update_pairs); work(2, 3n) scratch.
+    !! tol, maxit: PW Newton knobs. ref(2, nref), g_ref, pairs(2, maxp),
+    !! state(3): the Verlet list over its sites (pyjam_neighbours::update_pairs);
+    !! work(2, nwork) scratch (sizes from workspace_sizes).
     !! stats(1:3) accumulate Newton updates, PW solves, failed solves.
-    !! info: 0 ok, 1 pair list too small (state(3) = pairs needed).
-    subroutine energy_gradient(shape_id, nd, n, ns, q, rot_len, a, b, box, g, skin, &
-            tol, maxit, ref, g_ref, maxp, pairs, state, work, stats, energy, &
-            grad, info)
-        integer(c_int), intent(in) :: shape_id, nd, n, ns, maxit, maxp
+    subroutine energy_gradient(shape_id, nd, n, q, rot_len, a, b, box, g, skin, &
+            tol, maxit, nref, ref, g_ref, maxp, pairs, nstate, state, nwork, work, &
+            nstats, stats, energy, grad, info)
+        integer(c_int), intent(in) :: shape_id, nd, n, maxit, nref, maxp, nstate
+        integer(c_int), intent(in) :: nwork, nstats
         real(c_double), intent(in) :: q(nd, n), rot_len(n), a(n), b(n)
         real(c_double), intent(in) :: box, g, skin, tol
-        real(c_double), intent(inout) :: ref(2, ns), g_ref(1), work(2, 3 * n)
-        integer(c_int), intent(inout) :: pairs(2, maxp), state(3), stats(3)
+        real(c_double), intent(inout) :: ref(2, nref), g_ref(1), work(2, nwork)
+        integer(c_int), intent(inout) :: pairs(2, maxp)
+        integer(c_int64_t), intent(inout) :: state(nstate), stats(nstats)
         real(c_double), intent(out) :: energy, grad(nd, n)
         integer(c_int), intent(out) :: info
+        call check_system(shape_id, nd, n, rot_len, a, b, box, g, skin, tol, maxit, &
+            nref, maxp, nstate, state, nwork, nstats, info)
+        if (info /= status_ok) then
+            energy = 0.0_c_double
+            grad = 0.0_c_double
+            return
+        end if
         call evaluate(shape_id, nd, n, q, rot_len, a, b, box, g, skin, tol, maxit, &
             ref, g_ref, maxp, pairs, state, work, stats, energy, grad, info)
     end subroutine energy_gradient
 
-    !> Contact records (see pyjam_interactions::system_contacts).
-    !! info: 0 ok, 1 pair list too small, 2 more than maxc contacts (nc says
-    !! how many).
-    subroutine contacts(shape_id, nd, n, ns, q, rot_len, a, b, box, g, skin, tol, &
-            maxit, ref, g_ref, maxp, pairs, state, work, want_points, maxc, nc, &
-            cint, creal, info)
-        integer(c_int), intent(in) :: shape_id, nd, n, ns, maxit, maxp, want_points, maxc
+    !> Contact records (see pyjam_interactions::system_contacts); arguments
+    !! as energy_gradient. cint(4, maxc), creal(11, maxc) (11 = n_contact_reals);
+    !! nc = contacts found (info 2 if nc > maxc: only maxc were stored).
+    subroutine contacts(shape_id, nd, n, q, rot_len, a, b, box, g, skin, tol, &
+            maxit, nref, ref, g_ref, maxp, pairs, nstate, state, nwork, work, &
+            want_points, maxc, nc, cint, creal, info)
+        integer(c_int), intent(in) :: shape_id, nd, n, maxit, nref, maxp, nstate, nwork
+        integer(c_int), intent(in) :: want_points, maxc
         real(c_double), intent(in) :: q(nd, n), rot_len(n), a(n), b(n)
         real(c_double), intent(in) :: box, g, skin, tol
-        real(c_double), intent(inout) :: ref(2, ns), g_ref(1), work(2, 3 * n)
-        integer(c_int), intent(inout) :: pairs(2, maxp), state(3)
+        real(c_double), intent(inout) :: ref(2, nref), g_ref(1), work(2, nwork)
+        integer(c_int), intent(inout) :: pairs(2, maxp)
+        integer(c_int64_t), intent(inout) :: state(nstate)
         integer(c_int), intent(out) :: nc, cint(4, maxc)
-        real(c_double), intent(out) :: creal(11, maxc)   ! 11 = n_contact_reals
+        real(c_double), intent(out) :: creal(11, maxc)
         integer(c_int), intent(out) :: info
+        nc = 0
         cint = 0
         creal = 0.0_c_double
+        if (maxc < 0) then
+            info = err_maxc
+            return
+        end if
+        call check_system(shape_id, nd, n, rot_len, a, b, box, g, skin, tol, maxit, &
+            nref, maxp, nstate, state, nwork, 3, info)
+        if (info /= status_ok) return
         call evaluate_contacts(shape_id, nd, n, q, rot_len, a, b, box, g, skin, tol, &
             maxit, ref, g_ref, maxp, pairs, state, work, want_points /= 0, maxc, nc, &
             cint, creal, info)
-        if (info == 0 .and. nc > maxc) info = 2
+        if (info == status_ok .and. nc > maxc) info = status_contacts_full
     end subroutine contacts
 
-    !> FIRE minimization in place (see pyjam_fire::fire_relax for the rules).
-    !! q and v are updated in place; info 0 converged (force), 1 energy
-    !! below etol, 2 step cap, 3 pair list too small (state(3) = pairs needed).
-    subroutine fire(shape_id, nd, n, ns, q, v, rot_len, a, b, box, g, skin, tol, &
-            maxit, ref, g_ref, maxp, pairs, state, work, stats, ftol, etol, &
-            max_steps, dt_start, dt_max, energy, fmax, steps, nevals, info)
-        integer(c_int), intent(in) :: shape_id, nd, n, ns, maxit, maxp, max_steps
+    !> FIRE minimization in place (pyjam_fire::fire_relax has the rules).
+    !!
+    !! Arguments as energy_gradient, plus: v(nd, n) velocities (inout);
+    !! ftol, etol (0: no energy rule), max_steps (steps allowed in this call);
+    !! the FIRE parameters dt_max, n_min, f_inc, f_dec, alpha_start, f_alpha;
+    !! fire_state = (dt, alpha, n_pos) (inout; start from (dt_start,
+    !! alpha_start, 0)). Returns the energy and max generalized force at the
+    !! last evaluation, the steps and evaluations of this call, and reason:
+    !! 0 force rule met, 1 V/N < etol, 2 max_steps reached, 3 diverged
+    !! (coordinates became NaN or infinite). info as above: 1 = enlarge the
+    !! pair list and call again to continue exactly where this call stopped.
+    subroutine fire(shape_id, nd, n, q, v, rot_len, a, b, box, g, skin, tol, &
+            maxit, nref, ref, g_ref, maxp, pairs, nstate, state, nwork, work, nstats, &
+            stats, ftol, etol, max_steps, dt_max, n_min, f_inc, f_dec, alpha_start, &
+            f_alpha, fire_state, energy, fmax, steps, nevals, reason, info)
+        !f2py threadsafe
+        integer(c_int), intent(in) :: shape_id, nd, n, maxit, nref, maxp, nstate
+        integer(c_int), intent(in) :: nwork, nstats
         real(c_double), intent(inout) :: q(nd, n), v(nd, n)
         real(c_double), intent(in) :: rot_len(n), a(n), b(n), box, g, skin, tol
-        real(c_double), intent(inout) :: ref(2, ns), g_ref(1), work(2, 3 * n)
-        integer(c_int), intent(inout) :: pairs(2, maxp), state(3), stats(3)
-        real(c_double), intent(in) :: ftol, etol, dt_start, dt_max
+        real(c_double), intent(inout) :: ref(2, nref), g_ref(1), work(2, nwork)
+        integer(c_int), intent(inout) :: pairs(2, maxp)
+        integer(c_int64_t), intent(inout) :: state(nstate), stats(nstats)
+        real(c_double), intent(in) :: ftol, etol, dt_max, f_inc, f_dec, alpha_start
+        real(c_double), intent(in) :: f_alpha
+        integer(c_int64_t), intent(in) :: max_steps, n_min
+        real(c_double), intent(inout) :: fire_state(3)
         real(c_double), intent(out) :: energy, fmax
-        integer(c_int), intent(out) :: steps, nevals, info
+        integer(c_int64_t), intent(out) :: steps, nevals
+        integer(c_int), intent(out) :: reason, info
+        energy = 0.0_c_double
+        fmax = huge(1.0_c_double)
+        steps = 0
+        nevals = 0
+        reason = -1
+        call check_system(shape_id, nd, n, rot_len, a, b, box, g, skin, tol, maxit, &
+            nref, maxp, nstate, state, nwork, nstats, info)
+        if (info /= status_ok) return
+        call check_fire(nd, n, v, ftol, etol, max_steps, dt_max, n_min, f_inc, f_dec, &
+            alpha_start, f_alpha, fire_state, info)
+        if (info /= status_ok) return
+        if (.not. all(abs(q) <= huge(1.0_c_double))) then
+            info = err_q
+            return
+        end if
         call fire_relax(shape_id, nd, n, q, v, rot_len, a, b, box, g, skin, tol, &
             maxit, ref, g_ref, maxp, pairs, state, work, stats, ftol, etol, &
-            max_steps, dt_start, dt_max, energy, fmax, steps, nevals, info)
+            max_steps, dt_max, n_min, f_inc, f_dec, alpha_start, f_alpha, &
+            fire_state, energy, fmax, steps, nevals, reason, info)
     end subroutine fire
 
 end module pyjam_api

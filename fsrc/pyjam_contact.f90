@@ -36,7 +36,7 @@ module pyjam_contact
     use pyjam_kinds, only: dp
     implicit none
     private
-    public :: pw_coefficients, pw_maximize, pw_gradient
+    public :: pw_coefficients, pw_maximize, pw_gradient, pw_contact_distance
 
 contains
 
@@ -199,5 +199,57 @@ contains
         dfdti = -2.0_dp * ll * om * (ai2 - bi2) * wui * wvi
         dfdtj = -2.0_dp * ll * lam * (aj2 - bj2) * wuj * wvj
     end subroutine pw_gradient
+
+    !> Contact distance sigma of one pair with its derivatives, for any scale.
+    !!
+    !! The PW function is invariant under a common scaling of the axes and
+    !! depends on r only through its direction and length, so the solve runs
+    !! on the axes scaled by 2^-e (e = exponent of the longest axis) and on r
+    !! scaled by 2^-f (f = exponent of its largest component). Scaling by a
+    !! power of two is exact: for every pair whose intermediate quantities
+    !! neither overflow nor underflow unscaled, the result is bit for bit the
+    !! unscaled one; other pairs (lengths of 1e-200 or 1e200) are solved as
+    !! accurately as pairs of lengths near 1. Requires finite r /= 0,
+    !! 0 < b <= a and a_max / b_min <= 2^100 (see pyjam_api::contact_distance).
+    pure subroutine pw_contact_distance(rx, ry, ti, tj, ai, bi, aj, bj, tol, maxit, &
+            sigma, lam, iters, dsdr, dsdti, dsdtj)
+        real(dp), intent(in) :: rx, ry            !! separation r_i - r_j (nonzero)
+        real(dp), intent(in) :: ti, tj            !! orientations (radians)
+        real(dp), intent(in) :: ai, bi, aj, bj    !! FULL axes
+        real(dp), intent(in) :: tol               !! |delta lambda| criterion
+        integer, intent(in) :: maxit              !! maximum Newton updates
+        real(dp), intent(out) :: sigma, lam       !! contact distance, optimal lambda
+        integer, intent(out) :: iters             !! updates used (maxit + 1: not converged)
+        real(dp), intent(out) :: dsdr(2)          !! d sigma / d r
+        real(dp), intent(out) :: dsdti, dsdtj     !! d sigma / d theta_i, d sigma / d theta_j
+        real(dp) :: na, nb, da, db, cab, lam0, fstar, ci, si, cj, sj, rr, s, c
+        real(dp) :: dfdr(2), dfdti, dfdtj, wx, wy, proj(4), r(2), sai, sbi, saj, sbj
+        integer :: e, f
+        e = exponent(max(ai, aj))
+        f = exponent(max(abs(rx), abs(ry)))
+        sai = scale(ai, -e)
+        sbi = scale(bi, -e)
+        saj = scale(aj, -e)
+        sbj = scale(bj, -e)
+        r = [scale(rx, -f), scale(ry, -f)]
+        ci = cos(ti)
+        si = sin(ti)
+        cj = cos(tj)
+        sj = sin(tj)
+        call pw_coefficients(r(1), r(2), ci, si, sai, sbi, cj, sj, saj, sbj, &
+            na, nb, da, db, cab, lam0, proj)
+        call pw_maximize(na, nb, da, db, cab, lam0, tol, maxit, 0.0_dp, lam, fstar, iters)
+        call pw_gradient(proj, ci, si, sai, sbi, cj, sj, saj, sbj, da, db, cab, lam, &
+            dfdr, dfdti, dfdtj, wx, wy)
+        rr = sqrt(r(1)**2 + r(2)**2)
+        s = sqrt(fstar)
+        ! scaled sigma = |r| / sqrt(F):  d sigma = d|r| / s - |r| dF / (2 s^3)
+        c = -rr / (2.0_dp * s**3)
+        ! unscaled: sigma = 2^e sigma~(2^-f r): d/dr gains 2^(e-f), d/dtheta 2^e
+        sigma = scale(rr / s, e)
+        dsdr = scale(r / (rr * s) + c * dfdr, e - f)
+        dsdti = scale(c * dfdti, e)
+        dsdtj = scale(c * dfdtj, e)
+    end subroutine pw_contact_distance
 
 end module pyjam_contact

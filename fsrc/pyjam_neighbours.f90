@@ -23,7 +23,7 @@
 !! r_c sqrt(1 + g^2) wide (in x); with fewer than 3 cells a side the search
 !! falls back to all pairs, which is cheap for the small boxes concerned.
 module pyjam_neighbours
-    use pyjam_kinds, only: dp
+    use pyjam_kinds, only: dp, i8
     use pyjam_periodic, only: far_image, real_floor
     implicit none
     private
@@ -56,6 +56,7 @@ contains
     include 'pyjam_min_image.inc'
 
     !> True if a pair list built at (ref, g_ref) is still valid at (pos, g).
+    !! A NaN or overflowing displacement (a corrupted ref) counts as invalid.
     pure logical function pairs_valid(n, nd, pos, ref, box, g, g_ref, skin)
         integer, intent(in) :: n, nd
         real(dp), intent(in) :: pos(nd, n), ref(2, n)
@@ -64,6 +65,7 @@ contains
         integer :: i
         m1 = 0.0_dp
         m2 = 0.0_dp
+        pairs_valid = .false.
         do i = 1, n
             d2 = (pos(1, i) - ref(1, i))**2 + (pos(2, i) - ref(2, i))**2
             if (d2 > m2) then
@@ -73,12 +75,15 @@ contains
                 else
                     m2 = d2
                 end if
+            else if (.not. d2 <= m2) then
+                return              ! NaN
             end if
         end do
         pairs_valid = sqrt(m1) + sqrt(m2) + abs(g - g_ref) * box <= skin
     end function pairs_valid
 
-    !> Build the pair list. On return `npairs` is the number of pairs found;
+    !> Build the pair list. On return `npairs` is the number of pairs found
+    !! (a 64-bit count: a pathological configuration can need more than 2^31);
     !! if it exceeds `maxp`, only the first `maxp` were stored and the caller
     !! must enlarge the list and build again.
     subroutine build_pairs(n, nd, pos, ext, per, box, g, skin, maxp, npairs, pairs)
@@ -88,7 +93,7 @@ contains
         integer, intent(in) :: per           !! sites per owner: 1, or 2 (dimer monomers)
         real(dp), intent(in) :: box, g, skin
         integer, intent(in) :: maxp
-        integer, intent(out) :: npairs
+        integer(i8), intent(out) :: npairs
         integer, intent(inout) :: pairs(2, maxp)
         real(dp) :: rc, shift, emax
         integer :: ncx, ncy
@@ -137,10 +142,10 @@ contains
         end subroutine all_pairs
 
         subroutine cell_pairs()
-            integer, allocatable :: head(:), next(:), cell(:)
+            integer, allocatable :: head(:), next(:)
             integer :: i, j, ix, iy, jx, jy, kx, ky, c
             real(dp) :: sx, sy
-            allocate(head(ncx * ncy), next(n), cell(n))
+            allocate(head(ncx * ncy), next(n))
             head = 0
             do i = n, 1, -1
                 sy = pos(2, i) / box
@@ -153,7 +158,6 @@ contains
                 ix = max(0, min(int(sx * ncx), ncx - 1))
                 iy = max(0, min(int(sy * ncy), ncy - 1))
                 c = 1 + ix + ncx * iy
-                cell(i) = c
                 next(i) = head(c)
                 head(c) = i
             end do
@@ -176,7 +180,7 @@ contains
                     end do
                 end do
             end do
-            deallocate(head, next, cell)
+            deallocate(head, next)
         end subroutine cell_pairs
 
     end subroutine build_pairs
@@ -193,9 +197,10 @@ contains
         integer, intent(in) :: n, nd, maxp, per
         real(dp), intent(in) :: pos(nd, n), ext(:), box, g, skin
         real(dp), intent(inout) :: ref(2, n), g_ref(1)
-        integer, intent(inout) :: pairs(2, maxp), state(3)
+        integer, intent(inout) :: pairs(2, maxp)
+        integer(i8), intent(inout) :: state(3)
         integer, intent(out) :: info
-        integer :: np
+        integer(i8) :: np
         info = 0
         if (state(1) >= 0) then
             if (pairs_valid(n, nd, pos, ref, box, g, g_ref(1), skin)) return

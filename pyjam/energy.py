@@ -1,4 +1,4 @@
-r"""System-level energy, gradient and contacts, backed by the Fortran core.
+r"""System-level energy, gradient, contacts and FIRE, backed by the Fortran core.
 
 The potential is the harmonic repulsion of O'Hern et al., PRE 68, 011306 (2003),
 
@@ -9,18 +9,47 @@ between disks (``sigma = (b_i + b_j)/2``), between the monomers of distinct
 rigid dimers, and between ellipses (``sigma`` from Perram-Wertheim).
 
 :class:`EnergyModel` owns everything a repeated evaluation needs (the Verlet
-pair list, its reference positions, scratch space), so that one call is a
-single crossing into Fortran with no allocation there. It holds no global
-state: models (and the packings that create them) can be pickled; the
-workspace is rebuilt lazily after unpickling.
+pair list, its reference positions, scratch space) and is the only code that
+touches it: one call is a single crossing into Fortran with no allocation
+there. It holds no global state: models (and the packings that create them)
+can be pickled; the workspace is rebuilt lazily after unpickling. A model is
+not thread-safe (one workspace); give each thread its own.
+
+Status codes of the core
+------------------------
+Every Fortran routine returns ``info`` (documented in ``fsrc/pyjam_api.f90``,
+texts in ``fsrc/pyjam_status.f90``, available as :func:`status_message`):
+
+* ``0`` success;
+* ``1`` the pair list is too small: the model enlarges it and calls again
+  (FIRE continues exactly where it stopped);
+* ``2`` more contacts than the record arrays hold: enlarged, called again;
+* negative: an invalid argument (shape id, sizes, NaN coordinates, a box too
+  small, ...). The model validates its own arguments with messages naming
+  them, so from user code only ``-12`` ("q contains NaN or infinite values")
+  is reachable; each is raised as ``ValueError`` with the core's text.
+
+Any other value raises ``RuntimeError`` (it can only mean a core/wrapper
+mismatch): no code is ever read as "grow the list and try again" unless it
+is 1 or 2.
+
+Far coordinates: centres farther than 2^20 box lengths from the origin are
+mapped into the primary box (exact remainders) before an evaluation, so any
+finite coordinate gives the energy of its periodic image.
 """
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
 from . import _core
-from ._validate import SHAPE_ID
+from ._validate import SHAPE_ID, check_finite_scalar, check_positive_scalar, check_shape
+from .fire import FIRE_REASONS, FireParams, FireResult, FireState
 from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL
+
+__all__ = ["EnergyModel", "DEFAULT_SKIN", "wrap_strain", "status_message", "workspace_bytes",
+           "check_size", "STATUS_OK", "STATUS_PAIRS_FULL", "STATUS_CONTACTS_FULL"]
 
 _api = _core.pyjam_api
 _NREC = int(_api.contact_record_size())
@@ -30,10 +59,127 @@ if _NREC != 11:  # pragma: no cover - guards the facade's literal dimension
 #: Default Verlet skin, in units of the small particles' minor axis.
 DEFAULT_SKIN = 0.3
 
+STATUS_OK = 0
+STATUS_PAIRS_FULL = 1
+STATUS_CONTACTS_FULL = 2
+
+#: Largest index or count the core's 32-bit arguments hold (sites, pairs, work columns).
+_INT32_MAX = 2**31 - 1
+_INT64_MAX = 2**63 - 1
+#: Lengths (axes, box) the core accepts: [2^-100, 2^100].
+_MIN_LENGTH, _MAX_LENGTH = 2.0**-100, 2.0**100
+#: Pair-list sites and scratch columns per particle, as the core's workspace_sizes says
+#: (checked at import for every shape).
+_SITES_PER_PARTICLE = {"disk": 1, "dimer": 2, "ellipse": 1}
+_WORK_PER_PARTICLE = {"disk": 1, "dimer": 3, "ellipse": 2}
+
 
 def wrap_strain(gamma: float) -> float:
     """Strain modulo 1 in [-1/2, 1/2): the Lees-Edwards geometry has period 1."""
     return float(gamma - np.floor(gamma + 0.5))
+
+
+def status_message(code: int) -> str:
+    """Text of a status code of the core ("unknown status code" for others)."""
+    return bytes(_api.status_message(int(code))).decode("ascii").strip()
+
+
+def _raise_for_status(info: int, what: str):
+    """Raise for a status the caller does not handle (never returns for info != 0)."""
+    info = int(info)
+    text = status_message(info)
+    if text == "unknown status code" or info > 0:
+        raise RuntimeError(f"pyjam core ({what}) returned status {info}: {text}; this is a bug")
+    raise ValueError(f"{text} (pyjam core status {info} in {what})")
+
+
+def _sizes(shape: str, n: int):
+    nsites, nwork, nstate, nstats, nrec, info = _api.workspace_sizes(SHAPE_ID[shape], n)
+    if info != 0:
+        _raise_for_status(info, "workspace_sizes")
+    return int(nsites), int(nwork), int(nstate), int(nstats)
+
+
+for _shape in SHAPE_ID:  # the memory estimates below must describe the core's layout
+    if _sizes(_shape, 7)[:2] != (7 * _SITES_PER_PARTICLE[_shape], 7 * _WORK_PER_PARTICLE[_shape]):
+        raise ImportError(f"pyjam._core workspace layout for {_shape}s differs from pyjam/energy.py")
+
+
+def _pair_estimate(shape, a, b, box):
+    """Initial pair-list capacity: 1.5 x the expected pairs within e + skin, plus slack."""
+    sites = 2 * len(a) if shape == "dimer" else len(a)
+    ext = float(np.mean(b if shape == "dimer" else a)) + DEFAULT_SKIN
+    density = sites / box**2
+    return int(1.5 * 0.5 * sites * np.pi * ext**2 * density) + 4 * sites + 64
+
+
+def workspace_bytes(shape: str, n: int, pairs: int | None = None) -> int:
+    """Bytes the core needs for ``n`` particles: pair list, its reference
+    positions, scratch, contact records, FIRE (velocities, gradient) and
+    the coordinate arrays the Python side passes (a few copies of q).
+
+    ``pairs`` is the pair-list capacity; by default 6 per site, more than a
+    jammed packing of any of the shapes lists (2.8-3.6 per site at N = 480,
+    phi = 0.88, with the default skin).
+    """
+    shape = check_shape(shape)
+    n = int(n)
+    sites = _SITES_PER_PARTICLE[shape] * n
+    nd = 2 if shape == "disk" else 3
+    nwork = _WORK_PER_PARTICLE[shape] * n
+    pairs = 6 * sites if pairs is None else int(pairs)
+    maxc = 3 * n + 64
+    # pairs (2 int32), ref and work (2 doubles per column), about six copies of
+    # q (Packing, coordinates, gradient, FIRE velocities and gradient, a start
+    # copy), sizes and axes, contact records (4 int32 + 11 doubles)
+    return int(8 * pairs + 16 * sites + 16 * nwork + 6 * 8 * nd * n + 8 * 3 * n
+               + (4 * 4 + 8 * 11) * maxc)
+
+
+def _available_bytes():
+    """Memory available to this process now (Linux MemAvailable), or None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_size(shape: str, n, pairs: int | None = None) -> int:
+    """Refuse (ValueError naming n) a system the core cannot hold; else return its bytes.
+
+    Checks the 32-bit limits of the core's indices (sites, work columns, pair
+    list) and the estimate of :func:`workspace_bytes` against the memory
+    available now, before anything is allocated. Call it before building
+    large arrays (``pyjam.jam(n=3e9)`` would otherwise allocate until the
+    system's OOM killer stops it).
+    """
+    shape = check_shape(shape)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise ValueError(f"n must be an integer, got {n!r}")
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"n must be at least 1, got {n}")
+    sites = _SITES_PER_PARTICLE[shape] * n
+    cols = _WORK_PER_PARTICLE[shape] * n
+    npairs = 6 * sites if pairs is None else int(pairs)
+    if max(sites, cols) > _INT32_MAX or npairs > _INT32_MAX:
+        raise ValueError(f"n = {n} {shape}s is too large for the core: its pair list and scratch are "
+                         f"indexed by 32-bit integers (at most {_INT32_MAX} sites, work columns and "
+                         f"listed pairs; this needs {max(sites, cols)} and about {npairs})")
+    need = workspace_bytes(shape, n, npairs)
+    avail = _available_bytes()
+    if avail is not None and need > avail:
+        raise ValueError(f"n = {n} {shape}s needs about {need / 2**30:.3g} GiB for the core's workspace "
+                         f"(pair list, scratch, contacts, FIRE), more than the {avail / 2**30:.3g} GiB "
+                         f"of memory available")
+    return need
 
 
 class EnergyModel:
@@ -44,7 +190,7 @@ class EnergyModel:
     shape : {"ellipse", "dimer", "disk"}
     a, b : ndarray, shape (N,)
         FULL major and minor axes (dimers: total length and monomer diameter;
-        disks: a = b = diameter).
+        disks: a = b = diameter), ``0 < b <= a``.
     box : float
         Side L of the square periodic box (origin at the lower-left corner).
     strain : float
@@ -53,25 +199,81 @@ class EnergyModel:
     newton_tol, newton_maxit : float, int
         Perram-Wertheim Newton knobs (ellipses only).
     skin : float
-        Verlet-list skin. Reduced automatically if the box is small; a box
-        smaller than twice the largest particle is refused.
+        Verlet-list skin (>= 0). Reduced automatically if the box is small; a
+        box smaller than twice the largest particle is refused.
+    pair_capacity : int, optional
+        Initial capacity of the pair list (by default an estimate from the
+        density).
+    pair_margin : float
+        When a build needs more pairs than the capacity, the list grows to
+        ``(1 + pair_margin)`` times the pairs needed, plus 64. 0 grows to
+        exactly the pairs needed, so that every later build with more pairs
+        overflows again (which the FIRE loop must survive unchanged).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, for invalid input, and naming n for a system
+        that cannot fit in memory (see :func:`check_size`).
     """
 
     def __init__(self, shape, a, b, box, strain=0.0, *, newton_tol=DEFAULT_NEWTON_TOL,
-                 newton_maxit=DEFAULT_NEWTON_MAXIT, skin=DEFAULT_SKIN):
-        self.shape = shape
+                 newton_maxit=DEFAULT_NEWTON_MAXIT, skin=DEFAULT_SKIN, pair_capacity=None,
+                 pair_margin=0.25):
+        self.shape = check_shape(shape)
         self.shape_id = SHAPE_ID[shape]
         self.nd = 2 if shape == "disk" else 3
-        self.a = np.ascontiguousarray(a, dtype=float)
-        self.b = np.ascontiguousarray(b, dtype=float)
+        self.a = self._axes("a", a)
         self.n = self.a.shape[0]
-        self.newton_tol = float(newton_tol)
+        self.b = self._axes("b", b, self.n)
+        if not np.all(self.a >= self.b):
+            raise ValueError("a must be >= b (a is the FULL major axis, b the minor)")
+        self.newton_tol = check_positive_scalar("newton_tol", newton_tol)
+        if isinstance(newton_maxit, bool) or not isinstance(newton_maxit, (int, np.integer)):
+            raise ValueError(f"newton_maxit must be an integer, got {newton_maxit!r}")
         self.newton_maxit = int(newton_maxit)
-        self._skin_request = float(skin)
+        if not 1 <= self.newton_maxit <= _INT32_MAX:
+            raise ValueError(f"newton_maxit must be >= 1, got {newton_maxit!r}")
+        skin = check_finite_scalar("skin", skin)
+        if skin < 0:
+            raise ValueError(f"skin must be >= 0, got {skin!r}")
+        self._skin_request = skin
         self._box = None
         self.box = box
         self.strain = strain
-        self._alloc()
+        self.n_sites, self._nwork, self._nstate, self._nstats = _sizes(self.shape, self.n)
+        if pair_capacity is None:
+            pair_capacity = _pair_estimate(self.shape, self.a, self.b, self._box)
+        check_size(self.shape, self.n, self._capacity("pair_capacity", pair_capacity))
+        self.pair_margin = check_finite_scalar("pair_margin", pair_margin)
+        if not 0 <= self.pair_margin <= 10:
+            raise ValueError(f"pair_margin must lie in [0, 10], got {pair_margin!r}")
+        #: number of times the pair list was enlarged
+        self.pair_list_growths = 0
+        self._alloc(pair_capacity)
+
+    @staticmethod
+    def _axes(name, value, n=None):
+        try:
+            arr = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a real array") from None
+        if arr.ndim != 1 or arr.shape[0] < 1 or (n is not None and arr.shape[0] != n):
+            raise ValueError(f"{name} must have shape ({'N' if n is None else n},), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} contains NaN or infinite values")
+        if not np.all((arr >= _MIN_LENGTH) & (arr <= _MAX_LENGTH)):
+            raise ValueError(f"{name} must be positive, within [2^-100, 2^100]")
+        return np.ascontiguousarray(arr)
+
+    @staticmethod
+    def _capacity(name, value):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        value = int(value)
+        if not 1 <= value <= _INT32_MAX:
+            raise ValueError(f"{name} must lie in [1, 2^31 - 1], got {value}")
+        return value
 
     # -- state -----------------------------------------------------------
     @property
@@ -80,7 +282,9 @@ class EnergyModel:
 
     @box.setter
     def box(self, value):
-        value = float(value)
+        value = check_positive_scalar("box", value)
+        if value > _MAX_LENGTH:
+            raise ValueError(f"box must be at most 2^100, got {value!r}")
         emax = float(np.max(self.a))
         if not emax < 0.5 * value:
             raise ValueError(
@@ -98,7 +302,7 @@ class EnergyModel:
 
     @strain.setter
     def strain(self, value):
-        self._strain = float(value)
+        self._strain = check_finite_scalar("strain", value)
         self.g = wrap_strain(self._strain)
 
     def invalidate(self):
@@ -106,34 +310,39 @@ class EnergyModel:
         if hasattr(self, "_state"):
             self._state[0] = -1
 
-    def _alloc(self, maxp=None):
-        n = self.n
-        if maxp is None:
-            sites = 2 * n if self.shape == "dimer" else n
-            ext = float(np.mean(self.b if self.shape == "dimer" else self.a)) + self.skin
-            density = sites / self.box**2
-            maxp = int(1.5 * 0.5 * sites * np.pi * ext**2 * density) + 4 * sites + 64
+    @property
+    def pair_capacity(self) -> int:
+        """Capacity of the pair list (grown automatically when a build needs more)."""
+        return self._maxp
+
+    @pair_capacity.setter
+    def pair_capacity(self, value):
+        value = self._capacity("pair_capacity", value)
+        check_size(self.shape, self.n, value)
+        self._pairs = np.zeros((value, 2), dtype=np.int32)
+        self._maxp = value
+        self._state[0] = -1
+
+    def _alloc(self, maxp):
         self._maxp = int(maxp)
-        self.n_sites = 2 * n if self.shape == "dimer" else n
         self._ref = np.zeros((self.n_sites, 2))
         self._gref = np.zeros(1)
         self._pairs = np.zeros((self._maxp, 2), dtype=np.int32)
-        self._state = np.array([-1, 0, 0], dtype=np.int32)
-        self._work = np.zeros((3 * n, 2))
-        self._maxc = 3 * n + 64
-        self.stats = np.zeros(3, dtype=np.int32)
+        self._state = np.array([-1, 0, 0], dtype=np.int64)
+        self._work = np.zeros((self._nwork, 2))
+        self._maxc = 3 * self.n + 64
+        #: accumulated Newton updates, PW solves, solves that hit newton_maxit (ellipses)
+        self.stats = np.zeros(3, dtype=np.int64)
 
     def __getstate__(self):
         d = self.__dict__.copy()
         for k in ("_ref", "_gref", "_pairs", "_state", "_work"):
             d.pop(k, None)
-        d["_maxp"] = self._maxp
         return d
 
     def __setstate__(self, d):
-        maxp = d.pop("_maxp")
         self.__dict__.update(d)
-        self._alloc(maxp)
+        self._alloc(self._maxp)
 
     @property
     def n_builds(self) -> int:
@@ -145,13 +354,44 @@ class EnergyModel:
         """Current number of listed pairs (-1 if the list is stale)."""
         return int(self._state[0])
 
+    def _grow_pairs(self):
+        """Enlarge the pair list to (1 + pair_margin) x the pairs the last build needed (+ 64)."""
+        need = int(self._state[2])
+        new = int((1.0 + self.pair_margin) * need) + (64 if self.pair_margin > 0 else 0)
+        if need > _INT32_MAX:
+            raise ValueError(f"the configuration needs {need} listed pairs, more than the core's limit "
+                             f"of 2^31 - 1: are the particles piled on top of each other?")
+        new = min(new, _INT32_MAX)
+        avail = _available_bytes()
+        if avail is not None and 8 * (new - self._maxp) > avail:
+            raise ValueError(f"the configuration needs {need} listed pairs ({8 * new / 2**30:.3g} GiB), "
+                             f"more than the {avail / 2**30:.3g} GiB of memory available: are the "
+                             f"particles piled on top of each other?")
+        self._pairs = np.zeros((new, 2), dtype=np.int32)
+        self._maxp = new
+        self._state[0] = -1
+        self.pair_list_growths += 1
+
+    def _check_q(self, q, rot_len, name="q"):
+        if not (isinstance(q, np.ndarray) and q.shape == (self.n, self.nd)):
+            raise ValueError(f"{name} must be an array of shape ({self.n}, {self.nd}), "
+                             f"got {getattr(q, 'shape', type(q))}")
+        if not (isinstance(rot_len, np.ndarray) and rot_len.shape == (self.n,)):
+            raise ValueError(f"rot_len must be an array of shape ({self.n},), "
+                             f"got {getattr(rot_len, 'shape', type(rot_len))}")
+
+    def _args(self, q, rot_len):
+        return (self.shape_id, q.T, rot_len, self.a, self.b, self._box, self.g, self.skin,
+                self.newton_tol, self.newton_maxit, self._ref.T, self._gref, self._pairs.T,
+                self._state, self._work.T)
+
     # -- evaluation ------------------------------------------------------
     def energy_gradient(self, q, rot_len):
         """Total energy and gradient.
 
         Parameters
         ----------
-        q : ndarray, shape (N, nd), C-contiguous float64
+        q : ndarray, shape (N, nd), float64 (C-contiguous avoids a copy)
             ``x, y`` (and for nd = 3, ``rot_len * theta``) per particle.
         rot_len : ndarray, shape (N,)
             Length per particle that scales the angle (1 for raw angles).
@@ -162,34 +402,31 @@ class EnergyModel:
         grad : ndarray, shape (N, nd)
             ``dV/dx, dV/dy`` and ``dV/dtheta / rot_len``.
         """
-        while True:
-            e, grad, info = _api.energy_gradient(
-                self.shape_id, q.T, rot_len, self.a, self.b, self._box, self.g, self.skin,
-                self.newton_tol, self.newton_maxit, self._ref.T, self._gref, self._pairs.T,
-                self._state, self._work.T, self.stats)
-            if info == 0:
+        self._check_q(q, rot_len)
+        for _ in range(3):
+            e, grad, info = _api.energy_gradient(*self._args(q, rot_len), self.stats)
+            if info == STATUS_OK:
                 return float(e), grad.T
+            if info != STATUS_PAIRS_FULL:
+                _raise_for_status(info, "energy_gradient")
             self._grow_pairs()
-
-    def _grow_pairs(self):
-        need = int(self._state[2])
-        self._pairs = np.zeros((int(1.25 * need) + 64, 2), dtype=np.int32)
-        self._maxp = self._pairs.shape[0]
-        self._state[0] = -1
+        raise RuntimeError("pyjam core: the pair list still overflowed after enlarging it; this is a bug")
 
     def contacts(self, q, rot_len, points=False):
         """Contact records: dict of arrays (see :meth:`pyjam.Packing.contacts`)."""
-        while True:
-            nc, cint, creal, info = _api.contacts(
-                self.shape_id, q.T, rot_len, self.a, self.b, self._box, self.g, self.skin,
-                self.newton_tol, self.newton_maxit, self._ref.T, self._gref, self._pairs.T,
-                self._state, self._work.T, int(bool(points)), self._maxc)
-            if info == 0:
+        self._check_q(q, rot_len)
+        for _ in range(6):
+            nc, cint, creal, info = _api.contacts(*self._args(q, rot_len), int(bool(points)), self._maxc)
+            if info == STATUS_OK:
                 break
-            if info == 1:
+            if info == STATUS_PAIRS_FULL:
                 self._grow_pairs()
-            else:
+            elif info == STATUS_CONTACTS_FULL:
                 self._maxc = int(1.25 * nc) + 64
+            else:
+                _raise_for_status(info, "contacts")
+        else:
+            raise RuntimeError("pyjam core: contact records still overflowed after enlarging; this is a bug")
         cint = cint[:, :nc]
         creal = creal[:, :nc]
         out = {
@@ -203,3 +440,67 @@ class EnergyModel:
             out["p_i"] = np.ascontiguousarray(creal[7:9].T)
             out["p_j"] = np.ascontiguousarray(creal[9:11].T)
         return out
+
+    def fire(self, q, rot_len, params: FireParams, state: FireState, *, ftol, etol=0.0,
+             max_steps) -> FireResult:
+        """FIRE minimization of ``q`` in place, the whole loop in Fortran.
+
+        Parameters
+        ----------
+        q : ndarray, shape (N, nd), C-contiguous float64
+            Generalized coordinates (as :meth:`energy_gradient`); updated in place.
+        rot_len : ndarray, shape (N,)
+        params : FireParams
+        state : FireState
+            Velocities, dt, alpha, n_pos; updated in place, so a later call
+            continues the same run. A pair-list overflow inside the loop is
+            handled here without touching the state: the trajectory is the
+            same whatever the list's initial capacity.
+        ftol : float
+            Stop when the largest generalized force max(|F_i|, |f3_i|) < ftol.
+        etol : float
+            Also stop once V/N < etol (0: never).
+        max_steps : int
+            Cap on FIRE steps in this call (0 <= max_steps < 2^63).
+
+        Returns
+        -------
+        FireResult
+        """
+        self._check_q(q, rot_len)
+        v = state.velocities
+        for name, arr in (("q", q), ("state.velocities", v)):
+            if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64 and arr.flags.c_contiguous
+                    and arr.shape == (self.n, self.nd)):
+                raise ValueError(f"{name} must be a C-contiguous float64 array of shape ({self.n}, {self.nd}) "
+                                 "(it is updated in place)")
+        if not isinstance(params, FireParams):
+            raise ValueError(f"params must be a FireParams, got {type(params).__name__}")
+        ftol = check_positive_scalar("ftol", ftol)
+        etol = check_finite_scalar("etol", etol)
+        if etol < 0:
+            raise ValueError(f"etol must be >= 0, got {etol!r}")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)):
+            raise ValueError(f"max_steps must be an integer, got {max_steps!r}")
+        max_steps = int(max_steps)
+        if not 0 <= max_steps <= _INT64_MAX:
+            raise ValueError(f"max_steps must lie in [0, 2^63 - 1], got {max_steps}")
+        fstate = np.array([state.dt, state.alpha, state.n_pos], dtype=np.float64)
+        steps = evals = 0
+        while True:
+            e, fmax, k, ne, reason, info = _api.fire(
+                *self._args(q, rot_len)[:2], v.T, *self._args(q, rot_len)[2:], self.stats,
+                ftol, etol, max_steps - steps, params.dt_max, params.n_min, params.f_inc, params.f_dec,
+                params.alpha_start, params.f_alpha, fstate)
+            steps += int(k)
+            evals += int(ne)
+            state.dt, state.alpha, state.n_pos = float(fstate[0]), float(fstate[1]), int(fstate[2])
+            if info == STATUS_PAIRS_FULL:
+                self._grow_pairs()
+                continue
+            if info != STATUS_OK:
+                _raise_for_status(info, "fire")
+            break
+        if not 0 <= reason < len(FIRE_REASONS):
+            raise RuntimeError(f"pyjam core (fire) returned stopping reason {reason}; this is a bug")
+        return FireResult(FIRE_REASONS[reason], steps, evals, float(e), float(fmax))

@@ -108,9 +108,9 @@ def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
     a_i, b_i, a_j, b_j : array_like
         FULL major and minor axes (``a >= b > 0``), broadcast likewise.
     tol : float, optional
-        Newton stops when the last update of lambda is at most ``tol``.
+        Newton stops when the last update of lambda is at most ``tol`` (> 0).
     maxit : int, optional
-        Cap on Newton updates; exceeding it emits a RuntimeWarning.
+        Cap on Newton updates (>= 1); exceeding it emits a RuntimeWarning.
     return_derivatives : bool, optional
         Also return ``dsigma/drij`` (..., 2), ``dsigma/dtheta_i`` and
         ``dsigma/dtheta_j`` (...).
@@ -126,9 +126,17 @@ def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
         empty = np.zeros(batch)
         return (empty, np.zeros(batch + (2,)), empty.copy(), empty.copy()) if return_derivatives else empty
     flat = lambda x: np.ascontiguousarray(x.reshape(m))  # noqa: E731
-    sigma, lam, iters, dsdr, dsdti, dsdtj = _api.contact_distance(
+    if not (isinstance(maxit, (int, np.integer)) and not isinstance(maxit, bool) and 1 <= maxit < 2**31):
+        raise ValueError(f"maxit must be a positive integer, got {maxit!r}")
+    if not (np.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be positive and finite, got {tol!r}")
+    sigma, lam, iters, dsdr, dsdti, dsdtj, bad, info = _api.contact_distance(
         np.ascontiguousarray(r.reshape(m, 2)).T, flat(ti), flat(tj), flat(ai), flat(bi), flat(aj), flat(bj),
         float(tol), int(maxit))
+    if info != 0:   # the core's checks (e.g. axes a_i = 1e300 against b_i = 1)
+        text = bytes(_api.status_message(int(info))).decode("ascii").strip()
+        raise ValueError(f"contact_distance: {text} (pair {np.unravel_index(bad - 1, batch)})" if bad > 0
+                         else f"contact_distance: {text}")
     if np.any(iters > maxit):
         warnings.warn(f"Perram-Wertheim Newton iteration did not reach tol={tol} within maxit={maxit} "
                       f"for {int(np.sum(iters > maxit))} of {m} pairs", RuntimeWarning, stacklevel=2)

@@ -38,12 +38,9 @@ import time
 import numpy as np
 import scipy.optimize
 
-from . import _core
+from .fire import FireParams, FireState
 
-__all__ = ["minimize", "MinimizeResult", "rotation_lengths", "METHODS"]
-
-METHODS = ("fire", "cg", "lbfgs")
-_api = _core.pyjam_api
+__all__ = ["minimize", "MinimizeResult", "rotation_lengths", "METHODS", "FireParams"]
 
 
 @dataclasses.dataclass
@@ -55,7 +52,10 @@ class MinimizeResult:
     converged : bool
         True if a stopping rule was met (``stop`` says which).
     stop : str
-        "force", "energy_below", "energy_change", "max_steps", "line_search".
+        Converged: "force", "energy_below", "energy_change". Not converged:
+        "max_steps", "line_search", "diverged" (FIRE; the starting
+        configuration is returned), "force_check" / "energy_check" (the
+        minimizer claimed the rule but the returned packing does not meet it).
     message : str
     method : str
     iterations : int
@@ -103,7 +103,34 @@ def rotation_lengths(packing, rot_len="auto") -> np.ndarray:
     return arr
 
 
-def _final_measures(packing, model, q, rl):
+def _check_max_steps(max_steps, method, n):
+    if max_steps is None:
+        return 100 * n + 100000 if method == "fire" else 20 * n + 10000
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)):
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    max_steps = int(max_steps)
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
+    if max_steps > 2**63 - 1:
+        raise ValueError(f"max_steps = {max_steps} does not fit the core's 64-bit step counter")
+    return max_steps
+
+
+@dataclasses.dataclass(frozen=True)
+class _Run:
+    """What a method's runner needs besides the model, q and rot_len."""
+    method: str
+    ftol: float
+    etol: float | None
+    rule: str
+    max_steps: int
+    de_tol: float
+    e_min: float
+    fire: FireParams
+
+
+def _measure(model, q, rl):
+    """V, max |F|, max |tau|, max generalized force of coordinates q."""
     e, g = model.energy_gradient(q, rl)
     fmag = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2)
     fmax = float(fmag.max()) if fmag.size else 0.0
@@ -114,7 +141,8 @@ def _final_measures(packing, model, q, rl):
 
 
 def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max_steps=None,
-             rot_len="auto", de_tol=1e-12, e_min=1e-12, dt_start=0.05, dt_max=0.5, copy=True):
+             rot_len="auto", de_tol=1e-12, e_min=1e-12, dt_start=None, dt_max=None, fire_params=None,
+             copy=True):
     """Minimize the energy of a packing at fixed box and strain.
 
     Parameters
@@ -129,21 +157,28 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     rule : {"force", "energy"}
         See the module docstring.
     max_steps : int, optional
-        Iteration cap (default 100 N + 10^5 for FIRE, 20 N + 10^4 otherwise).
+        Iteration cap, a positive integer (default 100 N + 10^5 for FIRE,
+        20 N + 10^4 otherwise).
     rot_len : "auto", float or array
         Length scaling of the rotational coordinate.
     de_tol, e_min : float
         The seed's energy rule parameters (per particle), ``rule="energy"``.
-    dt_start, dt_max : float
-        FIRE time steps (unit masses in the scaled coordinates).
+    dt_start, dt_max : float, optional
+        FIRE time steps (unit masses in the scaled coordinates); shortcuts
+        that override the same fields of ``fire_params``.
+    fire_params : FireParams, optional
+        All FIRE parameters (default :class:`pyjam.fire.FireParams()`).
     copy : bool
         Work on a copy (default) or update ``packing`` in place.
 
     Returns
     -------
     (Packing, MinimizeResult)
+        The verdict is measured on the returned packing: its largest
+        generalized force (or V/N for ``etol``) is recomputed from its own
+        coordinates, whatever the minimizer reported.
     """
-    if method not in METHODS:
+    if method not in _RUNNERS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if rule not in ("force", "energy"):
         raise ValueError(f"rule must be 'force' or 'energy', got {rule!r}")
@@ -153,54 +188,61 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
         raise ValueError(f"ftol must be positive, got {ftol!r}")
     if etol is not None and not (np.isfinite(etol) and etol > 0):
         raise ValueError(f"etol must be positive, got {etol!r}")
+    for name, val in (("de_tol", de_tol), ("e_min", e_min)):
+        if not (np.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be positive and finite, got {val!r}")
+    fp = FireParams() if fire_params is None else fire_params
+    if not isinstance(fp, FireParams):
+        raise ValueError(f"fire_params must be a pyjam.fire.FireParams, got {type(fp).__name__}")
+    over = {k: v for k, v in (("dt_start", dt_start), ("dt_max", dt_max)) if v is not None}
+    if over:
+        fp = dataclasses.replace(fp, **over)    # validated by FireParams
     p = packing.copy() if copy else packing
     n = p.n
-    if max_steps is None:
-        max_steps = 100 * n + 100000 if method == "fire" else 20 * n + 10000
+    run = _Run(method, float(ftol), None if etol is None else float(etol), rule,
+               _check_max_steps(max_steps, method, n), float(de_tol), float(e_min), fp)
     rl = rotation_lengths(p, rot_len) if p.rotational else np.ones(n)
     model = p.model()
-    q = np.ascontiguousarray(p.coordinates(rl))
+    q = np.ascontiguousarray(p.coordinates(rl), dtype=np.float64)
+    q_start = q.copy()
     t0 = time.perf_counter()
-    if method == "fire":
-        res = _fire(model, q, rl, ftol, etol or 0.0, int(max_steps), dt_start, dt_max)
-    else:
-        res = _scipy(model, q, rl, method, ftol, etol, rule, int(max_steps), de_tol, e_min)
+    stop, iters, evals, message = _RUNNERS[method](model, q, rl, run)
+    if stop == "diverged":
+        q[...] = q_start    # never hand back NaN coordinates
     p.set_coordinates(q, rl)
-    e, fmax, tmax, gmax = _final_measures(p, model, q, rl)
-    stop, iters, evals, message = res
+    # the verdict, measured on what is returned
+    e, fmax, tmax, gmax = _measure(model, np.ascontiguousarray(p.coordinates(rl)), rl)
     converged = stop in ("force", "energy_below", "energy_change")
-    if stop == "force" and not gmax < ftol:  # pragma: no cover - defensive
-        converged, stop, message = False, "force_check", f"final generalized force {gmax:.3e} >= ftol {ftol:.3e}"
+    if stop == "force" and not gmax < ftol:
+        converged, stop = False, "force_check"
+        message = f"the returned packing has max generalized force {gmax:.3e} >= ftol {ftol:.3e} ({message})"
+    elif stop == "energy_below" and not e / n < etol:
+        converged, stop = False, "energy_check"
+        message = f"the returned packing has V/N = {e / n:.3e} >= etol {etol:.3e} ({message})"
     result = MinimizeResult(converged, stop, message, method, iters, evals + 1, e / n, fmax, tmax, gmax,
                             time.perf_counter() - t0)
     return p, result
 
 
-def _fire(model, q, rl, ftol, etol, max_steps, dt_start, dt_max):
-    v = np.zeros_like(q)
-    steps_total = evals_total = 0
-    while True:
-        e, fmax, steps, nevals, info = _api.fire(
-            model.shape_id, q.T, v.T, rl, model.a, model.b, model.box, model.g, model.skin,
-            model.newton_tol, model.newton_maxit, model._ref.T, model._gref, model._pairs.T,
-            model._state, model._work.T, model.stats, float(ftol), float(etol),
-            int(max_steps - steps_total), float(dt_start), float(dt_max))
-        steps_total += int(steps)
-        evals_total += int(nevals)
-        if info == 3:
-            model._grow_pairs()
-            continue
-        break
-    if info == 0:
-        return "force", steps_total, evals_total, f"max generalized force {fmax:.3e} < ftol {ftol:.3e}"
-    if info == 1:
-        return "energy_below", steps_total, evals_total, f"V/N = {e / q.shape[0]:.3e} < etol {etol:.3e}"
-    return "max_steps", steps_total, evals_total, (
-        f"FIRE reached max_steps = {max_steps} with max generalized force {fmax:.3e} >= ftol {ftol:.3e}")
+def _run_fire(model, q, rl, run):
+    state = FireState.start(run.fire, q.shape)
+    r = model.fire(q, rl, run.fire, state, ftol=run.ftol, etol=run.etol or 0.0, max_steps=run.max_steps)
+    if r.reason == "force":
+        msg = f"max generalized force {r.max_generalized_force:.3e} < ftol {run.ftol:.3e}"
+    elif r.reason == "energy_below":
+        msg = f"V/N = {r.energy / q.shape[0]:.3e} < etol {run.etol:.3e}"
+    elif r.reason == "max_steps":
+        msg = (f"FIRE reached max_steps = {run.max_steps} with max generalized force "
+               f"{r.max_generalized_force:.3e} >= ftol {run.ftol:.3e}")
+    else:
+        msg = (f"FIRE diverged after {r.steps} steps (coordinates became NaN or infinite; dt_max = "
+               f"{run.fire.dt_max:g} is too large?); the starting configuration is returned")
+    return r.reason, r.steps, r.evaluations, msg
 
 
-def _scipy(model, q, rl, method, ftol, etol, rule, max_steps, de_tol, e_min):
+def _run_scipy(model, q, rl, run):
     n, nd = q.shape
+    method, ftol, etol, rule, max_steps = run.method, run.ftol, run.etol, run.rule, run.max_steps
     state = {"evals": 0, "iters": 0, "stop": None, "x": None, "e": None, "g": None, "prev": None}
 
     def fun(x):
@@ -230,7 +272,7 @@ def _scipy(model, q, rl, method, ftol, etol, rule, max_steps, de_tol, e_min):
         else:
             prev = state["prev"]
             state["prev"] = e / n
-            if e / n < e_min or (prev is not None and prev - e / n < de_tol):
+            if e / n < run.e_min or (prev is not None and prev - e / n < run.de_tol):
                 state["stop"] = "energy_change"
                 raise StopIteration
 
@@ -261,3 +303,9 @@ def _scipy(model, q, rl, method, ftol, etol, rule, max_steps, de_tol, e_min):
     why = "max_steps" if int(r.nit) >= max_steps else "line_search"
     return why, int(r.nit), state["evals"], (
         f"scipy {sm} stopped without meeting the rule ({r.message}); max generalized force {fm:.3e}")
+
+
+#: One runner per method: runner(model, q, rot_len, run) -> (stop, iterations,
+#: evaluations, message), updating q in place. A new method adds an entry.
+_RUNNERS = {"fire": _run_fire, "cg": _run_scipy, "lbfgs": _run_scipy}
+METHODS = tuple(_RUNNERS)

@@ -809,3 +809,242 @@ def test_moving_far_and_back_keeps_the_list_exact():
         np.testing.assert_allclose(m.energy_gradient(q, rl)[0], model_of(p).energy_gradient(qw, rl)[0],
                                    rtol=1e-13)
     np.testing.assert_allclose(m.energy_gradient(q0, rl)[0], e0, rtol=1e-15)
+
+
+# --------------------------------------------------------------------------
+# the guarded facade (issue 7, defect 3): every argument validated, documented
+# negative status codes, the Python side maps each to an exception
+# --------------------------------------------------------------------------
+
+from pyjam import _core  # noqa: E402
+from pyjam import energy as energy_mod  # noqa: E402
+
+API = _core.pyjam_api
+
+
+def raw_workspace(shape, n, maxp=4000):
+    """Correctly sized workspace arrays for n particles, from the core's own sizes."""
+    sid = {"disk": 0, "dimer": 1, "ellipse": 2}[shape]
+    nsites, nwork, nstate, nstats, nrec, info = API.workspace_sizes(sid, n)
+    assert info == 0 and nrec == 11
+    return dict(ref=np.zeros((2, nsites), order="F"), g_ref=np.zeros(1),
+                pairs=np.zeros((2, maxp), dtype=np.int32, order="F"),
+                state=np.array([-1, 0, 0], dtype=np.int64), work=np.zeros((2, nwork), order="F"),
+                stats=np.zeros(nstats, dtype=np.int64))
+
+
+def raw_args(p, **over):
+    """Arguments of pyjam_api.energy_gradient for packing p, with overrides."""
+    shape = p.shape
+    nd = 2 if shape == "disk" else 3
+    args = dict(shape_id={"disk": 0, "dimer": 1, "ellipse": 2}[shape],
+                q=np.asfortranarray(p.coordinates().T), rot_len=np.ones(p.n), a=p.major_axes.copy(),
+                b=p.sizes.copy(), box=p.box, g=0.0, skin=0.3, tol=1e-10, maxit=60)
+    args.update(raw_workspace(shape, p.n))
+    args.update(over)
+    assert args["q"].shape[0] == nd or "q" in over
+    return args
+
+
+FIRE_OK = dict(ftol=1e-12, etol=0.0, max_steps=10, dt_max=0.5, n_min=5, f_inc=1.1, f_dec=0.5,
+               alpha_start=0.1, f_alpha=0.99, fire_state=np.array([0.05, 0.1, 0.0]))
+
+CODES = {  # the facade's documented codes (fsrc/pyjam_api.f90)
+    "pairs_full": 1, "shape_id": -1, "nd": -2, "ref": -4, "pairs": -5, "work": -6, "state": -7,
+    "stats": -8, "maxit": -9, "tol": -10, "box": -11, "q": -12, "rot_len": -13, "axes": -14,
+    "box_small": -15, "skin": -16, "strain": -17,
+}
+
+
+def bad_energy_calls(p):
+    """(code, overrides) for each invalid argument of energy_gradient, for packing p."""
+    n = p.n
+    ws = raw_workspace(p.shape, n)
+    q_nan = np.asfortranarray(p.coordinates().T).copy(order="F")
+    q_nan[0, 3] = np.nan
+    a_bad = p.major_axes.copy()
+    a_bad[2] = 0.5 * p.sizes[2]
+    return [
+        ("shape_id", dict(shape_id=7)),
+        ("shape_id", dict(shape_id=-1)),
+        ("nd", dict(shape_id=1 if p.shape == "disk" else 0)),
+        ("ref", dict(ref=np.zeros((2, ws["ref"].shape[1] - 1), order="F"))),
+        ("ref", dict(ref=np.zeros((2, ws["ref"].shape[1] + 5), order="F"))),
+        ("work", dict(work=np.zeros((2, ws["work"].shape[1] - 1), order="F"))),
+        ("work", dict(work=np.zeros((2, 3 * ws["work"].shape[1]), order="F"))),
+        ("state", dict(state=np.array([-1, 0], dtype=np.int64))),
+        ("state", dict(state=np.array([10**9, 0, 0], dtype=np.int64))),
+        ("stats", dict(stats=np.zeros(5, dtype=np.int64))),
+        ("maxit", dict(maxit=0)),
+        ("tol", dict(tol=0.0)),
+        ("tol", dict(tol=float("nan"))),
+        ("box", dict(box=float("inf"))),
+        ("box", dict(box=float("nan"))),
+        ("q", dict(q=q_nan)),
+        ("rot_len", dict(rot_len=np.zeros(n))),
+        ("axes", dict(a=a_bad)),
+        ("axes", dict(b=np.full(n, np.nan))),
+        ("box_small", dict(box=1.9 * float(np.max(p.major_axes)))),
+        ("skin", dict(skin=-0.1)),
+        ("skin", dict(skin=float("nan"))),
+        ("strain", dict(g=0.7)),
+        ("strain", dict(g=float("nan"))),
+    ]
+
+
+@pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5)])
+def test_facade_refuses_every_invalid_argument(shape, alpha):
+    """Each invalid argument gives its own negative code, V = 0, grad = 0, and no write."""
+    p = dense(shape, alpha)
+    e, _, info = API.energy_gradient(**raw_args(p))
+    assert info == 0 and e > 0.1
+    for name, over in bad_energy_calls(p):
+        args = raw_args(p, **over)
+        state0 = args["state"].copy()
+        e, grad, info = API.energy_gradient(**args)
+        assert info == CODES[name], (name, over, info)
+        assert e == 0.0 and np.all(grad == 0.0)
+        np.testing.assert_array_equal(args["state"], state0)   # nothing built
+        assert energy_mod.status_message(info) != "unknown status code"
+        # contacts (no stats argument) and fire run the same checks
+        if name != "stats":
+            c_args = {k: v for k, v in args.items() if k != "stats"}
+            assert API.contacts(**c_args, want_points=1, maxc=100)[-1] == CODES[name], name
+        q0 = args["q"].copy()
+        out = API.fire(**args, v=np.zeros_like(args["q"], order="F"), **FIRE_OK)
+        assert out[-1] == CODES[name], name
+        np.testing.assert_array_equal(args["q"], q0)
+
+
+@pytest.mark.parametrize("over, code", [
+    (dict(ftol=0.0), -20), (dict(ftol=float("nan")), -20), (dict(etol=-1.0), -21),
+    (dict(max_steps=-1), -22), (dict(dt_max=float("nan")), -23), (dict(n_min=-1), -24),
+    (dict(f_inc=0.9), -25), (dict(f_dec=1.0), -26), (dict(alpha_start=1.5), -27),
+    (dict(f_alpha=0.0), -28), (dict(fire_state=np.array([float("nan"), 0.1, 0.0])), -29),
+    (dict(fire_state=np.array([0.05, 0.1, 2.5])), -29), (dict(fire_state=np.array([0.9, 0.1, 0.0])), -29),
+])
+def test_facade_refuses_invalid_fire_arguments(over, code):
+    p = dense("ellipse", 1.5)
+    args = raw_args(p)
+    q0 = args["q"].copy()
+    fire_args = dict(FIRE_OK, **over)
+    out = API.fire(**args, v=np.zeros_like(args["q"], order="F"), **fire_args)
+    assert out[-1] == code
+    np.testing.assert_array_equal(args["q"], q0)
+    v = np.zeros_like(args["q"], order="F")
+    v[0, 0] = np.nan
+    assert API.fire(**args, v=v, **FIRE_OK)[-1] == -30
+
+
+def test_facade_reports_a_full_pair_list_without_writing_past_it():
+    p = dense("disk", 1.0)
+    args = raw_args(p, pairs=np.zeros((2, 3), dtype=np.int32, order="F"))
+    e, grad, info = API.energy_gradient(**args)
+    assert info == CODES["pairs_full"]
+    assert args["state"][0] == -1 and args["state"][2] > 3   # pairs needed
+    assert e == 0.0 and np.all(grad == 0.0)
+
+
+def test_status_messages_are_documented():
+    for code in list(CODES.values()) + [0, 2] + list(range(-30, -19)) + list(range(-44, -39)):
+        text = energy_mod.status_message(code)
+        assert text and text != "unknown status code", code
+    for code in (3, 99, -19, -31, -45, -1000):
+        assert energy_mod.status_message(code) == "unknown status code"
+
+
+class FakeCore:
+    """Stands in for pyjam_api: returns a fixed status from every call."""
+
+    def __init__(self, real, info):
+        self.real, self.info, self.calls = real, info, 0
+
+    def __getattr__(self, name):
+        return getattr(self.real, name)
+
+    def energy_gradient(self, *args):
+        self.calls += 1
+        q = args[1]
+        return 0.0, np.zeros(q.shape, order="F"), self.info
+
+
+@pytest.mark.parametrize("info, exc", [(7, RuntimeError), (-99, RuntimeError), (-12, ValueError),
+                                       (1, RuntimeError)])
+def test_unexpected_status_raises_and_never_loops(monkeypatch, info, exc):
+    """Only status 1 means "grow the pair list" (and only once per call); nothing loops."""
+    p = dense("disk", 1.0)
+    m = model_of(p)
+    fake = FakeCore(API, info)
+    monkeypatch.setattr(energy_mod, "_api", fake)
+    with pytest.raises(exc):
+        m.energy_gradient(p.coordinates(), np.ones(p.n))
+    assert fake.calls <= 3
+
+
+def test_energy_model_refuses_nan_coordinates_by_name():
+    p = dense("ellipse", 1.5)
+    m = model_of(p)
+    q = p.coordinates().copy()
+    q[4, 2] = np.inf
+    with pytest.raises(ValueError, match="q contains NaN or infinite"):
+        m.energy_gradient(q, np.ones(p.n))
+    with pytest.raises(ValueError, match="q contains NaN or infinite"):
+        m.contacts(q, np.ones(p.n))
+    with pytest.raises(ValueError, match="shape"):
+        m.energy_gradient(q[:-1], np.ones(p.n - 1))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(shape="square"), "shape"),
+    (dict(a=[1.0, np.nan, 1.0]), "a contains NaN"),
+    (dict(b=[1.0, 1.0]), "b must have shape"),
+    (dict(a=[1.0, 0.5, 1.0]), "a must be >= b"),
+    (dict(b=[1.0, 0.0, 1.0], a=[1.0, 1.0, 1.0]), "b must be positive"),
+    (dict(box=0.0), "box"),
+    (dict(box=float("nan")), "box"),
+    (dict(box=1.5), "box = 1.5 is too small"),
+    (dict(strain=float("inf")), "strain"),
+    (dict(newton_tol=0.0), "newton_tol"),
+    (dict(newton_maxit=0), "newton_maxit"),
+    (dict(newton_maxit=2.5), "newton_maxit"),
+    (dict(skin=-1.0), "skin"),
+    (dict(pair_capacity=0), "pair_capacity"),
+    (dict(pair_margin=-0.5), "pair_margin"),
+])
+def test_energy_model_validates_its_arguments(kwargs, match):
+    base = dict(shape="disk", a=[1.0, 1.0, 1.0], b=[1.0, 1.0, 1.0], box=10.0)
+    base.update(kwargs)
+    shape, a, b, box = base.pop("shape"), base.pop("a"), base.pop("b"), base.pop("box")
+    with pytest.raises(ValueError, match=match):
+        EnergyModel(shape, a, b, box, **base)
+
+
+# --------------------------------------------------------------------------
+# sizes that do not fit (issue 7, defect 2): refused up front, 64-bit counters
+# --------------------------------------------------------------------------
+
+def test_counters_are_64_bit():
+    p = dense("ellipse", 1.5)
+    m = model_of(p)
+    m.energy_gradient(p.coordinates(), np.ones(p.n))
+    assert m.stats.dtype == np.int64 and m.stats[1] > 0
+
+
+@pytest.mark.parametrize("shape", ["disk", "dimer", "ellipse"])
+def test_a_system_beyond_32_bit_indices_is_refused_by_n(shape):
+    with pytest.raises(ValueError, match=r"n = 3000000000 .* too large"):
+        energy_mod.check_size(shape, 3_000_000_000)
+
+
+def test_a_system_beyond_the_memory_is_refused_before_allocating(monkeypatch):
+    monkeypatch.setattr(energy_mod, "_available_bytes", lambda: 64 * 2**30)
+    need = energy_mod.check_size("ellipse", 30_000_000)           # pyjam jam -n 30000000 fits
+    assert 2**30 < need < 64 * 2**30
+    with pytest.raises(ValueError, match=r"n = 300000000 ellipses needs about .* GiB"):
+        energy_mod.check_size("ellipse", 300_000_000)
+    monkeypatch.setattr(energy_mod, "_available_bytes", lambda: 10**5)
+    with pytest.raises(ValueError, match=r"n = 1000 disks needs about"):
+        EnergyModel("disk", np.ones(1000), np.ones(1000), 100.0)
+    for bad in (0, -5, 2.5, True):
+        with pytest.raises(ValueError, match="n must"):
+            energy_mod.check_size("disk", bad)

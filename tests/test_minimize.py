@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 import pyjam
+import pyjam.fire
 from pyjam.minimize import METHODS, rotation_lengths
 
 N = 36
@@ -221,6 +222,18 @@ def test_energy_rule_refused_with_fire():
     ({"method": "fire", "rot_len": "none"}, "rot_len"),
     ({"method": "fire", "rot_len": 0.0}, "rot_len"),
     ({"method": "fire", "rot_len": -1.0}, "rot_len"),
+    # issue 7, defect 3: accepted before (NaN positions, a negative cap)
+    ({"method": "fire", "dt_start": float("nan")}, "dt_start"),
+    ({"method": "fire", "dt_start": -0.1}, "dt_start"),
+    ({"method": "fire", "dt_max": float("inf")}, "dt_max"),
+    ({"method": "fire", "dt_start": 1.0, "dt_max": 0.5}, "dt_max"),
+    ({"method": "fire", "max_steps": -5}, "max_steps"),
+    ({"method": "fire", "max_steps": 0}, "max_steps"),
+    ({"method": "cg", "max_steps": -1}, "max_steps"),
+    ({"method": "fire", "max_steps": 2.5}, "max_steps"),
+    ({"method": "fire", "max_steps": 2**63}, "max_steps"),
+    ({"method": "lbfgs", "de_tol": float("nan")}, "de_tol"),
+    ({"method": "fire", "fire_params": {"dt_start": 0.1}}, "fire_params"),
 ])
 def test_invalid_arguments(kwargs, match):
     p = start("ellipse")
@@ -305,3 +318,108 @@ def test_reproducible_bit_for_bit(method):
     np.testing.assert_array_equal(q1.angles, q2.angles)
     assert q1.energy() == q2.energy()
     assert (r1.iterations, r1.evaluations, r1.stop) == (r2.iterations, r2.evaluations, r2.stop)
+
+
+# --------------------------------------------------------------------------
+# FIRE's state survives a pair-list regrowth (issue 7): the trajectory must not
+# depend on the capacity of the pair list
+# --------------------------------------------------------------------------
+
+def fire_with_capacity(shape_key, seed, capacity, margin):
+    shape, alpha, phi, _ = CASES[shape_key]
+    p = pyjam.random_packing(shape, alpha, N, phi, seed)
+    m = p.model()
+    m.pair_margin = margin
+    m.pair_capacity = capacity
+    q, r = pyjam.minimize(p, "fire", copy=False)
+    return q, r, m.pair_list_growths
+
+
+@pytest.mark.parametrize("shape_key", list(CASES))
+def test_fire_trajectory_independent_of_pair_list_capacity(shape_key):
+    """A one-slot list grown to exactly the pairs needed overflows at the first build and
+    again whenever a later build needs more (the first seed where that happens mid-run is
+    used): bit-identical to a list that never overflows."""
+    for seed in range(1, 30):
+        q1, r1, grown = fire_with_capacity(shape_key, seed, 1, 0.0)
+        if grown >= 2:  # at least one regrowth in the middle of the run
+            break
+    else:
+        pytest.fail("no start regrew its pair list mid-run")
+    q2, r2, grown_big = fire_with_capacity(shape_key, seed, 200 * N, 0.25)
+    assert grown_big == 0
+    np.testing.assert_array_equal(q1.positions, q2.positions)
+    np.testing.assert_array_equal(q1.angles, q2.angles)
+    assert (r1.iterations, r1.evaluations, r1.stop) == (r2.iterations, r2.evaluations, r2.stop)
+    # the verdict is the packing's own: re-measured on the returned state
+    assert r1.converged and r1.stop == "force"
+    f, tau, gen = independent_measures(q1)
+    assert gen < 1e-12
+    assert r1.max_generalized_force == pytest.approx(gen, rel=1e-3)
+
+
+
+@pytest.mark.parametrize("field, value", [
+    ("dt_start", float("nan")), ("dt_start", 0.0), ("dt_max", 0.01), ("n_min", -1), ("n_min", 2.0),
+    ("f_inc", 0.9), ("f_dec", 1.0), ("f_dec", 0.0), ("alpha_start", 1.1), ("f_alpha", 0.0),
+    ("f_alpha", "x"), ("f_inc", True),
+])
+def test_fire_params_are_validated_by_name(field, value):
+    with pytest.raises(ValueError, match=field):
+        pyjam.fire.FireParams(**{field: value})
+
+
+def test_fire_params_defaults_are_bitzek_and_guenole():
+    fp = pyjam.fire.FireParams()
+    assert (fp.dt_start, fp.dt_max, fp.n_min, fp.f_inc, fp.f_dec, fp.alpha_start, fp.f_alpha) == (
+        0.05, 0.5, 5, 1.1, 0.5, 0.1, 0.99)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fp.dt_max = 1.0
+
+
+def test_fire_params_change_the_run_and_dt_shortcuts_agree():
+    _, q1, r1 = run("ellipse", "fire")
+    q2, r2 = pyjam.minimize(start("ellipse"), "fire", fire_params=pyjam.fire.FireParams(dt_max=0.5))
+    np.testing.assert_array_equal(q1.positions, q2.positions)
+    q3, r3 = pyjam.minimize(start("ellipse"), "fire", fire_params=pyjam.fire.FireParams(f_alpha=0.9, n_min=2))
+    q4, r4 = pyjam.minimize(start("ellipse"), "fire", dt_max=0.2)
+    q5, r5 = pyjam.minimize(start("ellipse"), "fire", fire_params=pyjam.fire.FireParams(dt_max=0.2))
+    for r in (r3, r4):
+        assert r.converged and r.iterations != r1.iterations
+    np.testing.assert_array_equal(q4.positions, q5.positions)
+
+
+def test_huge_max_steps_fits_the_64_bit_counter():
+    """max_steps beyond a C int (100 N + 1e5 for N = 3e7) is accepted; FIRE stops on force."""
+    _, q, r = run("disk", "fire", max_steps=3 * 10**9 + 100000)
+    assert r.converged and r.stop == "force"
+
+
+def test_diverging_fire_returns_the_start_not_nan():
+    """An absurd dt_max blows the coordinates up: reported, and the start is handed back."""
+    p0 = start("disk")
+    q, r = pyjam.minimize(p0, "fire", dt_start=1e200, dt_max=1e300, max_steps=50)
+    assert not r.converged and r.stop == "diverged"
+    assert "diverged" in r.message
+    np.testing.assert_array_equal(q.positions, p0.positions)
+    assert np.isfinite(r.energy_per_particle)
+
+
+def test_energy_model_fire_state_continues_a_run():
+    """Two calls of EnergyModel.fire with the state carried over = one call (bit for bit)."""
+    p = start("dimer")
+    rl = rotation_lengths(p)
+    fp = pyjam.fire.FireParams()
+    q1 = np.ascontiguousarray(p.coordinates(rl))
+    s1 = pyjam.fire.FireState.start(fp, q1.shape)
+    r1 = p.model().fire(q1, rl, fp, s1, ftol=1e-12, max_steps=500)
+    q2 = np.ascontiguousarray(p.coordinates(rl))
+    m2 = p.copy().model()
+    s2 = pyjam.fire.FireState.start(fp, q2.shape)
+    a = m2.fire(q2, rl, fp, s2, ftol=1e-12, max_steps=123)
+    assert a.reason == "max_steps" and a.steps == 123
+    b = m2.fire(q2, rl, fp, s2, ftol=1e-12, max_steps=500 - 123)
+    np.testing.assert_array_equal(q1, q2)
+    np.testing.assert_array_equal(s1.velocities, s2.velocities)
+    assert (s1.dt, s1.alpha, s1.n_pos) == (s2.dt, s2.alpha, s2.n_pos)
+    assert r1.steps == a.steps + b.steps and r1.reason == b.reason
