@@ -27,6 +27,7 @@ except PackageNotFoundError:  # pragma: no cover
 from .errors import ConvergenceWarning, ConvergenceError
 from .geometry import contact_distance, particle_area, SHAPES
 from .packing import Packing, Contacts, random_packing, bidisperse_sizes
+from .fire import FireParams
 from .minimize import minimize, MinimizeResult
 from .protocol import jam, rescale_to, affine_shear
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
@@ -45,6 +46,7 @@ __all__ = [
     "Contacts",
     "minimize",
     "MinimizeResult",
+    "FireParams",
     "jam",
     "rescale_to",
     "affine_shear",
