@@ -1,5 +1,6 @@
 project('pyjam', 'c', 'fortran',
   version: '0.1.0',
+  license: 'MIT',
   meson_version: '>=1.4.0',
   default_options: ['warning_level=1', 'buildtype=release', 'fortran_std=f2018'],
 )
@@ -8,11 +9,23 @@ py = import('python').find_installation(pure: false)
 py_dep = py.dependency()
 np_dep = dependency('numpy')
 
+# fortranobject.c/.h live in numpy/f2py/src. The directory goes to the compiler
+# as a plain -I flag, not include_directories(): meson refuses an absolute
+# include_directories() path inside the source tree, which is where it is when
+# the venv sits in the repository (`python3 -m venv .venv`, then an editable
+# install).
 incdir_f2py = run_command(py,
   ['-c', 'import numpy.f2py; print(numpy.f2py.get_include())'],
   check: true).stdout().strip()
-inc_f2py = include_directories(incdir_f2py)
 fortranobject_c = incdir_f2py / 'fortranobject.c'
+
+# Our Fortran: warnings as errors with -Dcore_werror=true (CI). Only these
+# sources get it; the f2py-generated C and Fortran wrapper are compiled in the
+# extension below with the default warnings.
+# (-Wno-compare-reals: the exact comparisons in the sources are deliberate: a zero
+# separation, an integral counter, bit-for-bit checks in the unit tests.)
+fortran_strict = get_option('core_werror') ? ['-Wextra', '-Wno-compare-reals', '-Werror'] : []
+fortran_extra = get_option('native') ? ['-march=native'] : []
 
 # Internal modules (pure numerics) and the facade; f2py parses only the facade.
 fcore_src = files(
@@ -26,18 +39,23 @@ fcore_src = files(
   'fsrc/pyjam_fire.f90',
   'fsrc/pyjam_api.f90',
 )
+pyjam_core = static_library('pyjam_core', fcore_src,
+  fortran_args: fortran_strict + fortran_extra,
+  pic: true,
+  install: false,
+)
+
 core_wrap = custom_target('_core_f2py',
   input: files('fsrc/pyjam_api.f90'),
   output: ['_coremodule.c', '_core-f2pywrappers2.f90'],
   command: [py, '-m', 'numpy.f2py', '@INPUT@', '-m', '_core', '--lower',
             '--build-dir', '@OUTDIR@'],
 )
-fortran_extra = get_option('native') ? ['-march=native'] : []
 py.extension_module('_core',
-  [fcore_src, core_wrap, fortranobject_c],
-  include_directories: inc_f2py,
+  [core_wrap, fortranobject_c],
+  link_with: pyjam_core,
   dependencies: [py_dep, np_dep],
-  c_args: ['-DNPY_NO_DEPRECATED_API=NPY_1_23_API_VERSION'],
+  c_args: ['-I' + incdir_f2py, '-DNPY_NO_DEPRECATED_API=NPY_1_23_API_VERSION'],
   fortran_args: fortran_extra,
   link_language: 'fortran',
   install: true,
@@ -63,3 +81,7 @@ py.install_sources([
   ],
   subdir: 'pyjam',
 )
+
+# Fortran unit tests (`meson test`): one program per module, `error stop` on
+# failure; built only for `meson test`, never installed.
+subdir('tests/fortran')

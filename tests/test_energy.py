@@ -736,8 +736,9 @@ def far_case(shape, alpha, offset, axis, strain, seed=3):
     return p, q
 
 
-def test_far_coordinate_does_not_kill_the_interpreter():
-    """The issue's reproduction (N = 30 disks, one x moved by 1.31e10 box units) in a subprocess."""
+def test_far_coordinate_does_not_kill_the_interpreter(tmp_path):
+    """The issue's reproduction (N = 30 disks, one x moved by 1.31e10 box units) in a subprocess
+    (run outside the source tree, which `python -c` would otherwise put first on sys.path)."""
     import subprocess
     import sys
     code = (
@@ -751,7 +752,8 @@ def test_far_coordinate_does_not_kill_the_interpreter():
         "    c = m.contacts(q, np.ones(30), points=True)\n"
         "    assert np.isfinite(e) and np.all(np.isfinite(g)), dx\n"
         "print('ok')\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       cwd=tmp_path)
     assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stderr[-2000:])
 
 
