@@ -324,7 +324,7 @@ def section_scaling(cfg):
     # scaling and targets
     nmax = max(cfg["ns"])
     srows, checks, scaling = [], [], []
-    for shape, alpha in SHAPES:
+    for shape, _alpha in SHAPES:
         for state in ("random", "relaxed"):
             t = {r["n"]: r["us_median"] for r in res if r["shape"] == shape and r["state"] == state}
             tmin = {r["n"]: r["us_min"] for r in res if r["shape"] == shape and r["state"] == state}

@@ -355,7 +355,7 @@ def aggregate_time(runs):
 
 def scaling_exponents(rows):
     out = {}
-    for shape, alpha, vtol in SHAPES_A:
+    for shape, _alpha, vtol in SHAPES_A:
         rs = [r for r in rows if r["shape"] == shape and r["vtol"] == vtol and r["n"] >= 120
               and r["cpu_median"] > 0]
         if len(rs) >= 2:
@@ -502,7 +502,7 @@ def plot_error(rows, path):
         else:
             ax.text(0.5, 0.5, "no data (reference runs failed)", transform=ax.transAxes, ha="center")
         ax.set_xlabel("median wall time per packing (s)")
-    for si, sysk in enumerate(systems):      # noise floor of the bias: sem of phi_J over seeds (REF setting)
+    for sysk in systems:      # noise floor of the bias: sem of phi_J over seeds (REF setting)
         ref = [r for r in rows if (r["shape"], r["alpha"], r["n"]) == sysk and r["tightest"]]
         if ref and not math.isnan(ref[0]["phi_J_sem"]):
             axes[1].axhline(ref[0]["phi_J_sem"], ls=":", lw=1, color="gray")

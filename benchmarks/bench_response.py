@@ -201,7 +201,8 @@ def fmt_md(res):
          "Times: median wall (cpu) seconds. States: N = 48, seed 1, rattlers deleted.", ""]
     if res.get("a"):
         L += ["## (a) Hessian method: |G / G_ref - 1| against the FD step, time per G", ""]
-        hdr = "| state | h_min | G_ref (reference) | default step | " + " | ".join(f"{s:g}" for s in FD_STEPS) + " | time/G |"
+        hdr = ("| state | h_min | G_ref (reference) | default step | " + " | ".join(f"{s:g}" for s in FD_STEPS)
+               + " | time/G |")
         L += [hdr, "|" + "---|" * (5 + len(FD_STEPS))]
         for r in res["a"]:
             d = r["rows"][0]

@@ -131,7 +131,8 @@ def main(argv=None):
             "z_iso": 4.0 if shape == "disk" else 6.0,
             "Nc_over_Nciso_mean": float(np.mean(nc_ratio)) if nc_ratio else math.nan,
             "rattlers_mean": float(np.mean([p.info["n_rattlers"] for p in ok])) if ok else math.nan,
-            "rot_rattlers_mean": float(np.mean([p.info.get("n_rotational_rattlers", 0) for p in ok])) if ok else math.nan,
+            "rot_rattlers_mean": (float(np.mean([p.info.get("n_rotational_rattlers", 0) for p in ok])) if ok
+                                  else math.nan),
             "frac_converged": len(ok) / len(keys),
             "wall_time_mean": float(np.mean([times[t] for t in keys])),
         })

@@ -410,7 +410,7 @@ def plot_family(ax, rows, cfg, quantity, collapse=None):
     import matplotlib.pyplot as plt
     cmap = plt.get_cmap("viridis")
     alist = sorted({a for _, a, _ in series_of(cfg)})
-    for shape, alpha, n in series_of(cfg):
+    for shape, alpha, _n in series_of(cfg):
         dphis, seeds, M = matrix(rows, shape, alpha, quantity)
         mean, sem, cnt = ensemble(M)
         ok = mean > 0

@@ -117,7 +117,7 @@ class FireState:
     n_pos: int = 0
 
     @classmethod
-    def start(cls, params: FireParams, shape) -> "FireState":
+    def start(cls, params: FireParams, shape) -> FireState:
         """The state at rest: zero velocities, dt_start, alpha_start."""
         return cls(np.zeros(shape), params.dt_start, params.alpha_start, 0)
 

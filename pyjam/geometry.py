@@ -66,7 +66,8 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
         try:
             arr = np.broadcast_to(arr, batch)
         except ValueError:
-            raise ValueError(f"{name} of shape {arr.shape} does not broadcast against rij.shape[:-1] = {batch}") from None
+            raise ValueError(f"{name} of shape {arr.shape} does not broadcast against "
+                             f"rij.shape[:-1] = {batch}") from None
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} contains NaN or infinite values")
         vals.append(arr)

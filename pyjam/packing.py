@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from typing import Optional
 
 import numpy as np
 
@@ -65,8 +64,8 @@ class Contacts:
     overlap: np.ndarray
     torque_i: np.ndarray
     torque_j: np.ndarray
-    p_i: Optional[np.ndarray] = None
-    p_j: Optional[np.ndarray] = None
+    p_i: np.ndarray | None = None
+    p_j: np.ndarray | None = None
 
     def __len__(self):
         return int(self.i.shape[0])
@@ -304,7 +303,7 @@ class Packing:
         return float(np.abs(np.mean(np.exp(2j * self.angles))))
 
     # -- misc ------------------------------------------------------------------
-    def copy(self) -> "Packing":
+    def copy(self) -> Packing:
         """Deep copy (shares no arrays and no workspace)."""
         p = Packing(self.shape, self.alpha, self.positions.copy(), self.angles.copy(), self._sizes.copy(),
                     self._box, self._strain, newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,

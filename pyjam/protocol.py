@@ -68,7 +68,8 @@ def jam(shape, alpha, n, seed, vtol=1e-12, *, phi0=DEFAULTS["phi0"], dphi=DEFAUL
         method=DEFAULTS["method"], ftol=None, ftol_factor=DEFAULTS["ftol_factor"],
         early_exit=DEFAULTS["early_exit"], accelerate=DEFAULTS["accelerate"],
         max_protocol_steps=DEFAULTS["max_protocol_steps"], min_dphi=DEFAULTS["min_dphi"],
-        verify=DEFAULTS["verify"], verify_factor=DEFAULTS["verify_factor"], initial=None, sizes=None, packing=None, progress=None, minimize_options=None, **packing_options):
+        verify=DEFAULTS["verify"], verify_factor=DEFAULTS["verify_factor"], initial=None, sizes=None, packing=None,
+        progress=None, minimize_options=None, **packing_options):
     """Generate a static packing at jamming onset.
 
     Parameters

@@ -598,7 +598,7 @@ def test_interleaved_packings_are_independent():
     b = dense("ellipse", 2.0, 1.3, seed=2, n=60)
     c = dense("dimer", 1.5, 0.1, seed=3)
     fresh = lambda p: (p.copy().energy(), p.copy().gradient())  # noqa: E731
-    for step in range(4):
+    for _step in range(4):
         for p in (a, b, c):
             e, g = p.energy(), p.gradient()
             e0, g0 = fresh(p)

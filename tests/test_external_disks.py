@@ -81,7 +81,7 @@ def read_packing(path):
 def external(request):
     meta, rows = read_packing(DATA_DIR / request.param)
     n = int(meta["N"])
-    xy, diam, species = rows[:, :2], rows[:, 2], rows[:, 3].astype(int)
+    xy, diam = rows[:, :2], rows[:, 2]
     p = pyjam.Packing("disk", 1.0, xy, np.zeros(n), diam, meta["L"])
     return request.param, meta, rows, p, p.contact_statistics()
 
