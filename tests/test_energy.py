@@ -701,6 +701,23 @@ def test_coincident_centres(shape, alpha):
 
 
 # --------------------------------------------------------------------------
+# the tests run against the built package
+# --------------------------------------------------------------------------
+
+def test_tests_import_the_built_package():
+    """pyjam comes with its compiled core (an import of the un-built source tree fails in
+    pyjam/__init__.py); in CI (a regular install, PYJAM_CI_INSTALLED=1) it is the
+    installed copy, not the repository's pyjam/ directory."""
+    import importlib.machinery
+    import os
+    from pathlib import Path
+    assert pyjam._core.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))
+    if os.environ.get("PYJAM_CI_INSTALLED"):
+        repo = Path(__file__).resolve().parents[1]
+        assert repo not in Path(pyjam.__file__).resolve().parents, pyjam.__file__
+
+
+# --------------------------------------------------------------------------
 # finite but far coordinates (issue 7, defect 1): the core must neither crash
 # nor return garbage. Far from the primary box (beyond about 2^20 box lengths)
 # the core maps positions into it exactly (fmod) and evaluates there; the
