@@ -48,9 +48,9 @@ machine was busy and the wall times are inflated. PASS/MISS verdicts use the
 medians; the verdict on the mins is printed next to them. Load averages,
 the git commit and the locally modified files are recorded in the JSON.
 
-tol = 0 is accepted by ``contact_distance`` (the iteration then stops only
-when an update is exactly zero, or after maxit = 60 updates); ``Packing``
-refuses it, so the energy timing at tol = 0 sets it on the EnergyModel.
+tol = 0 is refused everywhere (the core returns an error status): the
+iteration could then only stop when an update is exactly zero. An earlier
+run with tol = 0: 16.7 updates per pair, 2 of 100,000 pairs hit maxit.
 """
 from __future__ import annotations
 
@@ -63,7 +63,6 @@ import platform
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +78,7 @@ RESULTS = HERE / "results"
 
 SHAPES = (("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5))
 PHI = 0.88
-TOLS = [1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14, 0.0]
+TOLS = [1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14]
 REF_TOL = 1e-15
 PW_MAXIT = 60
 PW_ALPHAS = (1.002, 1.5, 3.0)
@@ -559,8 +558,12 @@ def reference_mpmath(pr, idx, dps=40):
 
 
 def pw_raw(pr, tol, maxit=PW_MAXIT):
-    return _api.contact_distance(pr["rT"], pr["ti"], pr["tj"], pr["ai"], pr["bi"], pr["aj"], pr["bj"],
-                                 float(tol), int(maxit))
+    """sigma, lam, iters, dsdr, dsdti, dsdtj from one raw facade call (status checked)."""
+    *out, bad, info = _api.contact_distance(pr["rT"], pr["ti"], pr["tj"], pr["ai"], pr["bi"], pr["aj"],
+                                            pr["bj"], float(tol), int(maxit))
+    if info != 0:
+        raise RuntimeError(f"contact_distance status {info} (pair {bad})")
+    return out
 
 
 def rel(x, ref):
@@ -604,11 +607,7 @@ def section_tolerance(cfg):
     rl480 = np.ones(480)
 
     def model_at(tol):
-        if tol > 0:
-            return pyjam.random_packing("ellipse", 1.5, 480, PHI, cfg["seed"], newton_tol=tol).model()
-        mm = pyjam.random_packing("ellipse", 1.5, 480, PHI, cfg["seed"]).model()
-        mm.newton_tol = 0.0  # Packing refuses tol = 0; set it on the model
-        return mm
+        return pyjam.random_packing("ellipse", 1.5, 480, PHI, cfg["seed"], newton_tol=tol).model()
 
     e_ref, g_ref = model_at(REF_TOL).energy_gradient(q480, rl480)
 
@@ -616,10 +615,8 @@ def section_tolerance(cfg):
     cases_raw = {tol: (lambda tol=tol: pw_raw(pr, tol)) for tol in tols}
 
     def public(tol):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # tol = 0 exhausts maxit for some pairs
-            return pyjam.contact_distance(pr["r"], pr["ti"], pr["tj"], pr["ai"], pr["bi"], pr["aj"], pr["bj"],
-                                          tol=tol, maxit=PW_MAXIT)
+        return pyjam.contact_distance(pr["r"], pr["ti"], pr["tj"], pr["ai"], pr["bi"], pr["aj"], pr["bj"],
+                                      tol=tol, maxit=PW_MAXIT)
 
     cases_pub = {tol: (lambda tol=tol: public(tol)) for tol in tols}
     cases_eg = {tol: Counted(model_at(tol), q480, rl480) for tol in tols}

@@ -7,7 +7,9 @@
 !!     M(lambda) = (1 - lambda) A + lambda B,          0 < lambda < 1,
 !! strictly concave in lambda. Its maximum F* = max F gives
 !!     r / sigma_ij = sqrt(F*)
-!! (the seed's Eqs. 8-11 rewritten; REFERENCE.md). In 2D
+!! (Perram and Wertheim, J. Comput. Phys. 58, 409 (1985); Eqs. 8-11 of Schreck,
+!! Xu and O'Hern, "A comparison of jamming behavior in systems composed of
+!! dimer- and ellipse-shaped particles", rewritten). In 2D
 !!     F = N / D,  N = lambda (1 - lambda) n(lambda),
 !!     n(lambda) = r^T adj(M) r = (1 - lambda) n_a + lambda n_b   (linear),
 !!     D(lambda) = det M = (1 - lambda)^2 d_a + lambda^2 d_b
@@ -22,7 +24,7 @@
 !! suffers cancellation, for alpha = 1 exactly as for alpha = 100; and P, P'
 !! and F are evaluated from N, D and their derivatives at lambda directly,
 !! never through expanded monomial coefficients. No quantity is 0/0 at
-!! alpha = 1 (the seed's chi and beta are not used).
+!! alpha = 1 (the paper's chi and beta are not used).
 !!
 !! Convergence criterion: the iteration stops when the Newton update of
 !! lambda is at most `tol` in absolute value (lambda is in (0, 1)); such a
@@ -165,7 +167,7 @@ contains
 
     !> Partial derivatives of F at fixed lambda (envelope theorem), and the
     !! vector w = M^-1 r that also locates the contact point:
-    !! the effective contact point of the seed's Appendix D is
+    !! the effective contact point of Appendix D of Schreck et al. is
     !! r_i - (1 - lambda) A w, equivalently r_j + lambda B w.
     pure subroutine pw_gradient(proj, ci, si, ai, bi, cj, sj, aj, bj, da, db, cab, &
             lam, dfdr, dfdti, dfdtj, wx, wy)

@@ -22,10 +22,11 @@ Stopping rules
 ``etol`` (optional, any rule): also stop, *successfully*, as soon as
 ``V/N < etol``: the minimum then lies below ``etol`` too, which is all the
 jamming protocol needs to decide "unjammed".
-``rule="energy"`` (the seed's Appendix C, for fidelity; cg/lbfgs only): stop
-when ``V_{t-1}/N - V_t/N < de_tol`` or ``V_t/N < e_min`` (both 1e-12 in the
-seed). An energy-change rule stops early on slow descents; the result says
-which rule fired.
+``rule="energy"`` (Appendix C of Schreck, Xu and O'Hern, "A comparison of jamming
+behavior in systems composed of dimer- and ellipse-shaped particles", for
+fidelity; cg/lbfgs only): stop when ``V_{t-1}/N - V_t/N < de_tol`` or
+``V_t/N < e_min`` (both 1e-12 in that paper). An energy-change rule stops
+early on slow descents; the result says which rule fired.
 
 A minimization that ends otherwise (step cap, line-search failure) returns
 ``converged=False`` with the reason in ``message``; it never returns quietly.
@@ -162,7 +163,7 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     rot_len : "auto", float or array
         Length scaling of the rotational coordinate.
     de_tol, e_min : float
-        The seed's energy rule parameters (per particle), ``rule="energy"``.
+        The energy rule's parameters (per particle), ``rule="energy"``.
     dt_start, dt_max : float, optional
         FIRE time steps (unit masses in the scaled coordinates); shortcuts
         that override the same fields of ``fire_params``.
@@ -183,7 +184,8 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     if rule not in ("force", "energy"):
         raise ValueError(f"rule must be 'force' or 'energy', got {rule!r}")
     if rule == "energy" and method == "fire":
-        raise ValueError("rule='energy' (the seed's energy-change rule) is available for method 'cg' or 'lbfgs'")
+        raise ValueError("rule='energy' (the energy-change rule of Schreck et al.) is available for method "
+                         "'cg' or 'lbfgs'")
     if not (np.isfinite(ftol) and ftol > 0):
         raise ValueError(f"ftol must be positive, got {ftol!r}")
     if etol is not None and not (np.isfinite(etol) and etol > 0):

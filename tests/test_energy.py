@@ -1,6 +1,6 @@
 """Tests of the harmonic contact energy, its gradient, contacts and stress.
 
-Model (CONVENTIONS.md): ``V = (1/2) sum_pairs (1 - r_ij/sigma_ij)^2`` for
+Model (docs/conventions.md): ``V = (1/2) sum_pairs (1 - r_ij/sigma_ij)^2`` for
 ``r_ij < sigma_ij``, ``eps = 1``; disks ``sigma = (b_i + b_j)/2``; dimers
 every monomer against every monomer (monomers at ``r +- d u``,
 ``d = b (alpha - 1)/2``); ellipses ``sigma`` from Perram-Wertheim.

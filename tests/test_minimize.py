@@ -131,7 +131,7 @@ def test_unreachable_ftol_is_reported_not_hidden(method):
 
     Whatever happens, the verdict must match the residual force: either it
     really got below 1e-12, or converged is False with a reason and the
-    residual force in the message (REFERENCE.md: check the stop reason).
+    residual force in the message (never trust an unconverged state: check the stop reason).
     """
     p0, q, r = run("disk", method, ftol=1e-12)
     check_result(p0, q, r, method, 1e-12)
@@ -261,7 +261,7 @@ def test_rotation_scaling_near_circular_ellipses(rot_len):
 
 @pytest.mark.parametrize("alpha", [1.00001, 1.0000001])
 def test_near_circular_limit_continuous_with_disks(alpha):
-    """alpha -> 1: ellipses must relax like circles (CONVENTIONS: alpha = 1 is a regular limit).
+    """alpha -> 1: ellipses must relax like circles (docs/conventions.md: alpha = 1 is a regular limit).
 
     Below jamming (phi = 0.79) alpha = 1 exactly reaches V/N < 1e-12 in ~560 FIRE
     steps; so does alpha = 1 + 1e-7 with rot_len = 1. The default rot_len="auto"
