@@ -1,11 +1,12 @@
 """Benchmarks of pyjam's Fortran core: energy+gradient cost, call overheads,
 and the accuracy/cost trade-off of the Perram-Wertheim Newton tolerance.
 
-Run from the repository root with the installed (editable) package, so that
-the source directory does not shadow it::
+Run with the package installed (regular or editable); a script's own
+directory, not the working directory, goes first on sys.path, so the source
+tree does not shadow the installed package (any Python >= 3.10)::
 
-    python -P benchmarks/bench_core.py            # full run, ~2-4 minutes
-    python -P benchmarks/bench_core.py --quick    # smoke run, a few seconds
+    python benchmarks/bench_core.py            # full run, ~2-4 minutes
+    python benchmarks/bench_core.py --quick    # smoke run, a few seconds
 
 Readable tables go to stdout; everything is also saved as JSON
 (``benchmarks/results/core.json``, or ``core_quick.json`` with ``--quick``)
