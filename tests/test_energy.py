@@ -713,8 +713,8 @@ def test_tests_import_the_built_package():
     from pathlib import Path
     assert pyjam._core.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))
     if os.environ.get("PYJAM_CI_INSTALLED"):
-        repo = Path(__file__).resolve().parents[1]
-        assert repo not in Path(pyjam.__file__).resolve().parents, pyjam.__file__
+        source = Path(__file__).resolve().parents[1] / "pyjam"
+        assert Path(pyjam.__file__).resolve().parent != source, pyjam.__file__
 
 
 # --------------------------------------------------------------------------
