@@ -73,7 +73,7 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
         vals.append(arr)
     if not np.all(np.isfinite(r)):
         raise ValueError("rij contains NaN or infinite values")
-    if np.any(np.sum(r * r, axis=-1) == 0.0):
+    if np.any(np.all(r == 0.0, axis=-1)):   # not r.r == 0: that under/overflows for tiny/huge r
         raise ValueError("rij must be nonzero: the contact distance along a zero separation is undefined")
     ti, tj, ai, bi, aj, bj = vals
     for name, b in (("b_i", bi), ("b_j", bj)):

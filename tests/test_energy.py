@@ -1067,3 +1067,34 @@ def test_a_system_beyond_the_memory_is_refused_before_allocating(monkeypatch):
     for bad in (0, -5, 2.5, True):
         with pytest.raises(ValueError, match="n must"):
             energy_mod.check_size("disk", bad)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(tol=0.0), "tol"), (dict(tol=-1e-10), "tol"), (dict(tol=float("nan")), "tol"),
+    (dict(maxit=0), "maxit"), (dict(maxit=-3), "maxit"), (dict(maxit=2.5), "maxit"),
+])
+def test_contact_distance_refuses_bad_newton_knobs(kwargs, match):
+    """tol <= 0, NaN, maxit <= 0 only warned before (maxit = 0 gave sigma 3e-4 off)."""
+    with pytest.raises(ValueError, match=match):
+        pyjam.contact_distance([1.3, 0.4], 0.1, 0.7, 1.5, 1.0, 2.1, 1.4, **kwargs)
+
+
+def test_contact_distance_axes_out_of_range_are_refused_not_nan():
+    """a_i = 1e300 against b_i = 1 gave NaN silently; a pair of size 1e300 is fine."""
+    with pytest.raises(ValueError, match="within a factor 2\\^100"):
+        pyjam.contact_distance([[1.3, 0.4], [1.0, 0.0]], 0.1, 0.7, [1.5, 1e300], 1.0, 2.1, 1.4)
+    s = pyjam.contact_distance([1.3e300, 0.4e300], 0.1, 0.7, 1.5e300, 1.0e300, 2.1e300, 1.4e300)
+    s1 = pyjam.contact_distance([1.3, 0.4], 0.1, 0.7, 1.5, 1.0, 2.1, 1.4)
+    np.testing.assert_allclose(s / 1e300, s1, rtol=1e-14)
+    s = pyjam.contact_distance([1.3e-200, 0.4e-200], 0.1, 0.7, 1.5, 1.0, 2.1, 1.4)   # only r's direction matters
+    np.testing.assert_allclose(s, s1, rtol=1e-14)
+    # the facade's own checks, for a direct caller
+    one = np.ones(1)
+    r = np.asfortranarray([[1.3], [0.4]])
+    *_, bad, info = API.contact_distance(r, 0.1 * one, 0.7 * one, 1e300 * one, one, 2.1 * one, 1.4 * one,
+                                         1e-10, 60)
+    assert (bad, info) == (1, -44)
+    *_, bad, info = API.contact_distance(r, 0.1 * one, 0.7 * one, 1.5 * one, one, 2.1 * one, 1.4 * one, 0.0, 60)
+    assert (bad, info) == (0, -10)
+    *_, bad, info = API.contact_distance(np.zeros((2, 1), order="F"), one, one, one, one, one, one, 1e-10, 60)
+    assert (bad, info) == (1, -41)
