@@ -21,7 +21,7 @@
 !!   -3  n < 1
 !!   -4  ref columns /= pair-list sites (2n dimers, n otherwise)
 !!   -5  pairs has no column
-!!   -6  work columns /= workspace_sizes' nwork (n disks, 4n dimers, 2n ellipses)
+!!   -6  work columns /= workspace_sizes' nwork (n disks, 3n dimers, 2n ellipses)
 !!   -7  state: not 3 entries, or state(1) outside [-1, maxp], or state(2:3) < 0
 !!   -8  stats: not 3 entries
 !!   -9  maxit < 1
@@ -39,21 +39,23 @@
 !!  -40 .. -44  (contact_distance) m < 0; r not finite or zero; angles not
 !!       finite; axes not 0 < b <= a finite; axes of a pair spanning more
 !!       than a factor 2^100 (`bad` = first offending pair)
+!!  -50  (hessian_coo) rows, cols, vals hold fewer than 4 nd^2 maxp entries
 !! Counters that can pass 2^31 (Newton updates, pair-list builds, FIRE steps
 !! and evaluations) are 64-bit.
 module pyjam_api
     use, intrinsic :: iso_c_binding, only: c_double, c_int, c_int64_t
     use pyjam_status, only: status_text, status_ok, status_contacts_full, err_n, &
-        err_shape_id, err_maxit, err_tol, err_m, err_maxc, err_q
+        err_shape_id, err_maxit, err_tol, err_m, err_maxc, err_q, err_nnz_size
     use pyjam_contact, only: pw_contact_distance
     use pyjam_interactions, only: evaluate, evaluate_contacts, n_contact_reals, &
-        n_sites, n_work_columns, shape_disk, shape_ellipse
+        n_sites, n_work_columns, shape_disk, shape_ellipse, prepare_evaluation
     use pyjam_checks, only: check_system, check_fire, check_pair
     use pyjam_fire, only: fire_relax
     implicit none
     private
     public :: status_message, workspace_sizes, contact_record_size, contact_distance
     public :: energy_gradient, contacts, fire
+    public :: hessian_coo   ! appended at the end (pyjam_hessian)
 
 contains
 
@@ -250,5 +252,70 @@ contains
             max_steps, dt_max, n_min, f_inc, f_dec, alpha_start, f_alpha, &
             fire_state, energy, fmax, steps, nevals, reason, info)
     end subroutine fire
+
+    !> Exact sparse Hessian of the energy in (x, y[, theta]) per particle (raw
+    !! angles), as COO triplets, with the mixed derivatives along the affine
+    !! shear (Xi, d2E/dgamma2) and the affine compression r -> s r at fixed
+    !! orientations (Xi_c = d grad V / d ln s, E_ss = d2E / d(ln s)^2); see
+    !! pyjam_hessian for the derivation.
+    !!
+    !! Arguments as energy_gradient, without rot_len (the Hessian is in the raw
+    !! angles: rot_len = 1) and stats. The scratch and the pair list are made
+    !! current for q exactly as energy_gradient does
+    !! (pyjam_interactions::prepare_evaluation: cos/sin, monomer sites, centres
+    !! of far inputs wrapped into the box), so the Hessian sees the separations
+    !! of the gradient. rows, cols (0-based coordinate indices nd (i - 1) + c - 1)
+    !! and vals are the caller's arrays of maxnnz >= 4 nd^2 maxp entries (room
+    !! for every listed pair overlapping); duplicates are to be summed.
+    !! nnz: the entries written. nsingular: overlapping pairs with coincident
+    !! centres, left out (their Hessian is undefined); nfailed: PW solves that
+    !! did not meet tol.
+    !! info as energy_gradient (0; 1 = enlarge the pair list and call again;
+    !! negative = an invalid argument, see the header), and -50 for too small
+    !! rows/cols/vals. On info /= 0 nothing is computed (outputs zero).
+    subroutine hessian_coo(shape_id, nd, n, q, a, b, box, g, skin, tol, maxit, nref, ref, &
+            g_ref, maxp, pairs, nstate, state, nwork, work, maxnnz, rows, cols, vals, nnz, &
+            xi, xi_c, e_gg, e_ss, nsingular, nfailed, info)
+        use pyjam_hessian, only: system_hessian
+        integer(c_int), intent(in) :: shape_id, nd, n, maxit, nref, maxp, nstate, nwork
+        integer(c_int), intent(in) :: maxnnz
+        real(c_double), intent(in) :: q(nd, n), a(n), b(n), box, g, skin, tol
+        real(c_double), intent(inout) :: ref(2, nref), g_ref(1), work(2, nwork)
+        integer(c_int), intent(inout) :: pairs(2, maxp)
+        integer(c_int64_t), intent(inout) :: state(nstate)
+        integer(c_int), intent(inout) :: rows(maxnnz), cols(maxnnz)
+        real(c_double), intent(inout) :: vals(maxnnz)
+        integer(c_int), intent(out) :: nnz, nsingular, nfailed, info
+        real(c_double), intent(out) :: xi(nd, n), xi_c(nd, n), e_gg, e_ss
+        real(c_double), allocatable :: unit_len(:)
+        integer :: col
+        nnz = 0
+        nsingular = 0
+        nfailed = 0
+        xi = 0.0_c_double
+        xi_c = 0.0_c_double
+        e_gg = 0.0_c_double
+        e_ss = 0.0_c_double
+        allocate(unit_len(max(n, 0)), source=1.0_c_double)
+        call check_system(shape_id, nd, n, unit_len, a, b, box, g, skin, tol, maxit, &
+            nref, maxp, nstate, state, nwork, 3, info)
+        if (info /= status_ok) return
+        if (int(maxnnz, c_int64_t) < 4_c_int64_t * nd * nd * maxp) then
+            info = err_nnz_size
+            return
+        end if
+        call prepare_evaluation(shape_id, nd, n, q, unit_len, a, b, box, g, skin, ref, &
+            g_ref, maxp, pairs, state, work, col, info)
+        if (info /= status_ok) return
+        if (col > 0) then
+            call system_hessian(shape_id, nd, n, 2, work(1, col), a, b, box, g, tol, maxit, &
+                int(state(1)), pairs, work, maxnnz, rows, cols, vals, nnz, xi, xi_c, &
+                e_gg, e_ss, nsingular, nfailed)
+        else
+            call system_hessian(shape_id, nd, n, nd, q, a, b, box, g, tol, maxit, &
+                int(state(1)), pairs, work, maxnnz, rows, cols, vals, nnz, xi, xi_c, &
+                e_gg, e_ss, nsingular, nfailed)
+        end if
+    end subroutine hessian_coo
 
 end module pyjam_api

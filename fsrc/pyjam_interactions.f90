@@ -12,8 +12,8 @@
 !!
 !! The pair physics of each shape is written once, in one kernel per shape
 !! (`disk_pair`, `dimer_pair`, `ellipse_pair`: energy, dV/dr_ij, dV/dtheta_i,
-!! dV/dtheta_j, overlap), which both the energy loop and the contact records
-!! call.
+!! dV/dtheta_j, overlap), which the energy loop and the contact records call
+!! (and pyjam_hessian's disk and monomer terms).
 !!
 !! Scratch work(2, n_work_columns(shape, n)), owned by the caller (filled by
 !! `prepare_work` at every evaluation):
@@ -41,6 +41,7 @@ module pyjam_interactions
     private
     public :: shape_disk, shape_dimer, shape_ellipse, n_contact_reals, far_box_lengths
     public :: n_sites, n_work_columns, particles_valid, evaluate, evaluate_contacts
+    public :: prepare_evaluation, disk_pair, dimer_pair, ellipse_pair
 
     integer, parameter :: shape_disk = 0, shape_dimer = 1, shape_ellipse = 2
     !> reals per contact record: fx, fy (force on i), rx, ry (r_ij), overlap,
@@ -527,6 +528,41 @@ contains
         end select
     end function site_column
 
+    !> Everything an evaluation at q reads, made current: the coordinates
+    !! classified, the scratch filled (layout in the module header) and the pair
+    !! list refreshed. col = the first work column of the site positions the
+    !! pair loops read (xs = work(1:2, col:)), or 0 if they read q itself.
+    !! info = 1 if the pair list needs more than maxp slots (state(3) = pairs
+    !! needed), err_q if q is not finite (nothing else touched). Every pair
+    !! loop (energy, contacts, pyjam_hessian) starts here, so all of them see
+    !! the same separations. Arguments are trusted (the facade validates them).
+    subroutine prepare_evaluation(shape, nd, n, q, rot_len, a, b, box, g, skin, ref, &
+            g_ref, maxp, pairs, state, work, col, info)
+        integer, intent(in) :: shape, nd, n, maxp
+        real(dp), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, skin
+        real(dp), intent(inout) :: ref(2, n_sites(shape, n)), g_ref(1)
+        real(dp), intent(inout) :: work(2, n_work_columns(shape, n))
+        integer, intent(inout) :: pairs(2, maxp)
+        integer(i8), intent(inout) :: state(3)
+        integer, intent(out) :: col, info
+        integer :: cls
+        col = 0
+        cls = coordinate_class(nd, n, q, box)
+        if (cls < 0) then
+            info = err_q
+            return
+        end if
+        call prepare_work(shape, nd, n, q, rot_len, a, b, box, g, cls == 1, work)
+        col = site_column(shape, n, cls == 1)
+        if (col > 0) then
+            call refresh_pairs(shape, n, 2, work(1, col), a, b, box, g, skin, ref, g_ref, &
+                maxp, pairs, state, info)
+        else
+            call refresh_pairs(shape, n, nd, q, a, b, box, g, skin, ref, g_ref, maxp, &
+                pairs, state, info)
+        end if
+    end subroutine prepare_evaluation
+
     !> Scratch, pair list and energy + gradient in one go (the hot path).
     !! info = 1 if the pair list needs more than maxp slots, err_q if q is
     !! not finite (then energy = 0, grad = 0). Arguments are trusted (the
@@ -541,21 +577,9 @@ contains
         integer(i8), intent(inout) :: state(3), stats(3)
         real(dp), intent(out) :: energy, grad(nd, n)
         integer, intent(out) :: info
-        integer :: cls, col
-        cls = coordinate_class(nd, n, q, box)
-        if (cls < 0) then
-            energy = 0.0_dp
-            grad = 0.0_dp
-            info = err_q
-            return
-        end if
-        call prepare_work(shape, nd, n, q, rot_len, a, b, box, g, cls == 1, work)
-        col = site_column(shape, n, cls == 1)
-        if (col > 0) then
-            call refresh(2, work(1, col))
-        else
-            call refresh(nd, q)
-        end if
+        integer :: col
+        call prepare_evaluation(shape, nd, n, q, rot_len, a, b, box, g, skin, ref, g_ref, &
+            maxp, pairs, state, work, col, info)
         if (info /= 0) then
             energy = 0.0_dp
             grad = 0.0_dp
@@ -568,16 +592,6 @@ contains
             call system_energy(shape, nd, n, nd, q, rot_len, a, b, work, box, g, tol, &
                 maxit, int(state(1)), pairs, energy, grad, stats)
         end if
-
-    contains
-
-        subroutine refresh(ldx, xs)
-            integer, intent(in) :: ldx
-            real(dp), intent(in) :: xs(ldx, *)
-            call refresh_pairs(shape, n, ldx, xs, a, b, box, g, skin, ref, g_ref, maxp, &
-                pairs, state, info)
-        end subroutine refresh
-
     end subroutine evaluate
 
     !> Scratch, pair list and contact records in one go (info as evaluate).
@@ -595,25 +609,15 @@ contains
         integer, intent(inout) :: cint(4, maxc)
         real(dp), intent(inout) :: creal(n_contact_reals, maxc)
         integer, intent(out) :: info
-        integer :: cls, col
+        integer :: col
         nc = 0
-        cls = coordinate_class(nd, n, q, box)
-        if (cls < 0) then
-            info = err_q
-            return
-        end if
-        call prepare_work(shape, nd, n, q, rot_len, a, b, box, g, cls == 1, work)
-        col = site_column(shape, n, cls == 1)
+        call prepare_evaluation(shape, nd, n, q, rot_len, a, b, box, g, skin, ref, g_ref, &
+            maxp, pairs, state, work, col, info)
+        if (info /= 0) return
         if (col > 0) then
-            call refresh_pairs(shape, n, 2, work(1, col), a, b, box, g, skin, ref, g_ref, &
-                maxp, pairs, state, info)
-            if (info /= 0) return
             call system_contacts(shape, n, 2, work(1, col), a, b, work, box, g, tol, &
                 maxit, int(state(1)), pairs, want_points, maxc, nc, cint, creal)
         else
-            call refresh_pairs(shape, n, nd, q, a, b, box, g, skin, ref, g_ref, maxp, &
-                pairs, state, info)
-            if (info /= 0) return
             call system_contacts(shape, n, nd, q, a, b, work, box, g, tol, maxit, &
                 int(state(1)), pairs, want_points, maxc, nc, cint, creal)
         end if

@@ -52,6 +52,7 @@ module pyjam_status
     integer, parameter, public :: err_angles = -42
     integer, parameter, public :: err_pair_axes = -43
     integer, parameter, public :: err_axis_span = -44
+    integer, parameter, public :: err_nnz_size = -50
 
 contains
 
@@ -134,6 +135,8 @@ contains
             text = "axes must be finite with 0 < b <= a"
         case (err_axis_span)
             text = "the axes of a pair must lie within a factor 2^100 of each other"
+        case (err_nnz_size)
+            text = "rows, cols and vals must hold 4 nd^2 maxp entries (hessian_coo)"
         case default
             text = "unknown status code"
         end select

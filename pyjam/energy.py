@@ -40,11 +40,13 @@ finite coordinate gives the energy of its periodic image.
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 
 from . import _core
 from ._validate import SHAPE_ID, check_finite_scalar, check_positive_scalar, check_shape
+from .errors import ConvergenceWarning
 from .fire import FIRE_REASONS, FireParams, FireResult, FireState
 from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL
 
@@ -72,11 +74,6 @@ _MIN_LENGTH, _MAX_LENGTH = 2.0**-100, 2.0**100
 #: (checked at import for every shape).
 _SITES_PER_PARTICLE = {"disk": 1, "dimer": 2, "ellipse": 1}
 _WORK_PER_PARTICLE = {"disk": 1, "dimer": 3, "ellipse": 2}
-
-
-def wrap_strain(gamma: float) -> float:
-    """Strain modulo 1 in [-1/2, 1/2): the Lees-Edwards geometry has period 1."""
-    return float(gamma - np.floor(gamma + 0.5))
 
 
 def status_message(code: int) -> str:
@@ -180,6 +177,11 @@ def check_size(shape: str, n, pairs: int | None = None) -> int:
                          f"(pair list, scratch, contacts, FIRE), more than the {avail / 2**30:.3g} GiB "
                          f"of memory available")
     return need
+
+
+def wrap_strain(gamma: float) -> float:
+    """Strain modulo 1 in [-1/2, 1/2): the Lees-Edwards geometry has period 1."""
+    return float(gamma - np.floor(gamma + 0.5))
 
 
 class EnergyModel:
@@ -504,3 +506,72 @@ class EnergyModel:
         if not 0 <= reason < len(FIRE_REASONS):
             raise RuntimeError(f"pyjam core (fire) returned stopping reason {reason}; this is a bug")
         return FireResult(FIRE_REASONS[reason], steps, evals, float(e), float(fmax))
+
+    def hessian_coo(self, q):
+        """Exact Hessian (COO triplets) and affine strain derivatives, raw angles (rot_len = 1).
+
+        One Fortran call (``pyjam_api.hessian_coo``) makes the scratch and the
+        pair list current for ``q`` exactly as :meth:`energy_gradient` does (the
+        Hessian sees the separations of the gradient, far coordinates
+        included), then assembles the pair blocks (``pyjam_hessian``); nothing
+        runs in Python per pair. A full pair list is enlarged and the call
+        repeated, as for the energy.
+
+        Parameters
+        ----------
+        q : ndarray, shape (N, nd), float64
+            ``x, y`` (and for nd = 3 the raw angle ``theta``) per particle.
+
+        Returns
+        -------
+        rows, cols : ndarray of int32
+            0-based coordinate indices ``nd * i + c`` (c = 0, 1 for x, y; 2 for theta).
+            Duplicates are to be summed (``scipy.sparse.coo_array(...).tocsr()`` does).
+        vals : ndarray of float64
+            ``d2V / dq_row dq_col`` (units eps / b^2, eps / b, eps).
+        xi : ndarray, shape (N * nd,)
+            ``d (grad_q V) / d gamma`` along the affine shear of the paper's Eqs. 2-3.
+        xi_c : ndarray, shape (N * nd,)
+            ``d (grad_q V) / d ln s`` along the affine compression ``r -> s r`` at
+            fixed orientations (s < 1 compresses).
+        e_gg, e_ss : float
+            ``d2E / d gamma^2`` and ``d2E / d (ln s)^2`` along the same paths.
+
+        Raises
+        ------
+        ValueError
+            For a ``q`` of the wrong shape or with NaN/infinite entries, for
+            overlapping pairs with coincident centres (the Hessian is undefined
+            there), and for a system whose Hessian buffers would exceed the
+            core's 32-bit entry count.
+        """
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        if q.shape != (self.n, self.nd):
+            raise ValueError(f"q must have shape ({self.n}, {self.nd}), got {q.shape}")
+        for _ in range(3):
+            # room for every listed pair overlapping: 4 blocks of nd x nd per pair
+            maxnnz = 4 * self.nd ** 2 * self._maxp
+            if maxnnz > _INT32_MAX:
+                raise ValueError(f"n = {self.n} {self.shape}s: the Hessian buffers ({maxnnz} entries for "
+                                 f"{self._maxp} listed pairs) exceed the core's 32-bit limit")
+            rows = np.empty(maxnnz, dtype=np.int32)
+            cols = np.empty(maxnnz, dtype=np.int32)
+            vals = np.empty(maxnnz)
+            nnz, xi, xi_c, e_gg, e_ss, nsing, nfail, info = _api.hessian_coo(
+                self.shape_id, q.T, self.a, self.b, self._box, self.g, self.skin, self.newton_tol,
+                self.newton_maxit, self._ref.T, self._gref, self._pairs.T, self._state, self._work.T,
+                rows, cols, vals)
+            if info == STATUS_OK:
+                break
+            if info != STATUS_PAIRS_FULL:
+                _raise_for_status(info, "hessian_coo")
+            self._grow_pairs()
+        else:
+            raise RuntimeError("pyjam core: the pair list still overflowed after enlarging it; this is a bug")
+        if nsing:
+            raise ValueError(f"hessian_coo: {nsing} overlapping pair(s) with coincident centres: the Hessian "
+                             f"is undefined there")
+        if nfail:
+            warnings.warn(f"hessian_coo: {nfail} Perram-Wertheim solve(s) did not meet newton_tol = "
+                          f"{self.newton_tol:g} in {self.newton_maxit} updates", ConvergenceWarning, stacklevel=2)
+        return (rows[:nnz], cols[:nnz], vals[:nnz], xi.T.ravel(), xi_c.T.ravel(), float(e_gg), float(e_ss))
