@@ -49,6 +49,7 @@ from ._validate import SHAPE_ID, check_finite_scalar, check_positive_scalar, che
 from .errors import ConvergenceWarning
 from .fire import FIRE_REASONS, FireParams, FireResult, FireState
 from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL
+from .space import wrap_strain   # re-exported: the strain modulo 1 (one definition, in pyjam.space)
 
 __all__ = ["EnergyModel", "DEFAULT_SKIN", "wrap_strain", "status_message", "workspace_bytes",
            "check_size", "STATUS_OK", "STATUS_PAIRS_FULL", "STATUS_CONTACTS_FULL"]
@@ -177,11 +178,6 @@ def check_size(shape: str, n, pairs: int | None = None) -> int:
                          f"(pair list, scratch, contacts, FIRE), more than the {avail / 2**30:.3g} GiB "
                          f"of memory available")
     return need
-
-
-def wrap_strain(gamma: float) -> float:
-    """Strain modulo 1 in [-1/2, 1/2): the Lees-Edwards geometry has period 1."""
-    return float(gamma - np.floor(gamma + 0.5))
 
 
 class EnergyModel:

@@ -39,6 +39,7 @@ import time
 import numpy as np
 import scipy.optimize
 
+from . import shapes
 from .fire import FireParams, FireState
 
 __all__ = ["minimize", "MinimizeResult", "rotation_lengths", "METHODS", "FireParams"]
@@ -91,13 +92,16 @@ class MinimizeResult:
 
 
 def rotation_lengths(packing, rot_len="auto") -> np.ndarray:
-    """Length l_i per particle that scales the rotational coordinate."""
+    """Length l_i per particle that scales the rotational coordinate.
+
+    ``"auto"``: :func:`pyjam.shapes.rotation_lengths` (``max(a - b, 0.02 b) / 2``);
+    a number or an array: those lengths (positive, finite).
+    """
     n = packing.n
     if isinstance(rot_len, str):
         if rot_len != "auto":
             raise ValueError(f"rot_len must be 'auto', a positive number or an array, got {rot_len!r}")
-        b = packing.sizes
-        return 0.5 * np.maximum(packing.major_axes - b, 0.02 * b)
+        return shapes.rotation_lengths(packing.shape, packing.alpha, packing.sizes)
     arr = np.broadcast_to(np.asarray(rot_len, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError("rot_len must be positive and finite")

@@ -1098,3 +1098,13 @@ def test_contact_distance_axes_out_of_range_are_refused_not_nan():
     assert (bad, info) == (0, -10)
     *_, bad, info = API.contact_distance(np.zeros((2, 1), order="F"), one, one, one, one, one, one, 1e-10, 60)
     assert (bad, info) == (1, -41)
+
+
+def test_the_strain_is_wrapped_by_pyjam_space():
+    """One definition of gamma mod 1 (pyjam.space.wrap_strain), kept importable from pyjam.energy,
+    and the one the model's geometry uses."""
+    from pyjam import space
+    assert energy_mod.wrap_strain is space.wrap_strain
+    for gamma in (0.0, 0.37, 0.5, -0.5, 1.3, -7.75, 1e6 + 0.25):
+        m = EnergyModel("disk", np.ones(3), np.ones(3), 10.0, strain=gamma)
+        assert m.g == space.wrap_strain(gamma) and -0.5 <= m.g < 0.5

@@ -286,6 +286,10 @@ def test_rotation_lengths_auto():
     p = pyjam.random_packing("dimer", 1.8, N, 0.5, 0)
     np.testing.assert_allclose(rotation_lengths(p), 0.4 * p.sizes, rtol=1e-15)
     np.testing.assert_array_equal(rotation_lengths(p, 2.0), np.full(N, 2.0))
+    # one definition: the minimizer's lengths are pyjam.shapes' (the floor 0.02 b near alpha = 1)
+    p = pyjam.random_packing("ellipse", 1.0 + 1e-9, N, 0.5, 0)
+    np.testing.assert_array_equal(rotation_lengths(p), pyjam.shapes.rotation_lengths("ellipse", 1.0 + 1e-9, p.sizes))
+    np.testing.assert_allclose(rotation_lengths(p), 0.01 * p.sizes, rtol=1e-15)
 
 
 @pytest.mark.parametrize("method", METHODS)
