@@ -20,7 +20,7 @@ import numpy as np
 from . import shapes, space
 from ._validate import (as_array, check_alpha, check_bool, check_finite_scalar, check_int, check_n, check_phi,
                         check_positive_scalar, check_seed, check_shape)
-from .energy import DEFAULT_SKIN, EnergyModel
+from .energy import DEFAULT_SKIN, EnergyModel, check_size
 from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL, squared_distance_ratios
 from .results import CompressionResult, ContactStatistics, JamResult
 
@@ -523,6 +523,7 @@ def random_packing(shape, alpha, n, phi, seed, *, sizes=None, overlap_free=False
     shape = check_shape(shape)
     alpha = check_alpha(shape, alpha)
     n = check_n(n, sizes_given=sizes is not None)
+    check_size(shape, n)   # before anything of size n is allocated (n = 3e9 fails here, at once)
     phi = check_phi(phi)
     seed = check_seed(seed)
     overlap_free = check_bool("overlap_free", overlap_free)

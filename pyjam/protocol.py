@@ -30,6 +30,7 @@ import numpy as np
 from . import shapes
 from ._validate import check_alpha, check_callable, check_n, check_seed, check_shape
 from .band import BandSearch
+from .energy import check_size
 from .errors import report_failure
 from .minimize import minimize
 from .options import JamOptions
@@ -74,6 +75,7 @@ def _start(shape, alpha, n, seed, sizes, packing, opts, packing_options):
         shape = check_shape(shape)
         alpha = check_alpha(shape, alpha)
         n = check_n(n, sizes_given=sizes is not None)
+        check_size(shape, n)   # before the size mixture is allocated (n = 3e9 fails here, at once)
         seed = check_seed(seed, allow_generator=False)
         mix = bidisperse_sizes(n) if sizes is None else sizes
         area = float(np.sum(shapes.particle_area(shape, alpha, mix)))

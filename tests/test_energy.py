@@ -1108,3 +1108,31 @@ def test_the_strain_is_wrapped_by_pyjam_space():
     for gamma in (0.0, 0.37, 0.5, -0.5, 1.3, -7.75, 1e6 + 0.25):
         m = EnergyModel("disk", np.ones(3), np.ones(3), 10.0, strain=gamma)
         assert m.g == space.wrap_strain(gamma) and -0.5 <= m.g < 0.5
+
+
+@pytest.mark.parametrize("make", [
+    lambda n: pyjam.random_packing("ellipse", 1.5, n, 0.5, 0),
+    lambda n: pyjam.jam("ellipse", 1.5, n, 0),
+    lambda n: pyjam.jam("dimer", 1.5, n, 0),
+])
+def test_jam_and_random_packing_refuse_a_huge_n_before_allocating(make, monkeypatch):
+    """n = 3e9 is refused by check_size (32-bit indices) before the size mixture, positions or
+    workspace of n particles exist: nothing of size n may be allocated first."""
+    import pyjam.packing as packing_mod
+
+    def no_mixture(n):
+        raise AssertionError(f"bidisperse_sizes({n}) called before the size check")
+
+    monkeypatch.setattr(packing_mod, "bidisperse_sizes", no_mixture)
+    monkeypatch.setattr(pyjam.protocol, "bidisperse_sizes", no_mixture)
+    with pytest.raises(ValueError, match=r"n = 3000000000 .* too large"):
+        make(3_000_000_000)
+
+
+def test_jam_and_random_packing_refuse_what_memory_cannot_hold(monkeypatch):
+    """A size within the 32-bit limits but beyond the memory available is refused by name too."""
+    monkeypatch.setattr(energy_mod, "_available_bytes", lambda: 2**20)
+    with pytest.raises(ValueError, match=r"n = 30000 ellipses needs about .* GiB"):
+        pyjam.random_packing("ellipse", 1.5, 30_000, 0.5, 0)
+    with pytest.raises(ValueError, match=r"n = 30000 dimers needs about .* GiB"):
+        pyjam.jam("dimer", 1.5, 30_000, 0)
