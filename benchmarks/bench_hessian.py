@@ -121,7 +121,8 @@ def part_a(q, repeats):
     hf, tf, tf_min = median_time(lambda: pyjam.hessian(q, "fd"), max(2, repeats // 3))
     Ha, Hf = ha.matrix.toarray(), hf.matrix.toarray()
     st = q.contact_statistics()
-    return {"n": q.n, "dphi": q.compression_result.dphi, "coordinates": ha.n_coordinates, "n_rattlers": st["n_rattlers"],
+    return {"n": q.n, "dphi": q.compression_result.dphi, "coordinates": ha.n_coordinates,
+            "n_rattlers": st["n_rattlers"],
             "h_min": float(q.contacts().overlap.min()), "fd_step": hf.step,
             "H_rel_max": rel_max(Ha, Hf), "xi_rel_max": rel_max(ha.xi, hf.xi),
             "e_gg_rel": abs(ha.e_gg / hf.e_gg - 1), "xi_c_rel_max": rel_max(ha.xi_compression, hf.xi_compression),
@@ -334,8 +335,8 @@ def fmt_md(res):
           "Strain route: +-4 affine steps, each relaxed, quadratic fit of Sigma_xy at 0. 'FIRE': "
           "`shear_modulus(q, 'strain', strain_step, ftol=1e-14)` against G of the ladder state; 'Newton': each "
           "state relaxed by plain Newton steps on the exact Hessian, zero modes held (this script's "
-          "`newton_relax`), rattlers deleted, to the largest force listed, against G of the Newton-polished start. 'same contacts': the contact network "
-          "did not change along the path.", "",
+          "`newton_relax`), rattlers deleted, to the largest force listed, against G of the Newton-polished "
+          "start. 'same contacts': the contact network did not change along the path.", "",
           "| state | dphi | h_min | h_median | N_u | G (Hessian) | route | strain_step | max force | G (strain) | "
           "rel. diff | same contacts | t strain |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["c"]:

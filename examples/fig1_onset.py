@@ -122,7 +122,8 @@ def main(argv=None):
         ok = [p for p in ps if p.jam_result.converged]
         phi = _stats([p.jam_result.phi_J for p in ok])
         z = _stats([p.jam_result.z_J for p in ok])
-        nc_ratio = [p.jam_result.n_contacts / p.jam_result.n_contacts_iso for p in ok if p.jam_result.n_contacts_iso > 0]
+        nc_ratio = [p.jam_result.n_contacts / p.jam_result.n_contacts_iso for p in ok
+                    if p.jam_result.n_contacts_iso > 0]
         rows.append({
             "shape": shape, "alpha": alpha, "n": args.n, "seeds": len(keys), "n_converged": len(ok),
             "n_errors": sum(t in errors for t in keys),
@@ -131,7 +132,8 @@ def main(argv=None):
             "z_iso": 4.0 if shape == "disk" else 6.0,
             "Nc_over_Nciso_mean": float(np.mean(nc_ratio)) if nc_ratio else math.nan,
             "rattlers_mean": float(np.mean([p.jam_result.n_rattlers for p in ok])) if ok else math.nan,
-            "rot_rattlers_mean": float(np.mean([p.jam_result.n_rotational_rattlers for p in ok])) if ok else math.nan,
+            "rot_rattlers_mean": (float(np.mean([p.jam_result.n_rotational_rattlers for p in ok])) if ok
+                                  else math.nan),
             "frac_converged": len(ok) / len(keys),
             "wall_time_mean": float(np.mean([times[t] for t in keys])),
         })

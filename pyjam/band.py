@@ -10,7 +10,6 @@ drives it with real relaxations.
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 from ._validate import check_bool, check_positive_scalar
 
@@ -73,7 +72,7 @@ class BandSearch:
         """``vtol <= V/N <= 2 vtol``."""
         return self.vtol <= v_per_n <= 2.0 * self.vtol
 
-    def advance(self, v_per_n) -> Optional[float]:
+    def advance(self, v_per_n) -> float | None:
         """Record the relaxed ``V/N`` at :attr:`phi` (outside the band) and return the next phi.
 
         Returns None when the search must stop without reaching the band
@@ -113,7 +112,7 @@ class BandSearch:
         self.phi = target
         return target
 
-    def secant_target(self) -> Optional[float]:
+    def secant_target(self) -> float | None:
         """phi where V/N = 1.5 vtol, from the two jammed states closest to the band (None if ill-posed).
 
         Harmonic contacts give sqrt(V) linear in phi - phi_J just above onset.

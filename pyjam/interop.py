@@ -402,7 +402,8 @@ def _packing_from_pyjam_log(log):
     from .packing import Packing
     info = json.loads(_text(log["pyjam/info_json"])) if "pyjam/info_json" in log else {}
     return Packing(_text(log["pyjam/shape"]), float(log["pyjam/alpha"][0]), np.array(log["particles/pyjam/positions"]),
-                   np.array(log["particles/pyjam/angles"]), np.array(log["particles/pyjam/sizes"]), float(log["pyjam/box"][0]),
+                   np.array(log["particles/pyjam/angles"]), np.array(log["particles/pyjam/sizes"]),
+                   float(log["pyjam/box"][0]),
                    float(log["pyjam/strain"][0]), newton_tol=float(log["pyjam/newton_tol"][0]),
                    newton_maxit=int(log["pyjam/newton_maxit"][0]), skin=float(log["pyjam/skin"][0]), info=info)
 

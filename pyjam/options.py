@@ -14,7 +14,7 @@ import inspect
 import json
 import math
 import types
-from typing import Mapping, Optional
+from collections.abc import Mapping
 
 from ._validate import check_bool, check_int, check_positive_scalar, check_shape
 from .errors import check_on_failure
@@ -100,7 +100,7 @@ class JamOptions:
     phi0: float = 0.20
     dphi: float = 1e-3
     method: str = "fire"
-    ftol: Optional[float] = None
+    ftol: float | None = None
     ftol_factor: float = 1e-4
     early_exit: bool = True
     accelerate: bool = False
@@ -108,7 +108,7 @@ class JamOptions:
     min_dphi: float = 1e-14
     verify: bool = True
     verify_factor: float = 1e-2
-    initial: Optional[str] = None
+    initial: str | None = None
     minimize_options: Mapping = dataclasses.field(default_factory=dict, hash=False)
     on_failure: str = "warn"
 
@@ -165,7 +165,7 @@ class JamOptions:
             return self.initial
         return "rsa" if check_shape(shape) == "dimer" else "uniform"
 
-    def replace(self, **changes) -> "JamOptions":
+    def replace(self, **changes) -> JamOptions:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -181,7 +181,7 @@ class JamOptions:
         return d
 
     @classmethod
-    def from_dict(cls, d) -> "JamOptions":
+    def from_dict(cls, d) -> JamOptions:
         """Inverse of :meth:`to_dict`; missing fields take their defaults, unknown ones are refused."""
         if not isinstance(d, Mapping):
             raise ValueError(f"JamOptions.from_dict needs a mapping, got {type(d).__name__}")

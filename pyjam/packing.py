@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from typing import Optional
 
 import numpy as np
 
@@ -68,8 +67,8 @@ class Contacts:
     overlap: np.ndarray
     torque_i: np.ndarray
     torque_j: np.ndarray
-    p_i: Optional[np.ndarray] = None
-    p_j: Optional[np.ndarray] = None
+    p_i: np.ndarray | None = None
+    p_j: np.ndarray | None = None
 
     def __len__(self):
         return int(self.i.shape[0])
@@ -173,7 +172,7 @@ class Packing:
         return shapes.minimum_box_side(self.shape, self.alpha, self._sizes)
 
     @property
-    def jam_result(self) -> Optional[JamResult]:
+    def jam_result(self) -> JamResult | None:
         """The :class:`~pyjam.results.JamResult` of the run that made this packing, or None."""
         return self._jam_result
 
@@ -184,7 +183,7 @@ class Packing:
         self._jam_result = value
 
     @property
-    def compression_result(self) -> Optional[CompressionResult]:
+    def compression_result(self) -> CompressionResult | None:
         """The :class:`~pyjam.results.CompressionResult` of the rung that made this packing, or None."""
         return self._compression_result
 
@@ -323,7 +322,7 @@ class Packing:
         return fmax <= rtol * self.mean_contact_force()
 
     # -- transformations ------------------------------------------------------------
-    def rescale_to(self, phi) -> "Packing":
+    def rescale_to(self, phi) -> Packing:
         """Affinely rescale box and centres (in place) so that the packing fraction is ``phi``.
 
         Equivalent to growing every particle at fixed aspect ratio by
@@ -343,7 +342,7 @@ class Packing:
         self.box = new_box
         return self
 
-    def affine_shear(self, dgamma) -> "Packing":
+    def affine_shear(self, dgamma) -> Packing:
         """Apply one affine simple-shear step in place (the paper's Eqs. 2 and 3).
 
         ``x_i -> x_i + dgamma * y_i``, the Lees-Edwards strain ``gamma -> gamma +
@@ -426,7 +425,7 @@ class Packing:
         return float(np.abs(np.mean(np.exp(2j * self.angles))))
 
     # -- misc ------------------------------------------------------------------
-    def copy(self) -> "Packing":
+    def copy(self) -> Packing:
         """Deep copy (shares no arrays and no workspace; the frozen result records are shared)."""
         p = Packing(self.shape, self.alpha, self.positions.copy(), self.angles.copy(), self._sizes.copy(),
                     self._box, self._strain, newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,
@@ -434,7 +433,7 @@ class Packing:
                     compression_result=self._compression_result)
         return p
 
-    def subset(self, keep) -> "Packing":
+    def subset(self, keep) -> Packing:
         """The packing restricted to particles ``keep`` (indices or a mask; same box and strain).
 
         Metadata (``info`` and the result records) is not carried over.

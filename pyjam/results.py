@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from typing import Optional
 
 import numpy as np
 
@@ -118,7 +117,7 @@ class ContactStatistics(Mapping):
         return d
 
     @classmethod
-    def from_dict(cls, d) -> "ContactStatistics":
+    def from_dict(cls, d) -> ContactStatistics:
         kw = _strict_from_dict(cls, d)
         for k in ("rattlers", "rotational_rattlers"):
             mask = np.zeros(int(kw["n"]), dtype=bool)
@@ -184,9 +183,9 @@ class JamResult:
     shape: str
     alpha: float
     n: int
-    seed: Optional[int]
+    seed: int | None
     phi_J: float
-    phi_J_extrapolated: Optional[float]
+    phi_J_extrapolated: float | None
     z_J: float
     n_contacts: int
     n_contacts_iso: int
@@ -203,8 +202,8 @@ class JamResult:
     ftol: float
     initial: str
     options: JamOptions
-    onset_probe: Optional[dict] = None
-    history: Optional[tuple] = None
+    onset_probe: dict | None = None
+    history: tuple | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "rattlers", tuple(int(i) for i in self.rattlers))
@@ -226,7 +225,7 @@ class JamResult:
         """The band's lower edge (``options.vtol``)."""
         return self.options.vtol
 
-    def without_history(self) -> "JamResult":
+    def without_history(self) -> JamResult:
         """The same record with ``history = None`` (for compact files)."""
         return dataclasses.replace(self, history=None)
 
@@ -241,7 +240,7 @@ class JamResult:
         return d
 
     @classmethod
-    def from_dict(cls, d) -> "JamResult":
+    def from_dict(cls, d) -> JamResult:
         """Inverse of :meth:`to_dict` (``history`` and ``onset_probe`` may be missing)."""
         kw = _strict_from_dict(cls, d, optional=("history", "onset_probe"))
         opts = kw["options"]
@@ -287,6 +286,6 @@ class CompressionResult:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d) -> "CompressionResult":
+    def from_dict(cls, d) -> CompressionResult:
         return cls(**_strict_from_dict(cls, d, optional=("message", "evaluations")))
 

@@ -192,11 +192,11 @@ class Box:
         """:func:`wrap_positions` in this box."""
         return wrap_positions(positions, self.side, self.strain)
 
-    def sheared(self, dgamma) -> "Box":
+    def sheared(self, dgamma) -> Box:
         """The box after a further strain ``dgamma``."""
         return Box(self.side, self.strain + check_finite_scalar("dgamma", dgamma))
 
-    def scaled(self, factor) -> "Box":
+    def scaled(self, factor) -> Box:
         """The box with its side multiplied by ``factor``."""
         return Box(self.side * check_positive_scalar("factor", factor), self.strain)
 
@@ -205,6 +205,6 @@ class Box:
         return {"side": self.side, "strain": self.strain}
 
     @classmethod
-    def from_dict(cls, d) -> "Box":
+    def from_dict(cls, d) -> Box:
         """Inverse of :meth:`to_dict`."""
         return cls(d["side"], d.get("strain", 0.0))

@@ -23,7 +23,7 @@ from pyjam.interop import (
 )
 
 gsd_hoomd = pytest.importorskip("gsd.hoomd")
-import gsd.fl
+import gsd.fl  # noqa: E402  (after the importorskip)
 
 SHAPES = [("ellipse", 1.5), ("dimer", 1.5), ("disk", 1.0)]
 STRAINS = [0.0, 0.37, 1.3, -0.6, 0.5, -0.5, 2.75]
