@@ -56,6 +56,20 @@ py.install_sources([
     'pyjam/plot.py',
     'pyjam/response.py',
     'pyjam/shear.py',
+    'pyjam/_atomic.py',
   ],
   subdir: 'pyjam',
+)
+
+py.install_sources([
+    'pyjam/ensemble/__init__.py',
+    'pyjam/ensemble/task.py',
+    'pyjam/ensemble/kinds.py',
+    'pyjam/ensemble/grid.py',
+    'pyjam/ensemble/store.py',
+    'pyjam/ensemble/executors.py',
+    'pyjam/ensemble/engine.py',
+    'pyjam/ensemble/progress.py',
+  ],
+  subdir: 'pyjam/ensemble',
 )

@@ -1,24 +1,51 @@
 """HDF5 files of packings (h5py). The schema is documented in docs/file-format.md.
 
-Writing is safe against interruption: :func:`save` writes a new file under
-a temporary name and renames it into place; with ``mode="a"`` each packing
-is written into a temporary group that is renamed only when complete, and
-:func:`load` never returns a group that is not marked complete.
+Two kinds of pyjam HDF5 file exist: *packing files* (``format = "pyjam"``),
+written by :func:`save`, and *result stores* (``format = "pyjam-store"``),
+written by :mod:`pyjam.ensemble`. Both store a packing as the same group,
+written by :func:`write_packing` and read by :func:`read_packing` (the one
+owner of that schema). :func:`load` reads either kind (from a store: the
+onset packings of its successful jam tasks).
+
+Safety:
+
+- A file is never modified in place. :func:`save` (also with ``mode="a"``)
+  writes a complete new file under a recognisable temporary name and renames
+  it over the target (:mod:`pyjam._atomic`), so a process killed at any
+  moment leaves the old file or the new one, and a reader never sees a
+  half-written file.
+- Files are read with HDF5's file locking off (``locking=False``): a reader
+  never blocks or kills a writer, and a file that another program holds
+  open is not mistaken for a corrupt one.
+- :func:`load` skips a damaged packing group with a :class:`BadGroupWarning`
+  naming it (``strict=True`` raises instead).
 """
 from __future__ import annotations
 
 import datetime
+import errno
 import json
+import operator
 import os
-import tempfile
+import shutil
+import warnings
 
 import numpy as np
 
-__all__ = ["save", "load", "FORMAT_NAME", "FORMAT_VERSION"]
+from . import _atomic
+
+__all__ = ["save", "load", "write_packing", "read_packing", "open_for_reading", "file_kind",
+           "BadGroupWarning", "FORMAT_NAME", "FORMAT_VERSION", "STORE_FORMAT_NAME"]
 
 FORMAT_NAME = "pyjam"
 FORMAT_VERSION = 1
+#: ``format`` attribute of a result store (:mod:`pyjam.ensemble`).
+STORE_FORMAT_NAME = "pyjam-store"
 _SCALARS = ("phi_J", "z_J", "n_rattlers", "n_contacts", "v_per_n", "converged", "seed")
+
+
+class BadGroupWarning(UserWarning):
+    """A packing group of a file could not be read; the others were loaded."""
 
 
 def _h5py():
@@ -41,10 +68,50 @@ def _jsonable(obj):
         return bool(obj)
     if obj is None or isinstance(obj, (str, int, float, bool)):
         return obj
+    if hasattr(obj, "to_dict"):
+        return _jsonable(obj.to_dict())
     return repr(obj)
 
 
-def _write_group(g, packing, history=True):
+def _text(v):
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+# --------------------------------------------------------------------------------------------------
+# The jam outcome of a packing: the ONE place that knows where a Packing keeps it.
+# --------------------------------------------------------------------------------------------------
+def jam_info(packing) -> dict:
+    """The JSON-able record of how a packing was made (phi_J, z_J, converged, history, options, ...).
+
+    Today ``packing.info``; a ``packing.jam_result`` (with ``to_dict()``) takes precedence when present.
+    """
+    res = getattr(packing, "jam_result", None)
+    if res is not None and hasattr(res, "to_dict"):
+        return dict(res.to_dict())
+    return dict(getattr(packing, "info", None) or {})
+
+
+def _attach_jam_info(packing, info: dict):
+    """Inverse of :func:`jam_info` on a freshly read packing."""
+    try:
+        from .protocol import JamResult          # the typed record, once it exists
+    except ImportError:
+        JamResult = None
+    if JamResult is not None and hasattr(JamResult, "from_dict") and "phi_J" in info:
+        try:
+            packing.jam_result = JamResult.from_dict(info)
+            return packing
+        except (TypeError, ValueError, KeyError):
+            pass
+    packing.info = info
+    return packing
+
+
+# --------------------------------------------------------------------------------------------------
+# One packing group
+# --------------------------------------------------------------------------------------------------
+def write_packing(g, packing, *, history=True):
+    """Write ``packing`` into the (empty) h5py group ``g`` (schema: docs/file-format.md)."""
     from . import __version__
     g.create_dataset("positions", data=packing.positions)
     g.create_dataset("angles", data=packing.angles)
@@ -59,13 +126,101 @@ def _write_group(g, packing, history=True):
     g.attrs["skin"] = packing.skin
     g.attrs["pyjam_version"] = __version__
     g.attrs["packing_fraction"] = packing.packing_fraction()
+    info = jam_info(packing)
     for k in _SCALARS:
-        v = packing.info.get(k)
+        v = info.get(k)
         if v is not None:
             g.attrs[k] = v
-    info = packing.info if history else {k: v for k, v in packing.info.items() if k != "history"}
+    if not history:
+        info = {k: v for k, v in info.items() if k != "history"}
     g.create_dataset("info_json", data=json.dumps(_jsonable(info)))
     g.attrs["complete"] = True
+
+
+def read_packing(g):
+    """Read the packing group ``g``; ``ValueError`` says what is wrong with it."""
+    from .packing import Packing
+    try:
+        if not bool(g.attrs.get("complete", False)):
+            raise ValueError("incomplete (interrupted write)")
+        for key in ("positions", "angles", "sizes", "info_json"):
+            if key not in g:
+                raise ValueError(f"missing dataset {key!r}")
+        info = json.loads(_text(g["info_json"][()]))
+        p = Packing(_text(g.attrs["shape"]), float(g.attrs["alpha"]), g["positions"][()], g["angles"][()],
+                    g["sizes"][()], float(g.attrs["box"]), float(g.attrs["strain"]),
+                    newton_tol=float(g.attrs["newton_tol"]), newton_maxit=int(g.attrs["newton_maxit"]),
+                    skin=float(g.attrs["skin"]))
+        if p.n != int(g.attrs["n"]):
+            raise ValueError(f"n = {int(g.attrs['n'])} but positions hold {p.n}")
+    except (KeyError, ValueError, TypeError, json.JSONDecodeError) as e:
+        raise ValueError(str(e) or type(e).__name__) from None
+    except OSError as e:                     # unreadable data inside an otherwise readable file
+        raise ValueError(f"unreadable ({e})") from None
+    return _attach_jam_info(p, info)
+
+
+# --------------------------------------------------------------------------------------------------
+# Files
+# --------------------------------------------------------------------------------------------------
+def _missing(path):
+    return FileNotFoundError(errno.ENOENT, "no such file", path)
+
+
+def open_for_reading(path):
+    """``h5py.File(path, "r")`` with HDF5 file locking off, with clear errors.
+
+    Raises FileNotFoundError (naming the path) or ValueError (not HDF5 / unreadable).
+    """
+    h5py = _h5py()
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise _missing(path)
+    if os.path.isdir(path):
+        raise ValueError(f"{path} is a directory, not a pyjam file")
+    if not h5py.is_hdf5(path):
+        raise ValueError(f"{path} is not an HDF5 file (corrupt, truncated or of another format)")
+    try:
+        return h5py.File(path, "r", locking=False)
+    except OSError as e:
+        msg = str(e)
+        if "lock" in msg.lower():
+            raise ValueError(f"{path} is locked by another process (HDF5 file lock): {e}") from None
+        raise ValueError(f"{path} cannot be read as HDF5 (corrupt or truncated): {e}") from None
+
+
+def _kind_of(f, path):
+    fmt = f.attrs.get("format")
+    fmt = None if fmt is None else _text(fmt)
+    if fmt == STORE_FORMAT_NAME:
+        kind = "store"
+    elif fmt == FORMAT_NAME and "packings" in f:
+        kind = "packings"
+    else:
+        raise ValueError(f"{path} is an HDF5 file but not a pyjam file (no format='pyjam' attribute "
+                         f"and 'packings' group, nor a format='{STORE_FORMAT_NAME}' result store)")
+    ver = int(f.attrs.get("format_version", -1))
+    if ver > FORMAT_VERSION or ver < 1:
+        raise ValueError(f"{path}: unsupported pyjam format_version {ver} (this pyjam reads <= "
+                         f"{FORMAT_VERSION})")
+    return kind
+
+
+def file_kind(path) -> str:
+    """``"packings"`` (a :func:`save` file) or ``"store"`` (a result store); ValueError otherwise."""
+    path = os.fspath(path)
+    with open_for_reading(path) as f:
+        return _kind_of(f, path)
+
+
+def _write_header(f, attrs):
+    from . import __version__
+    f.attrs["format"] = FORMAT_NAME
+    f.attrs["format_version"] = FORMAT_VERSION
+    f.attrs["pyjam_version"] = __version__
+    f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+    for k, v in (attrs or {}).items():
+        f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(_jsonable(v))
 
 
 def save(path, packings, *, mode="w", attrs=None, history=True):
@@ -76,15 +231,17 @@ def save(path, packings, *, mode="w", attrs=None, history=True):
     path : str or os.PathLike
     packings : Packing or sequence of Packing
     mode : {"w", "a"}
-        "w" replaces the file (atomically: written under a temporary name,
-        then renamed); "a" appends to an existing pyjam file (or creates it).
+        "w" replaces the file; "a" appends to an existing pyjam packing file
+        (or creates it). Either way a complete new file is written under a
+        temporary name and renamed into place (for "a": a copy of the old
+        file plus the new packings), so an interrupted save never leaves a
+        half-written file under ``path`` and readers are never disturbed.
     attrs : dict, optional
         Extra file-level attributes (e.g. the command that made the file).
     history : bool
         Keep the protocol's per-step history in ``info_json`` (about 100 kB
         per packing); ``False`` drops it for large ensembles.
     """
-    from . import __version__
     from .packing import Packing
     h5py = _h5py()
     if isinstance(packings, Packing):
@@ -95,40 +252,34 @@ def save(path, packings, *, mode="w", attrs=None, history=True):
             raise ValueError(f"packings[{k}] is not a Packing: {type(p).__name__}")
     if mode not in ("w", "a"):
         raise ValueError(f"mode must be 'w' or 'a', got {mode!r}")
-    path = os.fspath(path)
-    if mode == "a" and os.path.exists(path):
-        _check_file(path)
-        with h5py.File(path, "a") as f:
-            root = f.require_group("packings")
-            start = _next_index(root)
-            for k, p in enumerate(packings):
-                tmp = f"_incomplete_{start + k:06d}"
-                if tmp in root:
-                    del root[tmp]
-                _write_group(root.create_group(tmp), p, history)
-                root.move(tmp, f"{start + k:06d}")
-        return path
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmpname = tempfile.mkstemp(prefix=".pyjam-", suffix=".h5.part", dir=d)
-    os.close(fd)
+    path = _atomic.check_writable_target(os.fspath(path), "file")
+    append = mode == "a" and os.path.exists(path)
+    if append:
+        with open_for_reading(path) as f:
+            if _kind_of(f, path) != "packings":
+                raise ValueError(f"{path} is a pyjam result store, not a packing file: save(mode='a') does not "
+                                 "write into stores (use pyjam.ensemble)")
+    _atomic.remove_stale_temporaries(path)
+    tmp = _atomic.temporary_path(path)
     try:
-        with h5py.File(tmpname, "w") as f:
-            f.attrs["format"] = FORMAT_NAME
-            f.attrs["format_version"] = FORMAT_VERSION
-            f.attrs["pyjam_version"] = __version__
-            f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-            for k, v in (attrs or {}).items():
-                f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(_jsonable(v))
-            root = f.create_group("packings")
+        if append:
+            shutil.copyfile(path, tmp)
+        with h5py.File(tmp, "a" if append else "w") as f:
+            if append:
+                root = f["packings"]
+                start = _next_index(root)
+            else:
+                _write_header(f, attrs)
+                root = f.create_group("packings")
+                start = 0
             for k, p in enumerate(packings):
-                _write_group(root.create_group(f"{k:06d}"), p, history)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmpname, 0o666 & ~umask)      # mkstemp creates 0600; give the usual mode
-        os.replace(tmpname, path)
+                write_packing(root.create_group(f"{start + k:06d}"), p, history=history)
+        _atomic.replace(tmp, path)
+    except OSError as e:
+        raise OSError(e.errno, f"cannot write {path}: {e.strerror or e}") from e
     finally:
-        if os.path.exists(tmpname):
-            os.unlink(tmpname)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     return path
 
 
@@ -137,83 +288,78 @@ def _next_index(root):
     return max(idx) + 1 if idx else 0
 
 
-def _check_file(path):
-    h5py = _h5py()
-    if not os.path.exists(path):
-        raise FileNotFoundError(path)
-    if not h5py.is_hdf5(path):
-        raise ValueError(f"{path} is not an HDF5 file (corrupt, truncated or of another format)")
+def _check_index(index):
+    if index is None:
+        return None
+    if isinstance(index, bool):
+        raise ValueError(f"index must be an integer, got {index!r}")
     try:
-        with h5py.File(path, "r") as f:
-            fmt = f.attrs.get("format")
-            if isinstance(fmt, bytes):
-                fmt = fmt.decode()
-            if fmt != FORMAT_NAME or "packings" not in f:
-                raise ValueError(f"{path} is an HDF5 file but not a pyjam file (no format='pyjam' attribute "
-                                 f"and 'packings' group)")
-            ver = int(f.attrs.get("format_version", -1))
-            if ver > FORMAT_VERSION or ver < 1:
-                raise ValueError(f"{path}: unsupported pyjam format_version {ver} (this pyjam reads <= "
-                                 f"{FORMAT_VERSION})")
-    except OSError as e:
-        raise ValueError(f"{path} cannot be read as HDF5 (corrupt or truncated): {e}") from None
+        return operator.index(index)
+    except TypeError:
+        raise ValueError(f"index must be an integer, got {index!r}") from None
 
 
-def load(path, *, index=None):
-    """Read packings from a pyjam HDF5 file.
+def load(path, *, index=None, strict=False):
+    """Read packings from a pyjam HDF5 file (a packing file or a result store).
 
     Parameters
     ----------
     path : str or os.PathLike
     index : int, optional
         Return only this packing (0-based) instead of the list.
+    strict : bool
+        Raise on the first damaged packing group instead of skipping it with
+        a :class:`BadGroupWarning` that names every damaged group.
 
     Returns
     -------
-    list of Packing (or one Packing with ``index``), each with its ``info``
-    (phi_J, z_J, options, history, ...) restored.
+    list of Packing (or one Packing with ``index``), each with its jam record
+    (phi_J, z_J, options, history, ...) restored. From a result store: the
+    packings of its successful jam tasks, ordered by shape, alpha, N, seed.
 
     Raises
     ------
+    FileNotFoundError
+        No such file.
     ValueError
-        Not an HDF5 file, not a pyjam file, or a packing that is incomplete
-        or inconsistent (the message names the group).
+        Not an HDF5 file, not a pyjam file, an index out of range or not an
+        integer, the requested packing damaged, or (``strict``) any damaged
+        packing (the message names the file and the group).
     """
-    from .packing import Packing
-    h5py = _h5py()
     path = os.fspath(path)
-    _check_file(path)
-    out = []
-    try:
-        with h5py.File(path, "r") as f:
+    index = _check_index(index)
+    with open_for_reading(path) as f:
+        kind = _kind_of(f, path)
+        if kind == "packings":
             root = f["packings"]
             names = sorted(k for k in root.keys() if k.isdigit())
-            if index is not None:
-                if not 0 <= int(index) < len(names):
-                    raise ValueError(f"index {index} out of range: {path} holds {len(names)} packings")
-                names = [names[int(index)]]
-            for name in names:
-                g = root[name]
-                try:
-                    if not bool(g.attrs.get("complete", False)):
-                        raise ValueError("incomplete (interrupted write)")
-                    for key in ("positions", "angles", "sizes", "info_json"):
-                        if key not in g:
-                            raise ValueError(f"missing dataset {key!r}")
-                    info_raw = g["info_json"][()]
-                    info = json.loads(info_raw.decode() if isinstance(info_raw, bytes) else info_raw)
-                    shape = g.attrs["shape"]
-                    shape = shape.decode() if isinstance(shape, bytes) else str(shape)
-                    p = Packing(shape, float(g.attrs["alpha"]), g["positions"][()], g["angles"][()],
-                                g["sizes"][()], float(g.attrs["box"]), float(g.attrs["strain"]),
-                                newton_tol=float(g.attrs["newton_tol"]),
-                                newton_maxit=int(g.attrs["newton_maxit"]), skin=float(g.attrs["skin"]),
-                                info=info)
-                    if p.n != int(g.attrs["n"]):
-                        raise ValueError(f"n = {int(g.attrs['n'])} but positions hold {p.n}")
-                except (KeyError, ValueError, TypeError, json.JSONDecodeError) as e:
-                    raise ValueError(f"{path}: packing group {name!r} is invalid: {e}") from None
-                out.append(p)
-    except OSError as e:
-        raise ValueError(f"{path} cannot be read (corrupt or truncated): {e}") from None
-    return out[0] if index is not None else out
+            groups = [(name, root[name]) for name in names]
+            return _read_groups(path, groups, index, strict)
+    from .ensemble.store import Store
+    with Store(path) as store:
+        groups = [(rec_key, g) for rec_key, g in store.jam_packing_groups()]
+        return _read_groups(path, groups, index, strict)
+
+
+def _read_groups(path, groups, index, strict):
+    if index is not None:
+        if not 0 <= index < len(groups):
+            raise ValueError(f"index {index} out of range: {path} holds {len(groups)} packings")
+        name, g = groups[index]
+        try:
+            return read_packing(g)
+        except ValueError as e:
+            raise ValueError(f"{path}: packing group {name!r} is invalid: {e}") from None
+    out, bad = [], []
+    for name, g in groups:
+        try:
+            out.append(read_packing(g))
+        except ValueError as e:
+            if strict:
+                raise ValueError(f"{path}: packing group {name!r} is invalid: {e}") from None
+            bad.append(f"{name!r} ({e})")
+    if bad:
+        warnings.warn(f"{path}: skipped {len(bad)} damaged packing group(s) of {len(groups)}: "
+                      + "; ".join(bad) + " (load(..., strict=True) raises instead)", BadGroupWarning,
+                      stacklevel=3)
+    return out

@@ -1,0 +1,252 @@
+"""Run a list of tasks on an executor into a store: the ensemble engine.
+
+:func:`run` skips the tasks the store already holds (failed ones too unless
+``retry_failed``), submits the rest to the executor (a bounded number in
+flight, so memory stays bounded), and writes each result to the store as it
+arrives. A task whose ``source`` is another task of the same run waits for
+it. A worker that raises or dies produces a stored failure, not a lost task.
+
+:func:`execute` is what runs on a worker: the task's kind function wrapped
+with timing, captured warnings, exception capture and provenance.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import time
+import traceback
+import warnings
+
+from .executors import make_executor
+from .kinds import Outcome, get_kind
+from .store import StoreWriter, TaskResult, provenance
+from .task import Task
+
+__all__ = ["run", "execute", "RunSummary"]
+
+_DETAIL_QUEUE = None           # set in worker processes by the executor: progress lines of long tasks
+_DETAIL_INTERVAL = 1.0         # seconds between two progress lines of one task
+
+
+def execute(run_fn, spec, source, report=None):
+    """Run one task (on a worker) and return its :class:`~pyjam.ensemble.store.TaskResult`."""
+    key = Task(spec["kind"], spec["params"], spec["source"]).key
+    last = [0.0]
+
+    def detail(text):
+        now = time.monotonic()
+        if now - last[0] < _DETAIL_INTERVAL:
+            return
+        last[0] = now
+        if report is not None:
+            report(key, text)
+        elif _DETAIL_QUEUE is not None:
+            try:
+                _DETAIL_QUEUE.put_nowait((key, text))
+            except Exception:  # noqa: BLE001 - progress is best effort
+                pass
+
+    started = datetime.datetime.now(datetime.timezone.utc).isoformat()
+    t0 = time.perf_counter()
+    tb = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            out = run_fn(spec["params"], source, detail)
+            if not isinstance(out, Outcome):
+                raise TypeError(f"task kind {spec['kind']!r} returned {type(out).__name__}, not an Outcome")
+        except Exception as e:  # noqa: BLE001 - a failed task is recorded, never lost
+            tb = traceback.format_exc()
+            out = Outcome(ok=False, message=f"{type(e).__name__}: {e}")
+    prov = provenance()
+    prov.update({"started": started, "wall_time": time.perf_counter() - t0, "evaluations": out.evaluations,
+                 "warnings": sorted({f"{w.category.__name__}: {w.message}" for w in caught})[:20]})
+    if tb is not None:
+        prov["traceback"] = tb
+    return TaskResult(spec, out, prov)
+
+
+def _worker_failure(spec, exc):
+    prov = provenance()
+    prov.update({"started": None, "wall_time": None, "evaluations": None, "warnings": [],
+                 "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))})
+    msg = f"worker failure ({type(exc).__name__}: {exc})"
+    return TaskResult(spec, Outcome(ok=False, message=msg), prov)
+
+
+@dataclasses.dataclass
+class RunSummary:
+    """What :func:`run` did.
+
+    Attributes
+    ----------
+    total : int
+        Distinct tasks asked for.
+    skipped : int
+        Already in the store (not run again).
+    done, failed : int
+        Run now: stored as ok / as failures.
+    blocked : list of str
+        Keys not run because their source is missing from the store or failed.
+    wall_time : float
+        Seconds.
+    interrupted : bool
+    """
+    total: int = 0
+    skipped: int = 0
+    done: int = 0
+    failed: int = 0
+    blocked: list = dataclasses.field(default_factory=list)
+    wall_time: float = 0.0
+    interrupted: bool = False
+
+
+class _NullProgress:
+    def start(self, total, already):
+        pass
+
+    def detail(self, task, text):
+        pass
+
+    def task_done(self, task, result):
+        pass
+
+    def close(self, summary):
+        pass
+
+
+def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=False, progress=None,
+        history=True, max_in_flight=None, command=None, merge_every=200):
+    """Run ``tasks`` into ``store`` and return a :class:`RunSummary`.
+
+    Parameters
+    ----------
+    tasks : iterable of Task
+    store : str, os.PathLike or StoreWriter
+        The result store (created if missing, resumed if it exists).
+    executor : None, "processes", "serial", "dask", "local", address, dask Client or executor
+        Where tasks run (default: local processes, ``workers`` of them).
+    workers : int, optional
+        Worker processes (default: usable cores).
+    retry_failed : bool
+        Run again the tasks stored as failures.
+    fresh : bool
+        Discard an existing store first.
+    progress : object, optional
+        Receives ``start(total, already)``, ``detail(task, text)``,
+        ``task_done(task, result)``, ``close(summary)``
+        (:class:`pyjam.ensemble.progress.Progress` for a terminal).
+    history : bool
+        Keep the jam protocol's per-step history in stored packings.
+    max_in_flight : int, optional
+        Tasks submitted at once (default 2 x workers).
+    """
+    t_start = time.perf_counter()
+    tasks = _distinct(tasks)
+    progress = progress or _NullProgress()
+    summary = RunSummary(total=len(tasks))
+    own_writer = not isinstance(store, StoreWriter)
+    # validate everything before any computing starts (a bad kind, a bad path, a locked store)
+    for t in tasks:
+        get_kind(t.kind)
+    writer = StoreWriter(store, fresh=fresh, history=history, command=command, merge_every=merge_every) \
+        if own_writer else store
+    ex = None
+    try:
+        todo = []
+        for t in tasks:
+            st = writer.status(t.key)
+            if st == "ok" or (st == "failed" and not retry_failed):
+                summary.skipped += 1
+            else:
+                todo.append(t)
+        keys_todo = {t.key for t in todo}
+        ready, waiting = [], {}
+        for t in todo:
+            kind = get_kind(t.kind)
+            if kind.needs_source and t.source is None:
+                raise ValueError(f"task kind {t.kind!r} needs a source packing (Task(..., source=KEY))")
+            src = source_key(t.source)
+            if src is None or writer.status(src) == "ok":
+                ready.append(t)
+            elif src in keys_todo:
+                waiting.setdefault(src, []).append(t)
+            else:
+                summary.blocked.append(t.key)
+        progress.start(summary.total, summary.skipped)
+        if not ready and not waiting:
+            return summary
+        ex = make_executor(executor, workers=workers)
+        limit = max_in_flight or 2 * ex.workers
+        in_flight = {}
+        ready.reverse()                     # pop() from the end keeps the caller's order
+        details = getattr(ex, "details", None)
+        while ready or in_flight:
+            while ready and len(in_flight) < limit:
+                t = ready.pop()
+                kind = get_kind(t.kind)
+                src = writer.packing(*_split_source(t.source)) if t.source is not None else None
+                if ex.name == "serial":
+                    fut = ex.submit(execute, kind.run, t.spec(), src, lambda key, text, t=t: progress.detail(t, text))
+                else:
+                    fut = ex.submit(execute, kind.run, t.spec(), src)
+                in_flight[fut] = t
+            fut = ex.next_done(timeout=0.5)
+            if details is not None:
+                for key, text in details():
+                    for t in in_flight.values():
+                        if t.key == key:
+                            progress.detail(t, text)
+            if fut is None:
+                continue
+            t = in_flight.pop(fut)
+            try:
+                res = fut.result()
+            except Exception as e:  # noqa: BLE001 - a dead worker, an unpicklable result: a stored failure
+                res = _worker_failure(t.spec(), e)
+            writer.write(res)
+            if res.ok:
+                summary.done += 1
+                for dep in reversed(waiting.pop(t.key, [])):
+                    ready.append(dep)
+            else:
+                summary.failed += 1
+                summary.blocked += [d.key for d in waiting.pop(t.key, [])]
+            progress.task_done(t, res)
+        for deps in waiting.values():
+            summary.blocked += [d.key for d in deps]
+    except KeyboardInterrupt:
+        summary.interrupted = True
+        if ex is not None:
+            ex.close(cancel=True)
+            ex = None
+        raise
+    finally:
+        if ex is not None:
+            ex.close()
+        if own_writer:
+            writer.close()
+        summary.wall_time = time.perf_counter() - t_start
+        progress.close(summary)
+    return summary
+
+
+def _distinct(tasks):
+    seen, out = set(), []
+    for t in tasks:
+        if not isinstance(t, Task):
+            raise ValueError(f"tasks must be Task objects, got {type(t).__name__}")
+        if t.key not in seen:
+            seen.add(t.key)
+            out.append(t)
+    return out
+
+
+def _split_source(source):
+    key, _, name = source.partition("/")
+    return key, name or "packing"
+
+
+def source_key(source):
+    """The task key of a ``source`` ("KEY" or "KEY/packing_name"), or None."""
+    return None if source is None else _split_source(source)[0]

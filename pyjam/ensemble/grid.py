@@ -1,0 +1,165 @@
+"""Grids of tasks: jam over (shape, alpha, seed), ladder / shear / a function over stored packings.
+
+A figure script is "define the grid, run it into a store, plot from the
+store"::
+
+    from pyjam import ensemble as ens
+    jams = ens.jam_tasks(["ellipse", "dimer"], [1.1, 1.5, 2.0], n=480, seeds=range(100))
+    ens.run(jams, "fig1.h5")
+    ens.run(ens.ladder_tasks(jams, dphis=[1e-6, 1e-4, 1e-2]), "fig1.h5")   # waits for nothing: all stored
+"""
+from __future__ import annotations
+
+import re
+
+from .._validate import check_alpha, check_n, check_shape
+from .kinds import function_name, get_kind
+from .task import Task
+
+__all__ = ["parse_seeds", "parse_floats", "jam_tasks", "ladder_tasks", "shear_tasks", "call_tasks",
+           "source_keys"]
+
+_RANGE = re.compile(r"^\s*(\d+)\s*-\s*(\d+)\s*$")
+_INT = re.compile(r"^\s*(\d+)\s*$")
+
+
+def parse_seeds(spec) -> list:
+    """Seeds from a spec: ``"0-99"`` (inclusive), ``"0,3,7"``, ``"0-9,20-29"``, ``"5"``, or an iterable of ints.
+
+    Raises ValueError (naming the bad part) for negative numbers, reversed
+    ranges, junk or duplicates; the result keeps the order given.
+    """
+    if isinstance(spec, int) and not isinstance(spec, bool):
+        spec = [spec]
+    if isinstance(spec, str):
+        if not spec.strip():
+            raise ValueError("seeds: empty spec (use e.g. '0-99' or '0,3,7')")
+        out = []
+        for part in spec.split(","):
+            m = _RANGE.match(part)
+            if m:
+                lo, hi = int(m[1]), int(m[2])
+                if hi < lo:
+                    raise ValueError(f"seeds: range {part.strip()!r} is reversed (use '{hi}-{lo}')")
+                out.extend(range(lo, hi + 1))
+                continue
+            m = _INT.match(part)
+            if not m:
+                raise ValueError(f"seeds: {part.strip()!r} is not a non-negative integer or a range like '0-99'")
+            out.append(int(m[1]))
+    else:
+        out = []
+        for s in spec:
+            if isinstance(s, bool) or not float(s).is_integer() or int(s) < 0:
+                raise ValueError(f"seeds must be non-negative integers, got {s!r}")
+            out.append(int(s))
+    if not out:
+        raise ValueError("seeds: no seeds given")
+    dup = sorted({s for s in out if out.count(s) > 1})
+    if dup:
+        raise ValueError(f"seeds: repeated seed(s) {dup[:10]}")
+    return out
+
+
+def parse_floats(spec, name="values") -> list:
+    """``"1.1,1.5,2"`` -> [1.1, 1.5, 2.0] (also ``"LO:HI:PER_DECADE"`` -> a log-spaced list)."""
+    import math
+
+    import numpy as np
+    if not isinstance(spec, str):
+        return [float(v) for v in spec]
+    spec = spec.strip()
+    if spec.count(":") == 2:
+        lo, hi, per = spec.split(":")
+        try:
+            lo, hi, per = float(lo), float(hi), int(per)
+        except ValueError:
+            raise ValueError(f"{name}: {spec!r} is not LO:HI:PER_DECADE (e.g. 1e-7:1e-1:4)") from None
+        if not (0 < lo < hi) or per < 1:
+            raise ValueError(f"{name}: need 0 < LO < HI and PER_DECADE >= 1, got {spec!r}")
+        k = int(round(per * math.log10(hi / lo)))
+        return [float(v) for v in np.logspace(math.log10(lo), math.log10(hi), k + 1)]
+    out = []
+    for part in spec.split(","):
+        try:
+            v = float(part)
+        except ValueError:
+            raise ValueError(f"{name}: {part.strip()!r} is not a number") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{name}: {part.strip()!r} is not finite")
+        out.append(v)
+    if not out:
+        raise ValueError(f"{name}: no values given")
+    return out
+
+
+def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
+    """Jam tasks for every shape x alpha x seed (``pyjam.jam(shape, alpha, n, seed, vtol, **options)``).
+
+    ``shapes`` is a shape or a list; for ``"disk"`` only alpha = 1 is used
+    (and alpha = 1 for an ellipse or dimer is kept: it is a different system
+    with a free rotation). ``options`` are :func:`pyjam.jam` keywords; they
+    and ``vtol`` enter the task key (the stored packing records every option
+    jam used, defaults included).
+    """
+    shapes = [shapes] if isinstance(shapes, str) else list(shapes)
+    alphas = [alphas] if isinstance(alphas, (int, float)) else list(alphas)
+    seeds = parse_seeds(seeds)
+    n = check_n(n)
+    out = []
+    for shape in shapes:
+        shape = check_shape(shape)
+        for alpha in alphas:
+            if shape == "disk" and float(alpha) != 1.0:
+                continue
+            alpha = check_alpha(shape, alpha)
+            for seed in seeds:
+                out.append(Task("jam", {"shape": shape, "alpha": alpha, "n": n, "seed": seed, "vtol": vtol,
+                                        **options}))
+    if not out:
+        raise ValueError(f"no jam tasks: shapes {shapes} with alphas {alphas} (disks take only alpha = 1)")
+    return out
+
+
+def source_keys(sources, kind="jam"):
+    """Task keys from Tasks, keys, or a :class:`~pyjam.ensemble.Store` (its successful tasks of ``kind``)."""
+    from .store import Store
+    if isinstance(sources, Store):
+        return [r.key for r in sources.records(kind=kind, status="ok")]
+    out = []
+    for s in sources:
+        out.append(s.key if isinstance(s, Task) else str(s))
+    return out
+
+
+def ladder_tasks(sources, dphis, **options) -> list:
+    """One ladder task per source: compress through ``dphis`` (:func:`pyjam.compression_ladder`).
+
+    ``options``: ``method``, ``ftol``, ``max_ratio``, ``max_steps`` (the
+    ladder), ``zero_tol`` (the shear modulus), ``keep_packings`` (store each
+    rung's packing as ``rung_NNN``, to shear it later).
+    """
+    dphis = sorted(float(d) for d in dphis)
+    if not dphis or dphis[0] <= 0:
+        raise ValueError(f"dphis must be positive, got {dphis}")
+    return [Task("ladder", {"dphis": dphis, **options}, key) for key in source_keys(sources)]
+
+
+def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, **options) -> list:
+    """One quasistatic-shear task per source (first compressed to phi_J + ``dphi`` when ``dphi > 0``).
+
+    ``options``: ``method``, ``ftol``, ``stress``, ``max_steps`` (of
+    :func:`pyjam.quasistatic_shear`), ``keep_final`` (store the last
+    packing), ``compress`` (a dict of :func:`pyjam.compress` options).
+    """
+    if float(dphi) < 0:
+        raise ValueError(f"dphi must be >= 0, got {dphi}")
+    params = {"dgamma": float(dgamma), "gamma_max": float(gamma_max), "dphi": float(dphi), **options}
+    return [Task("shear", params, key) for key in source_keys(sources)]
+
+
+def call_tasks(function, sources, kind="call", **kwargs) -> list:
+    """One task per source: ``function(packing, **kwargs)`` (an importable function) -> dict of results."""
+    get_kind(kind)
+    name = function_name(function)
+    return [Task(kind, {"function": name, "kwargs": kwargs}, key) for key in source_keys(sources)]
