@@ -1,85 +1,219 @@
-"""The ``pyjam`` command line: ``pyjam jam``, ``pyjam info``, ``pyjam show``."""
+"""The ``pyjam`` command line: ``jam``, ``ladder``, ``shear``, ``info``, ``show``, ``random``.
+
+``jam``, ``ladder`` and ``shear`` run tasks into a result store
+(:mod:`pyjam.ensemble`): rerunning the same command resumes it. Results go
+to stdout, progress to stderr (a bar on a terminal, plain lines otherwise,
+nothing with ``-q``). Exit codes: 0 success, 1 some task failed, 2 bad
+input, 130 interrupted (Ctrl-C), 141 broken pipe.
+"""
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
-import time
+
+SHAPES = ["ellipse", "dimer", "disk"]
 
 
-class Progress:
-    """A one-line text progress bar on stderr (silent when ``quiet``)."""
+# --------------------------------------------------------------------------------------------------
+# Shared pieces
+# --------------------------------------------------------------------------------------------------
+def _positive_int(name):
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
+        return v
+    return parse
 
-    def __init__(self, total, label, quiet=False, stream=None):
-        self.total, self.label, self.quiet = total, label, quiet
-        self.stream = stream or sys.stderr
-        self.t0 = time.perf_counter()
-        self.last = 0.0
 
-    def update(self, done, detail="", force=False):
-        if self.quiet:
-            return
-        now = time.perf_counter()
-        if not force and now - self.last < 0.2:
-            return
-        self.last = now
-        width = 24
-        frac = done / self.total if self.total else 1.0
-        bar = "#" * int(width * frac) + "-" * (width - int(width * frac))
-        self.stream.write(f"\r{self.label} [{bar}] {done}/{self.total} {now - self.t0:7.1f}s {detail}\033[K")
-        self.stream.flush()
+def _add_executor_options(p):
+    p.add_argument("--workers", type=_positive_int("--workers"), default=None,
+                   help="worker processes, local or of --dask local (default: the usable cores)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="run on Dask: 'local' (a LocalCluster on this machine) or a scheduler address such as "
+                        "tcp://host:8786 (needs pyjam[dask]; see docs/file-format.md for SLURM)")
+    p.add_argument("--serial", action="store_true", help="run in this process (debugging)")
+    p.add_argument("--retry-failed", action="store_true", help="run again the tasks stored as failures")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output (results still on stdout)")
 
-    def close(self):
-        if not self.quiet:
-            self.stream.write("\n")
-            self.stream.flush()
+
+def _executor(args):
+    if args.serial and (args.dask or args.workers):
+        raise ValueError("--serial runs in this process: it takes neither --dask nor --workers")
+    if args.dask and args.dask != "local" and args.workers:
+        raise ValueError("--workers sizes local workers; a Dask scheduler at an address has its own")
+    if args.serial:
+        return "serial"
+    if args.dask:
+        return "local" if args.dask == "local" else args.dask
+    return None
+
+
+def _command_line():
+    return " ".join(["pyjam"] + sys.argv[1:])
+
+
+def _mean_sem(x):
+    import numpy as np
+    x = np.asarray([v for v in x if v is not None], dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan
+    return float(x.mean()), (float(x.std(ddof=1)) / math.sqrt(x.size) if x.size > 1 else math.nan)
+
+
+def _run(tasks, store, args, label, format_result, fresh=False, history=True):
+    from .ensemble import Progress, run
+    progress = Progress(label, format_result=format_result, quiet=args.quiet)
+    return run(tasks, store, executor=_executor(args), workers=args.workers, retry_failed=args.retry_failed,
+               fresh=fresh, progress=progress, history=history, command=_command_line())
+
+
+def _finish(summary, store):
+    line = (f"{store}: {summary.done} task(s) run, {summary.skipped} already stored, {summary.failed} failed"
+            + (f", {len(summary.blocked)} not run (source missing or failed)" if summary.blocked else "")
+            + f" ({summary.wall_time:.1f} s)")
+    print(line)
+    return 0 if summary.failed == 0 and not summary.blocked else 1
+
+
+# --------------------------------------------------------------------------------------------------
+# pyjam jam
+# --------------------------------------------------------------------------------------------------
+def _jam_line(many_alphas):
+    def fmt(task, result):
+        p, v = task.params, result.outcome.values
+        head = (f"alpha {p['alpha']:g} " if many_alphas else "") + f"seed {p['seed']}"
+        if not v.get("phi_J"):
+            return f"{head}: FAILED: {result.outcome.message}"
+        ext = v.get("phi_J_extrapolated")
+        wt = result.provenance.get("wall_time") or 0.0
+        return (f"{head}: phi_J = {v['phi_J']:.7f}"
+                + (f" (onset V->0: {ext:.8f})" if ext is not None else "")
+                + f"  z_J = {v['z_J']:.4f}  rattlers = {v['n_rattlers']}  "
+                f"N_c = {v['n_contacts']} (isostatic {v['n_contacts_iso']})  V/N = {v['v_per_n']:.3e}  "
+                f"steps = {v['steps']}  evals = {v['evaluations']}  {wt:.1f}s"
+                + ("" if result.ok else f"  NOT CONVERGED: {result.outcome.message}"))
+    return fmt
+
+
+def _jam_summary(store, keys):
+    """Per (shape, alpha) of the given jam tasks: count, phi_J and z_J mean +- sem, failures."""
+    from .ensemble import Store
+    groups = {}
+    with Store(store) as s:
+        for rec in s.records(kind="jam"):
+            if rec.key in keys:
+                groups.setdefault((rec.params["shape"], rec.params["alpha"], rec.params["n"]), []).append(rec)
+    for (shape, alpha, n), recs in sorted(groups.items()):
+        ok = [r for r in recs if r.ok]
+        phi, phi_e = _mean_sem(r.values.get("phi_J") for r in ok)
+        z, z_e = _mean_sem(r.values.get("z_J") for r in ok)
+        print(f"{shape} alpha={alpha:g} N={n}: mean over {len(ok)}: phi_J = {phi:.6f} +- {phi_e:.6f}  "
+              f"z_J = {z:.4f} +- {z_e:.4f}" + (f"  ({len(recs) - len(ok)} failed)" if len(ok) < len(recs) else ""))
 
 
 def _cmd_jam(args):
+    from ._atomic import check_writable_target
+    from .ensemble import jam_tasks, parse_floats, parse_seeds
+    alphas = parse_floats(args.alpha, "--alpha") if args.alpha is not None else \
+        [1.0 if args.shape == "disk" else 1.5]
+    if args.seeds is not None:
+        if args.seed is not None or args.count is not None:
+            raise ValueError("give either --seeds SPEC or --seed S [--count K], not both")
+        seeds = parse_seeds(args.seeds)
+    else:
+        first = 0 if args.seed is None else args.seed
+        if first < 0:
+            raise ValueError(f"--seed must be >= 0, got {first}")
+        seeds = list(range(first, first + (1 if args.count is None else args.count)))
+    options = {"method": args.method}
+    if args.accelerate:
+        options["accelerate"] = True
+    tasks = jam_tasks(args.shape, alphas, args.n, seeds, vtol=args.vtol, **options)
+    if args.output is None:
+        span = f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+        args.output = f"pyjam-{args.shape}-a{'_'.join(f'{a:g}' for a in alphas)}-N{args.n}-s{span}.h5"
+    check_writable_target(args.output, "output")
+    label = f"jam {args.shape} N={args.n}"
+    summary = _run(tasks, args.output, args, label, _jam_line(len(alphas) > 1), fresh=args.fresh,
+                   history=not args.no_history)
+    _jam_summary(args.output, {t.key for t in tasks})
+    return _finish(summary, args.output)
+
+
+# --------------------------------------------------------------------------------------------------
+# pyjam ladder / pyjam shear: tasks on the jam packings of a store
+# --------------------------------------------------------------------------------------------------
+def _sources(args):
+    from .ensemble import Store
+    from .io import file_kind
+    if file_kind(args.store) != "store":
+        raise ValueError(f"{args.store} is a packing file, not a result store: make one with `pyjam jam -o STORE`")
+    match = {k: v for k, v in (("shape", args.shape), ("alpha", args.alpha), ("n", args.n)) if v is not None}
+    with Store(args.store) as s:
+        keys = [r.key for r in s.records(kind="jam", status="ok", **match)]
+    if not keys:
+        raise ValueError(f"{args.store} holds no successful jam task" + (f" with {match}" if match else ""))
+    return keys
+
+
+def _add_source_filters(p):
+    p.add_argument("store", help="result store made by `pyjam jam`")
+    p.add_argument("--shape", choices=SHAPES, help="only the packings of this shape")
+    p.add_argument("--alpha", type=float, help="only the packings of this aspect ratio")
+    p.add_argument("-n", type=int, help="only the packings of this number of particles")
+
+
+def _cmd_ladder(args):
+    from .ensemble import ladder_tasks, parse_floats
+    dphis = parse_floats(args.dphis, "--dphis")
+    opts = {"ftol": args.ftol}
+    if args.keep_packings:
+        opts["keep_packings"] = True
+    tasks = ladder_tasks(_sources(args), dphis, **opts)
+
+    def fmt(task, result):
+        v = result.outcome.values
+        if "G" not in v:
+            return f"ladder of {task.source[:8]}: FAILED: {result.outcome.message}"
+        return (f"ladder of {task.source[:8]}: {len(v['G'])} rungs, G = {v['G'][0]:.4e} ... {v['G'][-1]:.4e}, "
+                f"z = {v['z'][0]:.3f} ... {v['z'][-1]:.3f}" + (f"  ({result.outcome.message})"
+                                                             if result.outcome.message else ""))
+    return _finish(_run(tasks, args.store, args, "ladder", fmt), args.store)
+
+
+def _cmd_shear(args):
+    from .ensemble import parse_floats, shear_tasks
+    dphis = parse_floats(args.dphi, "--dphi")
+    sources = _sources(args)
+    tasks = []
+    for d in dphis:
+        tasks += shear_tasks(sources, dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=d, ftol=args.ftol)
+
+    def fmt(task, result):
+        v = result.outcome.values
+        if "sigma_xy" not in v:
+            return f"shear of {task.source[:8]} at dphi {task.params['dphi']:g}: FAILED: {result.outcome.message}"
+        return (f"shear of {task.source[:8]} at dphi {task.params['dphi']:g}: {len(v['gamma']) - 1} steps, "
+                f"final sigma_xy = {v['sigma_xy'][-1]:.4e}, f_r = {v['f_r'][-1]:.3f}"
+                + ("" if result.ok else f"  ({result.outcome.message})"))
+    return _finish(_run(tasks, args.store, args, "shear", fmt), args.store)
+
+
+# --------------------------------------------------------------------------------------------------
+# pyjam info
+# --------------------------------------------------------------------------------------------------
+def _info_packings(path):
     from . import io
-    from .protocol import jam
-    out = args.output or f"pyjam-{args.shape}-a{args.alpha:g}-N{args.n}-s{args.seed}.h5"
-    bar = Progress(args.count, f"jam {args.shape} a={args.alpha:g} N={args.n}", quiet=args.quiet)
-    packings = []
-    for k in range(args.count):
-        seed = args.seed + k
-
-        def progress(step, phi, vpn, dphi, k=k):
-            bar.update(k, f"seed {seed} step {step} phi {phi:.7f} V/N {vpn:.2e}")
-        p = jam(args.shape, args.alpha, args.n, seed, args.vtol, method=args.method, accelerate=args.accelerate,
-                progress=progress)
-        packings.append(p)
-        io.save(out, [p], mode="w" if k == 0 else "a",
-                attrs={"command": " ".join(sys.argv)} if k == 0 else None, history=not args.no_history)
-        bar.update(k + 1, force=True)
-        i = p.info
-        ext = i.get("phi_J_extrapolated")
-        line = (f"seed {seed}: phi_J = {i['phi_J']:.7f}"
-                + (f" (onset V->0: {ext:.8f})" if ext is not None else "")
-                + f"  z_J = {i['z_J']:.4f}  rattlers = {i['n_rattlers']}  "
-                f"N_c = {i['n_contacts']} (isostatic {i['n_contacts_iso']})  V/N = {i['v_per_n']:.3e}  "
-                f"steps = {i['steps']}  evals = {i['evaluations']}  {i['wall_time']:.1f}s"
-                + ("" if i["converged"] else f"  NOT CONVERGED: {i['message']}"))
-        if args.quiet:
-            print(line)
-        else:
-            bar.stream.write("\r" + line + "\033[K\n")
-    bar.close()
-    if args.count > 1:
-        import numpy as np
-        phis = np.array([p.info["phi_J"] for p in packings])
-        zs = np.array([p.info["z_J"] for p in packings])
-        print(f"mean over {args.count}: phi_J = {phis.mean():.6f} +- {phis.std(ddof=1):.6f}  "
-              f"z_J = {zs.mean():.4f} +- {zs.std(ddof=1):.4f}")
-    print(f"wrote {out}")
-    return 0 if all(p.info["converged"] for p in packings) else 1
-
-
-def _cmd_info(args):
-    from . import io
-    packings = io.load(args.file)
-    print(f"{args.file}: {len(packings)} packing(s)")
+    packings = io.load(path)
+    print(f"{path}: {len(packings)} packing(s)")
     for k, p in enumerate(packings):
-        i = p.info
+        i = io.jam_info(p)
         extra = ""
         if "phi_J" in i:
             extra = (f" phi_J={i['phi_J']:.7f} z_J={i.get('z_J', float('nan')):.4f} "
@@ -89,6 +223,59 @@ def _cmd_info(args):
     return 0
 
 
+def _info_store(path, list_tasks=False):
+    from .ensemble import Store
+    with Store(path) as s:
+        recs = list(s.records())
+        damaged = s.damaged
+    kinds = {}
+    for r in recs:
+        kinds.setdefault(r.kind, []).append(r)
+    n_failed = sum(not r.ok for r in recs)
+    print(f"{path}: result store, {len(recs)} task(s)" + ", ".join([""] + [f"{k} {len(v)}" for k, v in
+                                                                         sorted(kinds.items())])
+          + f"; {n_failed} failed" + (f"; {len(damaged)} damaged" if damaged else ""))
+    jams = {}
+    for r in kinds.get("jam", []):
+        jams.setdefault((r.params["shape"], r.params["alpha"], r.params["n"]), []).append(r)
+    if jams:
+        print(f"  {'shape':8s} {'alpha':>6s} {'N':>5s} {'ok':>5s} {'failed':>6s} {'phi_J':>10s} {'+- sem':>9s} "
+              f"{'z_J':>7s} {'+- sem':>7s}")
+    for (shape, alpha, n), rs in sorted(jams.items()):
+        ok = [r for r in rs if r.ok]
+        phi, phi_e = _mean_sem(r.values.get("phi_J") for r in ok)
+        z, z_e = _mean_sem(r.values.get("z_J") for r in ok)
+        print(f"  {shape:8s} {alpha:6g} {n:5d} {len(ok):5d} {len(rs) - len(ok):6d} {phi:10.6f} {phi_e:9.6f} "
+              f"{z:7.4f} {z_e:7.4f}")
+    for kind in sorted(k for k in kinds if k != "jam"):
+        rs = kinds[kind]
+        print(f"  {kind}: {sum(r.ok for r in rs)} ok, {sum(not r.ok for r in rs)} failed")
+    failed = [r for r in recs if not r.ok]
+    if failed:
+        print(f"  failures ({len(failed)}):")
+        for r in failed[:20]:
+            print(f"    {r.key} {r.task.label()}: {r.message}")
+        if len(failed) > 20:
+            print(f"    ... and {len(failed) - 20} more (pyjam info --tasks)")
+    for key, why in sorted(damaged.items()):
+        print(f"  damaged: {key}: {why}")
+    if list_tasks:
+        for r in recs:
+            wt = r.provenance.get("wall_time")
+            print(f"  {r.key} {r.status:6s} {r.task.label()}" + (f" {wt:.1f}s" if wt else ""))
+    return 0
+
+
+def _cmd_info(args):
+    from .io import file_kind
+    if file_kind(args.file) == "store":
+        return _info_store(args.file, args.tasks)
+    return _info_packings(args.file)
+
+
+# --------------------------------------------------------------------------------------------------
+# pyjam show / random
+# --------------------------------------------------------------------------------------------------
 def _cmd_show(args):
     import matplotlib
     matplotlib.use("Agg")
@@ -113,26 +300,50 @@ def _cmd_random(args):
     return 0
 
 
+# --------------------------------------------------------------------------------------------------
+# The parser
+# --------------------------------------------------------------------------------------------------
 def build_parser():
     from . import __version__
     ap = argparse.ArgumentParser(prog="pyjam", description="Jammed packings of 2D ellipses, dimers and disks.")
     ap.add_argument("--version", action="version", version=f"pyjam {__version__}")
     sub = ap.add_subparsers(dest="cmd")
-    j = sub.add_parser("jam", help="generate packings at jamming onset (default: 120 ellipses, alpha 1.5)")
-    j.add_argument("--shape", default="ellipse", choices=["ellipse", "dimer", "disk"])
-    j.add_argument("--alpha", type=float, default=None, help="aspect ratio (default 1.5; 1 for disks)")
-    j.add_argument("-n", type=int, default=120)
-    j.add_argument("--seed", type=int, default=0, help="seed of the first packing")
-    j.add_argument("--count", type=int, default=1, help="number of packings (seeds seed, seed+1, ...)")
+    j = sub.add_parser("jam", help="packings at jamming onset into a result store (default: 120 ellipses, "
+                                   "alpha 1.5); rerun to resume")
+    j.add_argument("--shape", default="ellipse", choices=SHAPES)
+    j.add_argument("--alpha", default=None, help="aspect ratio(s), comma-separated (default 1.5; 1 for disks)")
+    j.add_argument("-n", type=int, default=120, help="number of particles (divisible by 3; default 120)")
+    j.add_argument("--seeds", metavar="SPEC", help="seeds: a range '0-99', a list '0,3,7' or both '0-9,20'")
+    j.add_argument("--seed", type=int, default=None, help="seed of the first packing (default 0)")
+    j.add_argument("--count", type=_positive_int("--count"), default=None,
+                   help="number of packings (seeds seed, seed+1, ...; default 1)")
     j.add_argument("--vtol", type=float, default=1e-12, help="target band vtol <= V/N <= 2 vtol")
     j.add_argument("--method", default="fire", choices=["fire", "cg", "lbfgs"])
     j.add_argument("--accelerate", action="store_true", help="secant steps toward the band")
-    j.add_argument("-o", "--output", help="HDF5 file to write")
+    j.add_argument("-o", "--output", help="result store to write or resume (default pyjam-SHAPE-aALPHA-NN-sSEEDS.h5)")
+    j.add_argument("--fresh", action="store_true", help="discard an existing store of that name and start afresh")
     j.add_argument("--no-history", action="store_true", help="do not store the per-step protocol history")
-    j.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_executor_options(j)
     j.set_defaults(func=_cmd_jam)
-    i = sub.add_parser("info", help="summarize a pyjam HDF5 file")
+    la = sub.add_parser("ladder", help="compress the jam packings of a store through dphis: G, z, p per rung")
+    _add_source_filters(la)
+    la.add_argument("--dphis", default="1e-7:1e-1:4",
+                    help="compressions phi - phi_J: a list '1e-6,1e-4' or LO:HI:PER_DECADE (default 1e-7:1e-1:4)")
+    la.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
+    la.add_argument("--keep-packings", action="store_true", help="store every rung's packing (for shearing)")
+    _add_executor_options(la)
+    la.set_defaults(func=_cmd_ladder)
+    sh = sub.add_parser("shear", help="quasistatic shear of the jam packings of a store (at compressions dphi)")
+    _add_source_filters(sh)
+    sh.add_argument("--dphi", default="0", help="compression(s) phi - phi_J before shearing, comma-separated")
+    sh.add_argument("--dgamma", type=float, default=1e-3, help="strain step (default 1e-3)")
+    sh.add_argument("--gamma-max", type=float, default=1.0, help="total strain (default 1)")
+    sh.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
+    _add_executor_options(sh)
+    sh.set_defaults(func=_cmd_shear)
+    i = sub.add_parser("info", help="summarize a pyjam file or result store")
     i.add_argument("file")
+    i.add_argument("--tasks", action="store_true", help="list every task of a store")
     i.set_defaults(func=_cmd_info)
     s = sub.add_parser("show", help="draw a packing to scale")
     s.add_argument("file")
@@ -142,9 +353,9 @@ def build_parser():
     s.add_argument("-o", "--output")
     s.set_defaults(func=_cmd_show)
     r = sub.add_parser("random", help="a random packing: print its energy, phi and z")
-    r.add_argument("--shape", default="ellipse", choices=["ellipse", "dimer", "disk"])
+    r.add_argument("--shape", default="ellipse", choices=SHAPES)
     r.add_argument("--alpha", type=float, default=None, help="aspect ratio (default 1.5; 1 for disks)")
-    r.add_argument("-n", type=int, default=120)
+    r.add_argument("-n", type=int, default=120, help="number of particles (divisible by 3; default 120)")
     r.add_argument("--phi", type=float, default=0.88)
     r.add_argument("--seed", type=int, default=0)
     r.set_defaults(func=_cmd_random)
@@ -157,13 +368,27 @@ def main(argv=None) -> int:
     if not argv:
         argv = ["jam"]
     args = ap.parse_args(argv)
-    if getattr(args, "alpha", 0) is None:
-        args.alpha = 1.0 if args.shape == "disk" else 1.5
     if args.cmd is None:
         ap.print_help()
         return 0
+    if args.cmd == "random" and args.alpha is None:
+        args.alpha = 1.0 if args.shape == "disk" else 1.5
+    from .ensemble import StoreLockedError
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, StoreLockedError) as e:
         print(f"pyjam: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        out = getattr(args, "output", None) or getattr(args, "store", None)
+        print("\npyjam: interrupted" + (f"; finished tasks are in {out}: rerun the same command to resume"
+                                        if out else ""), file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # the reader went away (`pyjam info F | head -1`): stop quietly, as other tools do
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+        return 141

@@ -6,7 +6,10 @@ store"::
     from pyjam import ensemble as ens
     jams = ens.jam_tasks(["ellipse", "dimer"], [1.1, 1.5, 2.0], n=480, seeds=range(100))
     ens.run(jams, "fig1.h5")
-    ens.run(ens.ladder_tasks(jams, dphis=[1e-6, 1e-4, 1e-2]), "fig1.h5")   # waits for nothing: all stored
+    ens.run(ens.ladder_tasks(jams, dphis=[1e-6, 1e-4, 1e-2]), "fig1.h5")
+
+(A ladder task may also be run together with the jam task it starts from:
+it waits for it.)
 """
 from __future__ import annotations
 
@@ -96,9 +99,9 @@ def parse_floats(spec, name="values") -> list:
 def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
     """Jam tasks for every shape x alpha x seed (``pyjam.jam(shape, alpha, n, seed, vtol, **options)``).
 
-    ``shapes`` is a shape or a list; for ``"disk"`` only alpha = 1 is used
-    (and alpha = 1 for an ellipse or dimer is kept: it is a different system
-    with a free rotation). ``options`` are :func:`pyjam.jam` keywords; they
+    ``shapes`` is a shape or a list (disks take only alpha = 1; alpha = 1 for
+    an ellipse or a dimer is a different system, with a free rotation, and is
+    kept). Every parameter is checked here, before anything runs. ``options`` are :func:`pyjam.jam` keywords; they
     and ``vtol`` enter the task key (the stored packing records every option
     jam used, defaults included).
     """
@@ -110,14 +113,12 @@ def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
     for shape in shapes:
         shape = check_shape(shape)
         for alpha in alphas:
-            if shape == "disk" and float(alpha) != 1.0:
-                continue
             alpha = check_alpha(shape, alpha)
             for seed in seeds:
                 out.append(Task("jam", {"shape": shape, "alpha": alpha, "n": n, "seed": seed, "vtol": vtol,
                                         **options}))
     if not out:
-        raise ValueError(f"no jam tasks: shapes {shapes} with alphas {alphas} (disks take only alpha = 1)")
+        raise ValueError("no jam tasks: give at least one shape and one alpha")
     return out
 
 
