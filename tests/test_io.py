@@ -8,6 +8,9 @@ that says what is wrong; a missing file FileNotFoundError.
 
 import json
 import os
+import subprocess
+import sys
+import time
 
 import h5py
 import numpy as np
@@ -142,8 +145,18 @@ def test_index(tmp_path):
 
 
 def test_nonexistent_path(tmp_path):
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match="no such file") as exc:
         pyjam.load(tmp_path / "missing.h5")
+    assert "missing.h5" in str(exc.value)          # says what is missing and where, not only the path
+
+
+def test_index_must_be_an_integer(tmp_path):
+    path = tmp_path / "i.h5"
+    write_real_file(path)
+    for bad in (1.7, 1.0, "1", True):
+        with pytest.raises(ValueError, match="index must be an integer"):
+            pyjam.load(path, index=bad)
+    assert pyjam.load(path, index=np.int64(1)).n == packings()[1].n
 
 
 def test_corrupt_file(tmp_path):
@@ -201,14 +214,21 @@ def test_newer_format_version_refused(tmp_path):
 
 def test_incomplete_group(tmp_path):
     path = tmp_path / "inc.h5"
-    write_real_file(path, 2)
+    ps = write_real_file(path, 2)
     with h5py.File(path, "a") as f:
         f["packings/000001"].attrs["complete"] = False
+    # strict: the first damaged group raises, naming it
     with pytest.raises(ValueError, match="incomplete") as exc:
-        pyjam.load(path)
+        pyjam.load(path, strict=True)
     assert "000001" in str(exc.value)
+    # asked for by index: raises whatever strict says
     with pytest.raises(ValueError, match="incomplete"):
         pyjam.load(path, index=1)
+    # default: the good packings are loaded and the damaged group is named in a warning
+    with pytest.warns(pyjam.io.BadGroupWarning, match="000001.*incomplete"):
+        back = pyjam.load(path)
+    assert len(back) == 1
+    assert_same_packing(ps[0], back[0])
 
 
 def test_missing_dataset(tmp_path):
@@ -217,7 +237,9 @@ def test_missing_dataset(tmp_path):
     with h5py.File(path, "a") as f:
         del f["packings/000000/positions"]
     with pytest.raises(ValueError, match="positions"):
-        pyjam.load(path)
+        pyjam.load(path, strict=True)
+    with pytest.warns(pyjam.io.BadGroupWarning, match="000000.*positions"):
+        assert pyjam.load(path) == []
 
 
 def test_invalid_data_in_group(tmp_path):
@@ -226,7 +248,25 @@ def test_invalid_data_in_group(tmp_path):
     with h5py.File(path, "a") as f:
         f["packings/000000/positions"][0, 0] = np.nan
     with pytest.raises(ValueError, match="000000"):
-        pyjam.load(path)
+        pyjam.load(path, strict=True)
+    with pytest.raises(ValueError, match="000000"):
+        pyjam.load(path, index=0)
+
+
+def test_one_bad_group_does_not_make_the_file_unloadable(tmp_path):
+    """Issue 7, defect 5: three packings, the middle one damaged -> the two others load, the bad one is named."""
+    path = tmp_path / "mixed.h5"
+    ps = write_real_file(path)
+    with h5py.File(path, "a") as f:
+        f["packings/000001/info_json"][()] = "{not json"
+    with pytest.warns(pyjam.io.BadGroupWarning) as rec:
+        back = pyjam.load(path)
+    assert len(back) == 2
+    assert_same_packing(ps[0], back[0])
+    assert_same_packing(ps[2], back[1])
+    msg = str(rec[0].message)
+    assert "000001" in msg and "000000" not in msg and "000002" not in msg
+    assert pyjam.load(path, index=2).n == ps[2].n
 
 
 def test_save_rejects_bad_arguments(tmp_path):
@@ -247,3 +287,88 @@ def test_history_can_be_left_out(tmp_path):
     assert "history" not in q.info and q.info["phi_J"] == p.info["phi_J"]
     assert "history" in pyjam.load(full)[0].info
     assert small.stat().st_size < full.stat().st_size
+
+
+def test_healthy_file_held_open_by_another_process(tmp_path):
+    """A file that another process holds open for writing (HDF5 lock) is read, not called corrupt."""
+    path = tmp_path / "held.h5"
+    ps = write_real_file(path, 1)
+    code = ("import h5py, sys, time; f = h5py.File(sys.argv[1], 'a'); print('open', flush=True); "
+            "sys.stdin.readline()")
+    holder = subprocess.Popen([sys.executable, "-c", code, str(path)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "open"
+        back = pyjam.load(path)
+        assert len(back) == 1
+        assert_same_packing(ps[0], back[0])
+    finally:
+        holder.communicate("\n", timeout=30)
+
+
+def test_save_to_a_directory_or_missing_directory(tmp_path):
+    p = packings()[0]
+    with pytest.raises(ValueError, match="is a directory"):
+        pyjam.save(tmp_path, p)
+    missing = tmp_path / "no" / "such" / "dir" / "x.h5"
+    with pytest.raises(ValueError, match="does not exist") as exc:
+        pyjam.save(missing, p)
+    assert "x.h5" in str(exc.value) and ".part" not in str(exc.value)
+
+
+def test_append_replaces_the_file_atomically(tmp_path):
+    """save(mode="a") never writes into the existing file: a reader holding it keeps a consistent old view."""
+    path = tmp_path / "a.h5"
+    ps = packings()
+    pyjam.save(path, ps[0])
+    inode = os.stat(path).st_ino
+    with h5py.File(path, "r", locking=False) as reader:
+        pyjam.save(path, ps[1:], mode="a")
+        assert sorted(reader["packings"].keys()) == ["000000"]     # the old file, untouched
+    assert os.stat(path).st_ino != inode
+    assert len(pyjam.load(path)) == 3
+    assert sorted(os.listdir(tmp_path)) == ["a.h5"]
+
+
+_SAVER = """
+import sys, pyjam
+p = pyjam.random_packing("ellipse", 1.5, 3000, 0.85, 1)
+print("ready", flush=True)
+while True:
+    pyjam.save(sys.argv[1], [p] * 8, history=False)
+"""
+
+
+def test_kill_during_save_leaves_no_stale_temporary(tmp_path):
+    """Issue 7, defect 5: kill -9 during a replace left hidden .part files forever; now the next save removes them."""
+    path = tmp_path / "big.h5"
+    rng = np.random.default_rng(7)
+    left = 0
+    for _ in range(4):
+        proc = subprocess.Popen([sys.executable, "-c", _SAVER, str(path)], stdout=subprocess.PIPE, text=True,
+                                cwd=tmp_path)
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(rng.uniform(0.05, 0.3))
+        proc.kill()
+        proc.wait()
+        temps = [n for n in os.listdir(tmp_path) if n.endswith(".part")]
+        left += len(temps)
+        for n in temps:
+            assert n.startswith(".big.h5.pyjam-")       # recognisably the temporary of big.h5
+        if path.exists():                               # never a half-written file under the real name
+            assert len(pyjam.load(path)) == 8
+    assert left > 0, "no kill landed inside a save: the test did not exercise anything"
+    pyjam.save(path, packings()[0])
+    assert sorted(os.listdir(tmp_path)) == ["big.h5"]
+
+
+def test_store_is_read_by_load(tmp_path):
+    """load() of a result store gives the onset packings of its successful jam tasks."""
+    from pyjam import ensemble as ens
+    tasks = ens.jam_tasks("disk", [1.0], 24, [2, 1])
+    ens.run(tasks, tmp_path / "s.h5", executor="serial")
+    back = pyjam.load(tmp_path / "s.h5")
+    assert [p.info["seed"] for p in back] == [1, 2]            # ordered by seed
+    direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
+    np.testing.assert_array_equal(back[0].positions, direct.positions)
+    assert pyjam.io.file_kind(tmp_path / "s.h5") == "store"
