@@ -73,8 +73,36 @@ class SerialExecutor(_Callbacks):
         pass
 
 
-def _worker_init(detail_queue):
+def _die_with_parent(parent):
+    """End this worker when the process that holds the store dies (e.g. ``kill -9``).
+
+    Without this the pool's workers outlive a killed parent forever (they
+    hold both ends of the task queue, so they never see it close). Linux: the
+    kernel sends SIGKILL (``PR_SET_PDEATHSIG``); elsewhere, and as a backstop,
+    a thread polls the parent pid once a second.
+    """
+    import threading
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)           # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:                           # died before prctl took effect
+        os._exit(1)
+
+    def watch():
+        import time
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+    threading.Thread(target=watch, name="pyjam-parent-watch", daemon=True).start()
+
+
+def _worker_init(detail_queue, parent):
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle
+    _die_with_parent(parent)
     for k, v in THREAD_ENV.items():
         os.environ[k] = v
     from . import engine
@@ -104,7 +132,7 @@ class ProcessExecutor(_Callbacks):
         os.environ.update(THREAD_ENV)
         self._pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=ctx,
                                                             initializer=_worker_init,
-                                                            initargs=(self.detail_queue,))
+                                                            initargs=(self.detail_queue, os.getpid()))
 
     def submit(self, fn, *args):
         return self._track(self._pool.submit(fn, *args))

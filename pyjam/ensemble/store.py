@@ -434,9 +434,14 @@ class StoreWriter:
         self.journal = self.path + JOURNAL_SUFFIX
         self.merge_every = int(merge_every)
         self.history = bool(history)
-        if os.path.exists(self.path) and not _is_store(self.path):
-            raise ValueError(f"{self.path} exists and is not a pyjam result store; refusing to overwrite it "
-                             "(choose another output path, or remove the file yourself)")
+        if os.path.exists(self.path):
+            try:
+                is_store, why = _is_store(self.path), ""
+            except ValueError as e:
+                is_store, why = False, f": {e}"
+            if not is_store:
+                raise ValueError(f"{self.path} exists and is not a pyjam result store; refusing to overwrite it "
+                                 f"(choose another output path, or remove the file yourself){why}")
         self._lock = _acquire_lock(self.path)
         try:
             if fresh:

@@ -1,0 +1,426 @@
+"""Tests of the ensemble engine and its result store (pyjam.ensemble, docs/file-format.md).
+
+What must hold: a task's result does not depend on where it ran (in this
+process, in a worker process, on a Dask worker: bit for bit); a store
+survives ``kill -9`` at any moment and the same command then completes it
+with results identical to an uninterrupted run; one writer at a time, by a
+lock that dies with its holder; readers never disturb the writer nor see a
+partial result; a file that is not a store is never overwritten; failures
+are stored, counted and retried only when asked.
+"""
+
+import io as _io
+import json
+import os
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+import pyjam
+import pyjam.cli
+from pyjam import ensemble as ens
+from pyjam.ensemble.store import JOURNAL_SUFFIX, LOCK_SUFFIX
+
+DISKS = dict(shapes="disk", alphas=[1.0], n=24)
+
+
+def small_grid(seeds="0-3"):
+    return ens.jam_tasks(seeds=seeds, **DISKS)
+
+
+def _strip_times(obj):
+    """A jam record without its timing fields (the only part of a result that may differ between runs)."""
+    if isinstance(obj, dict):
+        return {k: _strip_times(v) for k, v in obj.items() if k != "wall_time"}
+    if isinstance(obj, list):
+        return [_strip_times(v) for v in obj]
+    return obj
+
+
+def content(path):
+    """Everything a store holds except provenance: {key: (status, message, values, packings)} as bytes."""
+    out = {}
+    with ens.Store(path) as s:
+        for r in s.records():
+            vals = {k: (np.asarray(v).tobytes(), np.asarray(v).dtype.str) for k, v in sorted(r.values.items())}
+            packs = {}
+            for name in r.packing_names:
+                p = r.packing(name)
+                packs[name] = (p.positions.tobytes(), p.angles.tobytes(), np.asarray(p.sizes).tobytes(), p.box,
+                               p.strain, json.dumps(_strip_times(pyjam.io.jam_info(p)), sort_keys=True))
+            out[r.key] = (r.status, r.message, vals, packs)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Tasks, keys and grids
+# --------------------------------------------------------------------------------------------------
+def test_task_key_is_canonical():
+    a = ens.Task("jam", {"shape": "disk", "alpha": 1.0, "n": 24, "seed": 3})
+    b = ens.Task("jam", {"seed": np.int64(3), "n": 24, "alpha": np.float64(1.0), "shape": "disk"})
+    assert a.key == b.key and len(a.key) == 20
+    assert ens.Task("jam", dict(a.params, seed=4)).key != a.key
+    assert ens.Task("jam", dict(a.params, alpha=1.0 + 2 ** -52)).key != a.key     # floats round-trip exactly
+    assert ens.Task("ladder", {"dphis": [1e-3]}, a.key).key != ens.Task("ladder", {"dphis": [1e-3]}, b.key + "/x").key
+    with pytest.raises(ValueError, match="finite"):
+        ens.Task("jam", {"alpha": float("nan")})
+    with pytest.raises(ValueError, match="JSON-able"):
+        ens.Task("jam", {"f": object()})
+
+
+@pytest.mark.parametrize("spec, seeds", [
+    ("0-3", [0, 1, 2, 3]), ("5", [5]), ("0,3,7", [0, 3, 7]), (" 0-2 , 9 ", [0, 1, 2, 9]),
+    ("7-7", [7]), (range(3), [0, 1, 2]), (4, [4]), ([2, 1], [2, 1]),
+])
+def test_parse_seeds(spec, seeds):
+    assert ens.parse_seeds(spec) == seeds
+
+
+@pytest.mark.parametrize("spec, match", [
+    ("", "empty"), ("3-1", "reversed"), ("-1", "non-negative"), ("a", "'a'"), ("1,,2", "non-negative"),
+    ("1.5", "non-negative"), ("0-3,2", "repeated"), ([-1], "non-negative"), ([1.5], "non-negative"), ([], "no seeds"),
+])
+def test_parse_seeds_errors(spec, match):
+    with pytest.raises(ValueError, match=match):
+        ens.parse_seeds(spec)
+
+
+def test_jam_grid_checks_everything_before_running():
+    assert len(ens.jam_tasks(["ellipse", "dimer"], [1.1, 2.0], 24, "0-2")) == 12
+    with pytest.raises(ValueError, match="alpha must be 1 for disks"):
+        ens.jam_tasks("disk", [1.5], 24, "0")
+    with pytest.raises(ValueError, match="divisible by 3"):
+        ens.jam_tasks("ellipse", [1.5], 25, "0")
+    with pytest.raises(ValueError, match="alpha"):
+        ens.jam_tasks("dimer", [2.5], 24, "0")
+    with pytest.raises(ValueError, match="shape"):
+        ens.jam_tasks("square", [1.5], 24, "0")
+
+
+# --------------------------------------------------------------------------------------------------
+# The store's schema
+# --------------------------------------------------------------------------------------------------
+def _mixed(packing, report):
+    return {"x": 1.5, "k": 7, "flag": True, "name": "disk", "none": None, "arr": np.arange(4.0),
+            "ints": [1, 2, 3], "bools": np.array([True, False]), "mat": np.eye(2), "words": ["a", "b"],
+            "nested": {"y": -2.0, "deep": {"z": [0.5]}}, "same": packing}
+
+
+def mixed_values(packing):
+    """A user function returning every kind of value a store keeps."""
+    return _mixed(packing, None)
+
+
+def test_schema_round_trip(tmp_path):
+    path = tmp_path / "s.h5"
+    jam = small_grid("1")
+    calls = ens.call_tasks(mixed_values, jam)
+    summary = ens.run(jam + calls, path, executor="serial")          # the call waits for its source
+    assert (summary.done, summary.failed, summary.skipped) == (2, 0, 0)
+    with h5py.File(path, "r") as f:
+        assert f.attrs["format"] == "pyjam-store" and int(f.attrs["format_version"]) == 1
+        g = f["tasks"][jam[0].key]
+        assert g.attrs["kind"] == "jam" and g.attrs["status"] == "ok" and bool(g.attrs["complete"])
+        assert json.loads(g.attrs["spec_json"]) == jam[0].spec()
+        assert (g.attrs["shape"], g.attrs["alpha"], g.attrs["n"], g.attrs["seed"]) == ("disk", 1.0, 24, 1)
+        assert "positions" in g["packings/packing"] and "phi_J" in g["values"].attrs
+    assert not os.path.exists(str(path) + JOURNAL_SUFFIX) and not os.path.exists(str(path) + LOCK_SUFFIX)
+    direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
+    with ens.Store(path) as s:
+        r = s.record(jam[0].key)
+        assert r.ok and r.kind == "jam" and r.params == jam[0].params and r.source is None
+        assert r.values["phi_J"] == direct.info["phi_J"] and r.values["converged"] is True
+        assert r.values["bracket"].tolist() == direct.info["bracket"]     # numeric lists come back as arrays
+        p = r.packing()
+        np.testing.assert_array_equal(p.positions, direct.positions)
+        assert p.energy() == direct.energy()
+        prov = r.provenance
+        assert prov["pyjam_version"] == pyjam.__version__ and prov["host"] and prov["wall_time"] > 0
+        assert prov["evaluations"] == direct.info["evaluations"]
+        assert "git_commit" in prov and prov["python"] and prov["started"]
+        c = s.record(calls[0].key)
+        assert c.source == jam[0].key and c.params["function"].endswith(":mixed_values")
+        v = c.values
+        assert (v["x"], v["k"], v["flag"], v["name"], v["none"]) == (1.5, 7, True, "disk", None)
+        assert type(v["k"]) is int and type(v["flag"]) is bool
+        np.testing.assert_array_equal(v["arr"], np.arange(4.0))
+        np.testing.assert_array_equal(v["ints"], [1, 2, 3])
+        np.testing.assert_array_equal(v["bools"], [True, False])
+        np.testing.assert_array_equal(v["mat"], np.eye(2))
+        assert v["words"] == ["a", "b"] and v["nested"]["y"] == -2.0
+        np.testing.assert_array_equal(v["nested"]["deep"]["z"], [0.5])
+        np.testing.assert_array_equal(c.packing("same").positions, direct.positions)
+        assert pyjam.load(path)[0].info["phi_J"] == direct.info["phi_J"]
+
+
+# --------------------------------------------------------------------------------------------------
+# Where a task runs never changes its result
+# --------------------------------------------------------------------------------------------------
+def _grid_with_ladder():
+    jam = ens.jam_tasks(["disk", "dimer"], [1.0], 24, "0") + ens.jam_tasks("ellipse", [1.5], 24, "0")
+    return jam + ens.ladder_tasks(jam, [1e-4, 1e-2])
+
+
+@pytest.fixture(scope="module")
+def serial_store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("serial") / "serial.h5"
+    s = ens.run(_grid_with_ladder(), path, executor="serial")
+    assert s.done == 6 and s.failed == 0
+    return path
+
+
+def test_pool_equals_serial(serial_store, tmp_path):
+    path = tmp_path / "pool.h5"
+    s = ens.run(_grid_with_ladder(), path, workers=2)
+    assert s.done == 6 and s.failed == 0
+    a, b = content(serial_store), content(path)
+    assert a == b
+    with ens.Store(path) as st:
+        for r in st.records():
+            assert r.provenance["openblas_num_threads"] == "1" and r.provenance["pid"] != os.getpid()
+
+
+def test_dask_local_cluster_equals_serial(serial_store, tmp_path):
+    pytest.importorskip("dask.distributed")
+    path = tmp_path / "dask.h5"
+    s = ens.run(_grid_with_ladder(), path, executor="local", workers=2)
+    assert s.done == 6 and s.failed == 0
+    assert content(path) == content(serial_store)
+
+
+# --------------------------------------------------------------------------------------------------
+# Resume, failures, foreign files, locks
+# --------------------------------------------------------------------------------------------------
+def test_resume_skips_completed_tasks(tmp_path):
+    path = tmp_path / "r.h5"
+    first = ens.run(small_grid("0-1"), path, executor="serial")
+    assert (first.done, first.skipped) == (2, 0)
+    before = content(path)
+    again = ens.run(small_grid("0-3"), path, executor="serial")
+    assert (again.done, again.skipped, again.total) == (2, 2, 4)
+    after = content(path)
+    assert len(after) == 4 and all(after[k] == v for k, v in before.items())
+
+
+def fail_always(packing, reason="boom"):
+    raise RuntimeError(reason)
+
+
+def test_failed_tasks_are_stored_counted_and_retried_only_when_asked(tmp_path, capsys):
+    path = tmp_path / "f.h5"
+    ok = small_grid("0")
+    unconverged = ens.jam_tasks(seeds="1", max_protocol_steps=3, **DISKS)
+    raising = ens.call_tasks(fail_always, ok, reason="no luck")
+    s = ens.run(ok + unconverged + raising, path, executor="serial")
+    assert (s.done, s.failed) == (1, 2)
+    with ens.Store(path) as st:
+        bad = st.record(unconverged[0].key)
+        assert bad.status == "failed" and "max_protocol_steps = 3" in bad.message
+        assert bad.values["converged"] is False and bad.packing_names == ["packing"]   # kept for diagnosis
+        assert any("max_protocol_steps" in w for w in bad.provenance["warnings"])
+        exc = st.record(raising[0].key)
+        assert exc.status == "failed" and exc.message == "RuntimeError: no luck"
+        assert "fail_always" in exc.provenance["traceback"]
+        assert sorted(st.status().values()) == ["failed", "failed", "ok"]
+    # shown and counted by `pyjam info`
+    assert pyjam.cli.main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "2 failed" in out and "failures (2)" in out and "no luck" in out and "max_protocol_steps" in out
+    # a rerun does not retry failures; --retry-failed does
+    s2 = ens.run(ok + unconverged + raising, path, executor="serial")
+    assert (s2.done, s2.failed, s2.skipped) == (0, 0, 3)
+    s3 = ens.run(ok + unconverged + raising, path, executor="serial", retry_failed=True)
+    assert (s3.done, s3.failed, s3.skipped) == (0, 2, 1)
+    assert len(content(path)) == 3
+
+
+def test_dependents_of_a_failed_source_are_not_run(tmp_path):
+    path = tmp_path / "d.h5"
+    bad = ens.jam_tasks(seeds="1", max_protocol_steps=3, **DISKS)
+    s = ens.run(bad + ens.ladder_tasks(bad, [1e-3]), path, executor="serial")
+    assert s.failed == 1 and s.done == 0 and len(s.blocked) == 1
+    s = ens.run(ens.ladder_tasks(["0" * 20], [1e-3]), path, executor="serial")
+    assert len(s.blocked) == 1
+
+
+def test_foreign_file_is_never_overwritten(tmp_path):
+    text = tmp_path / "notes.h5"
+    text.write_bytes(b"my thesis, do not delete\n" * 100)
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["data"] = np.arange(5)
+    packing_file = tmp_path / "packings.h5"
+    pyjam.save(packing_file, pyjam.random_packing("disk", 1.0, 24, 0.5, 0))
+    for path in (text, foreign, packing_file):
+        before = path.read_bytes()
+        for fresh in (False, True):
+            with pytest.raises(ValueError, match="not a pyjam result store; refusing to overwrite"):
+                ens.run(small_grid("0"), path, executor="serial", fresh=fresh)
+        assert path.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["foreign.h5", "notes.h5", "packings.h5"]
+
+
+def test_fresh_starts_over(tmp_path):
+    path = tmp_path / "s.h5"
+    ens.run(small_grid("0-1"), path, executor="serial")
+    s = ens.run(small_grid("0"), path, executor="serial", fresh=True)
+    assert s.done == 1 and len(content(path)) == 1
+
+
+def test_output_path_checked_before_computing(tmp_path):
+    for bad, match in ((tmp_path, "is a directory"), (tmp_path / "missing" / "s.h5", "does not exist")):
+        t0 = time.perf_counter()
+        with pytest.raises(ValueError, match=match):
+            ens.run(ens.jam_tasks("ellipse", [1.5], 480, "0-99"), bad, executor="serial")
+        assert time.perf_counter() - t0 < 5       # refused at once, long before one N = 480 jam finished
+
+
+_HOLDER = """
+import sys
+from pyjam.ensemble import StoreWriter
+w = StoreWriter(sys.argv[1])
+print("locked", flush=True)
+sys.stdin.readline()
+"""
+
+
+def test_second_writer_refused_and_crashed_writer_leaves_no_stale_lock(tmp_path):
+    path = tmp_path / "s.h5"
+    holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(path)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(ens.StoreLockedError, match=f"being written by another process \\(pid {holder.pid}"):
+            ens.run(small_grid("0"), path, executor="serial")
+        rc, out, err = _cli(["jam", "--shape", "disk", "-n", "24", "-o", str(path), "--serial", "-q"])
+        assert rc == 2 and "being written by another process" in err
+        with ens.Store(path) as s:               # a reader is welcome meanwhile
+            assert len(s) == 0
+    finally:
+        holder.kill()                              # crash: no cleanup runs
+        holder.wait()
+    assert os.path.exists(str(path) + LOCK_SUFFIX)  # left behind, but not held by anybody
+    assert ens.run(small_grid("0"), path, executor="serial").done == 1
+    assert not os.path.exists(str(path) + LOCK_SUFFIX)
+
+
+def _cli(argv):
+    mp = pytest.MonkeyPatch()
+    out, err = _io.StringIO(), _io.StringIO()
+    mp.setattr(sys, "stdout", out)
+    mp.setattr(sys, "stderr", err)
+    try:
+        rc = pyjam.cli.main(argv)
+    finally:
+        mp.undo()
+    return rc, out.getvalue(), err.getvalue()
+
+
+# --------------------------------------------------------------------------------------------------
+# kill -9 at random moments, readers during a run
+# --------------------------------------------------------------------------------------------------
+_RUNNER = """
+import sys
+from pyjam import ensemble as ens
+tasks = ens.jam_tasks("disk", [1.0], 24, sys.argv[2])
+tasks += ens.ladder_tasks(tasks[::3], [1e-3])
+print("start", flush=True)
+s = ens.run(tasks, sys.argv[1], executor=sys.argv[3], workers=2, merge_every=3)
+print("done", s.done, s.skipped, s.failed, flush=True)
+"""
+
+
+def _runner(path, seeds, executor="serial"):
+    return subprocess.Popen([sys.executable, "-c", _RUNNER, str(path), seeds, executor], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=os.path.dirname(path))
+
+
+def _check_readable(path):
+    """Every task visible to a reader reads completely."""
+    if not os.path.exists(path):
+        return 0
+    with ens.Store(path) as s:
+        recs = list(s.records())
+        assert not s.damaged, s.damaged
+        for r in recs:
+            for name in r.packing_names:
+                r.packing(name)
+    return len(recs)
+
+
+def test_kill_9_at_random_moments_then_resume_gives_the_uninterrupted_result(tmp_path):
+    seeds = "0-11"
+    ref = tmp_path / "ref.h5"
+    p = _runner(ref, seeds)
+    assert p.communicate(timeout=300)[0].split()[-3:] == ["16", "0", "0"]
+    path = tmp_path / "killed.h5"
+    rng = np.random.default_rng(20261216)
+    seen = []
+    for trial in range(6):
+        p = _runner(path, seeds)
+        assert p.stdout.readline().strip() == "start"
+        time.sleep(rng.uniform(0.0, 0.5))
+        p.kill()
+        p.wait()
+        seen.append(_check_readable(path))
+    assert seen[-1] > seen[0], seen                  # the kills landed while work was being stored
+    p = _runner(path, seeds)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert content(path) == content(ref)
+    names = os.listdir(tmp_path)
+    assert not [n for n in names if n.endswith(".part") or n.endswith(JOURNAL_SUFFIX) or n.endswith(LOCK_SUFFIX)]
+
+
+def test_reader_polling_during_a_run_never_stops_it_nor_sees_a_partial_task(tmp_path):
+    path = tmp_path / "busy.h5"
+    p = _runner(path, "0-14", "processes")
+    assert p.stdout.readline().strip() == "start"
+    counts = []
+    while p.poll() is None:
+        counts.append(_check_readable(path))
+        with h5py.File(path, "r") if path.exists() else _null() as f:   # a plain h5py reader, with HDF5 locking
+            pass
+    out, err = p.communicate()
+    assert p.returncode == 0, err
+    assert out.split()[-3:] == ["20", "0", "0"]
+    assert len(counts) > 3 and counts == sorted(counts)
+    assert _check_readable(path) == 20
+
+
+class _null:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
+
+
+# --------------------------------------------------------------------------------------------------
+# Progress output
+# --------------------------------------------------------------------------------------------------
+def test_progress_when_not_a_terminal_is_plain_lines(tmp_path):
+    err, out = _io.StringIO(), _io.StringIO()
+    prog = ens.Progress("jam", stream=err, out=out, format_result=lambda t, r: f"result {t.params['seed']}",
+                        detail_every=0.0)
+    ens.run(small_grid("0-2"), tmp_path / "p.h5", executor="serial", progress=prog)
+    text = err.getvalue()
+    assert "\r" not in text and "\x1b" not in text
+    lines = text.splitlines()
+    assert lines[0] == "jam: 3 task(s), 0 already in the store, 3 to run"
+    done = [ln for ln in lines if ln.startswith("[")]
+    assert [ln.split("]")[0] for ln in done] == ["[1/3", "[2/3", "[3/3"]
+    assert all("tasks/min" in ln and "ETA" in ln for ln in done)
+    assert any(ln.startswith("  ... jam disk") and "phi" in ln for ln in lines)    # per-task detail
+    assert out.getvalue().splitlines() == ["result 0", "result 1", "result 2"]
+
+
+def test_progress_on_a_terminal_uses_a_bar(tmp_path):
+    err, out = _io.StringIO(), _io.StringIO()
+    prog = ens.Progress("jam", stream=err, out=out, tty=True)
+    ens.run(small_grid("0-1"), tmp_path / "p.h5", executor="serial", progress=prog)
+    assert "\r" in err.getvalue() and "2/2" in err.getvalue()
