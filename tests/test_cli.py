@@ -4,14 +4,18 @@
 """
 
 import io as _io
+import os
 import re
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 
 import pyjam
+import pyjam.io
 from pyjam.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -53,13 +57,14 @@ def test_jam_writes_file_and_reports(jam_file):
     path, rc, out, err = jam_file
     assert rc == 0, out + err
     assert err == ""  # --quiet: no progress bar
-    lines = [ln for ln in out.splitlines() if ln.startswith("seed ")]
+    lines = sorted(ln for ln in out.splitlines() if ln.startswith("seed "))
     assert [ln.split(":")[0] for ln in lines] == ["seed 1", "seed 2"]
     for ln in lines:
         assert "phi_J = " in ln and "z_J = " in ln
         assert "NOT CONVERGED" not in ln
-    assert "mean over 2" in out
-    assert f"wrote {path}" in out
+    assert "disk alpha=1 N=24: mean over 2: phi_J = " in out
+    assert f"{path}: 2 task(s) run, 0 already stored, 0 failed" in out
+    assert pyjam.io.file_kind(path) == "store"
     ps = pyjam.load(path)
     assert len(ps) == 2
     for seed, (p, ln) in enumerate(zip(ps, lines), start=1):
@@ -83,12 +88,30 @@ def test_jam_with_explicit_alpha(disk_file):
     assert all(p.info["converged"] and p.shape == "disk" and p.n == 24 for p in ps)
 
 
-def test_info_prints_packings(disk_file, capsys):
-    path = disk_file
+def test_info_summarizes_a_store_by_shape_and_alpha(disk_file, capsys):
+    assert main(["info", str(disk_file)]) == 0
+    out = capsys.readouterr().out
+    assert f"{disk_file}: result store, 2 task(s), jam 2; 0 failed" in out
+    ps = pyjam.load(disk_file)
+    phis = np.array([p.info["phi_J"] for p in ps])
+    zs = np.array([p.info["z_J"] for p in ps])
+    row = [ln.split() for ln in out.splitlines() if ln.split()[:1] == ["disk"]]
+    assert len(row) == 1
+    shape, alpha, n, ok, failed, phi, phi_sem, z, z_sem = row[0]
+    assert (alpha, n, ok, failed) == ("1", "24", "2", "0")
+    assert float(phi) == pytest.approx(phis.mean(), abs=5e-7)
+    assert float(phi_sem) == pytest.approx(phis.std(ddof=1) / np.sqrt(2), abs=5e-7)
+    assert float(z) == pytest.approx(zs.mean(), abs=5e-5)
+    assert float(z_sem) == pytest.approx(zs.std(ddof=1) / np.sqrt(2), abs=5e-5)
+
+
+def test_info_prints_packings_of_a_packing_file(disk_file, tmp_path, capsys):
+    path = tmp_path / "plain.h5"
+    ps = pyjam.load(disk_file)
+    pyjam.save(path, ps)
     assert main(["info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "2 packing(s)" in out
-    ps = pyjam.load(path)
     for k, p in enumerate(ps):
         assert f"[{k}] disk" in out
         assert f"phi_J={p.info['phi_J']:.7f}" in out
@@ -141,8 +164,149 @@ def test_argparse_errors_exit_2(capsys):
     assert "invalid choice" in capsys.readouterr().err
 
 
-def test_version_subprocess():
-    r = subprocess.run([sys.executable, "-P", "-m", "pyjam", "--version"], capture_output=True, text=True,
-                       timeout=120)
+def pyjam_subprocess(args, cwd, **kw):
+    """``python -m pyjam ARGS`` from a temporary directory (so that the source tree is not on sys.path)."""
+    return subprocess.run([sys.executable, "-m", "pyjam", *args], capture_output=True, text=True, timeout=300,
+                          cwd=cwd, **kw)
+
+
+def test_version_subprocess(tmp_path):
+    r = pyjam_subprocess(["--version"], tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == f"pyjam {pyjam.__version__}"
+
+
+# --------------------------------------------------------------------------------------------------
+# Issue 7, defect 5 and issue 9 item 3
+# --------------------------------------------------------------------------------------------------
+def test_count_zero_is_an_error(tmp_path, capsys):
+    out_file = tmp_path / "none.h5"
+    with pytest.raises(SystemExit) as exc:
+        main(["jam", "--shape", "disk", "-n", "24", "--count", "0", "-o", str(out_file), "-q"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--count must be >= 1" in err and "wrote" not in err
+    assert not out_file.exists()
+
+
+@pytest.mark.parametrize("where, match", [("missing-dir/x.h5", "does not exist"), (".", "is a directory")])
+def test_bad_output_path_refused_before_computing(where, match, tmp_path):
+    target = tmp_path / where
+    t0 = time.perf_counter()
+    rc, out, err = run_main(["jam", "-n", "480", "--seeds", "0-9", "-o", str(target), "--serial"])
+    assert rc == 2
+    assert match in err and str(target) in err
+    assert ".part" not in err and "Traceback" not in err and "IsADirectoryError" not in err
+    assert time.perf_counter() - t0 < 5           # before any computing (one N = 480 jam takes far longer)
+
+
+def test_existing_non_store_file_is_not_overwritten(tmp_path):
+    path = tmp_path / "precious.h5"
+    path.write_text("not yours")
+    for extra in ([], ["--fresh"]):
+        rc, out, err = run_main(["jam", "--shape", "disk", "-n", "24", "-o", str(path), "--serial", "-q", *extra])
+        assert rc == 2 and "refusing to overwrite" in err
+    assert path.read_text() == "not yours"
+
+
+def test_results_on_stdout_progress_on_stderr_without_escape_codes(tmp_path):
+    r = pyjam_subprocess(["jam", "--shape", "disk", "-n", "24", "--seeds", "0-2", "--workers", "2", "-o", "s.h5"],
+                         tmp_path)
+    assert r.returncode == 0, r.stderr
+    results = [ln for ln in r.stdout.splitlines() if ln.startswith("seed ")]
+    assert sorted(ln.split(":")[0] for ln in results) == ["seed 0", "seed 1", "seed 2"]
+    assert "phi_J" not in r.stderr.replace("phi ", "")        # no result line among the progress lines
+    assert "\r" not in r.stderr and "\x1b" not in r.stderr
+    progress = r.stderr.splitlines()
+    assert progress[0] == "jam disk N=24: 3 task(s), 0 already in the store, 3 to run"
+    assert sum(ln.startswith("[") and "ETA" in ln for ln in progress) == 3
+    # the same command again resumes: nothing to run
+    r2 = pyjam_subprocess(["jam", "--shape", "disk", "-n", "24", "--seeds", "0-2", "-o", "s.h5"], tmp_path)
+    assert r2.returncode == 0 and "0 task(s) run, 3 already stored" in r2.stdout
+    assert "mean over 3" in r2.stdout
+
+
+def test_seeds_spec_and_its_errors(tmp_path, capsys):
+    path = tmp_path / "s.h5"
+    rc, out, err = run_main(["jam", "--shape", "disk", "-n", "24", "--seeds", "3,1", "-o", str(path), "--serial",
+                             "-q"])
+    assert rc == 0, err
+    assert sorted(p.info["seed"] for p in pyjam.load(path)) == [1, 3]
+    rc, out, err = run_main(["jam", "--shape", "disk", "-n", "24", "--seed", "1", "--count", "3", "-o", str(path),
+                             "--serial", "-q"])
+    assert rc == 0 and "1 task(s) run, 2 already stored" in out       # seeds 1, 2, 3: only 2 is new
+    for spec, match in (("5-2", "reversed"), ("a", "'a'"), ("1,1", "repeated"), ("-3", "non-negative")):
+        rc, out, err = run_main(["jam", "--shape", "disk", "-n", "24", "--seeds", spec, "-o", str(path), "-q"])
+        assert rc == 2 and re.search(match, err), err
+    rc, out, err = run_main(["jam", "--seeds", "0-3", "--count", "2", "-o", str(path), "-q"])
+    assert rc == 2 and "not both" in err
+
+
+def test_several_alphas_in_one_store(tmp_path):
+    path = tmp_path / "a.h5"
+    rc, out, err = run_main(["jam", "--shape", "dimer", "--alpha", "1.2,2", "-n", "24", "--seeds", "0", "-o",
+                             str(path), "--serial", "-q"])
+    assert rc == 0, err
+    assert sorted(ln.split(":")[0] for ln in out.splitlines() if "seed" in ln.split(":")[0]) == \
+        ["alpha 1.2 seed 0", "alpha 2 seed 0"]
+    assert sorted(p.alpha for p in pyjam.load(path)) == [1.2, 2.0]
+
+
+def test_ladder_and_shear_commands(disk_file, tmp_path, capsys):
+    path = tmp_path / "work.h5"
+    import shutil
+    shutil.copyfile(disk_file, path)
+    rc, out, err = run_main(["ladder", str(path), "--dphis", "1e-4,1e-2", "--serial", "-q"])
+    assert rc == 0, err
+    assert out.count("ladder of ") == 2 and "2 task(s) run" in out
+    rc, out, err = run_main(["shear", str(path), "--dphi", "1e-3", "--gamma-max", "0.004", "--dgamma", "1e-3",
+                             "--serial", "-q"])
+    assert rc == 0, err
+    assert out.count("4 steps") == 2
+    from pyjam import ensemble as ens
+    with ens.Store(path) as s:
+        lad = list(s.records(kind="ladder"))
+        sh = list(s.records(kind="shear"))
+    assert len(lad) == 2 and len(sh) == 2
+    assert all(list(r.values["dphi"]) == [1e-4, 1e-2] and r.values["G"].shape == (2,) for r in lad)
+    assert all(r.values["stress"].shape == (2, 2, 2) for r in lad)
+    assert all(r.values["gamma"].shape == (5,) and r.params["dphi"] == 1e-3 for r in sh)
+    rc, out, err = run_main(["ladder", str(path), "--dphis", "1e-4,1e-2", "--serial", "-q"])
+    assert rc == 0 and "0 task(s) run, 2 already stored" in out
+    rc, out, err = run_main(["ladder", str(tmp_path / "nope.h5")])
+    assert rc == 2 and "no such file" in err
+
+
+def test_n_has_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["jam", "--help"])
+    out = capsys.readouterr().out
+    assert re.search(r"-n N\s+number of particles", out)
+
+
+def test_info_into_a_closed_pipe_ends_quietly(tmp_path):
+    big = tmp_path / "many.h5"              # ~130 kB of `pyjam info` lines: more than a pipe holds
+    pyjam.save(big, [pyjam.random_packing("disk", 1.0, 24, 0.5, 0)] * 1200, history=False)
+    r = subprocess.run(f"'{sys.executable}' -m pyjam info '{big}' | head -1", shell=True,
+                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert r.stdout == f"{big}: 1200 packing(s)\n"
+    assert "Traceback" not in r.stderr and "BrokenPipeError" not in r.stderr, r.stderr
+
+
+def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
+    cmd = [sys.executable, "-m", "pyjam", "jam", "--shape", "ellipse", "-n", "48", "--seeds", "0-39",
+           "--workers", "2", "-o", "c.h5"]
+    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while True:                                  # wait until some results are in
+        line = p.stdout.readline()
+        assert line, p.stderr.read()
+        if line.startswith("seed "):
+            break
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert "interrupted" in err and "rerun the same command to resume" in err
+    n_done = len(pyjam.load(tmp_path / "c.h5"))
+    assert 1 <= n_done < 40
+    assert not [n for n in os.listdir(tmp_path) if n != "c.h5"]       # no journal, lock or temporary left

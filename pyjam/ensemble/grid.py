@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import re
 
-from .._validate import check_alpha, check_n, check_shape
+from .._validate import check_alpha, check_n, check_positive_scalar, check_shape
 from .kinds import function_name, get_kind
 from .task import Task
 
@@ -109,6 +109,8 @@ def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
     alphas = [alphas] if isinstance(alphas, (int, float)) else list(alphas)
     seeds = parse_seeds(seeds)
     n = check_n(n)
+    vtol = check_positive_scalar("vtol", vtol)
+    _check_jam_options(options)
     out = []
     for shape in shapes:
         shape = check_shape(shape)
@@ -120,6 +122,23 @@ def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
     if not out:
         raise ValueError("no jam tasks: give at least one shape and one alpha")
     return out
+
+
+def _check_jam_options(options):
+    """Unknown option names and a bad method fail here, not once per task on the workers."""
+    import inspect
+
+    from ..minimize import METHODS
+    from ..protocol import jam
+    sig = inspect.signature(jam).parameters
+    known = {k for k, p in sig.items() if p.kind is p.KEYWORD_ONLY} | {"newton_tol", "newton_maxit", "skin"}
+    for k in options:
+        if k in ("progress", "packing"):
+            raise ValueError(f"jam option {k!r} cannot be a task parameter")
+        if k not in known:
+            raise ValueError(f"unknown jam option {k!r}; known: {sorted(known - {'progress', 'packing'})}")
+    if "method" in options and options["method"] not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {options['method']!r}")
 
 
 def source_keys(sources, kind="jam"):
