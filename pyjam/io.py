@@ -53,24 +53,45 @@ def _h5py():
     return h5py
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+def _json_default(obj):
+    """What the C JSON encoder does not know: NumPy scalars and arrays, records with to_dict()."""
     if isinstance(obj, np.ndarray):
         return obj.tolist()
-    if isinstance(obj, (np.integer,)):
+    if isinstance(obj, np.integer):
         return int(obj)
-    if isinstance(obj, (np.floating,)):
+    if isinstance(obj, np.floating):
         return float(obj)
-    if isinstance(obj, (np.bool_,)):
+    if isinstance(obj, np.bool_):
         return bool(obj)
-    if obj is None or isinstance(obj, (str, int, float, bool)):
-        return obj
     if hasattr(obj, "to_dict"):
-        return _jsonable(obj.to_dict())
+        return obj.to_dict()
     return repr(obj)
+
+
+def dumps(obj) -> str:
+    """JSON text of ``obj`` (NumPy values converted; anything else unknown as its repr)."""
+    return json.dumps(obj, default=_json_default)
+
+
+_ATTR_TYPES = {}
+
+
+def set_attrs(obj, values: dict):
+    """Create the scalar attributes ``values`` (str, int, float, bool) on a new h5py object.
+
+    The same HDF5 types as ``obj.attrs[k] = v`` (UTF-8 variable-length
+    strings, int64, float64, bool) through h5py's low-level API, at half the
+    cost per attribute; every attribute must be new.
+    """
+    import h5py
+    from h5py import h5a, h5s, h5t
+    space = h5s.create(h5s.SCALAR)
+    for name, v in values.items():
+        arr = np.array(v, dtype=h5py.string_dtype()) if isinstance(v, str) else np.asarray(v)
+        tid = _ATTR_TYPES.get(arr.dtype)
+        if tid is None:
+            tid = _ATTR_TYPES[arr.dtype] = h5t.py_create(arr.dtype, logical=True)
+        h5a.create(obj.id, name.encode(), tid, space).write(arr)
 
 
 def _text(v):
@@ -110,31 +131,30 @@ def _attach_jam_info(packing, info: dict):
 # --------------------------------------------------------------------------------------------------
 # One packing group
 # --------------------------------------------------------------------------------------------------
-def write_packing(g, packing, *, history=True):
-    """Write ``packing`` into the (empty) h5py group ``g`` (schema: docs/file-format.md)."""
+def write_packing(g, packing, *, history=True, scalars=True):
+    """Write ``packing`` into the (empty) h5py group ``g`` (schema: docs/file-format.md).
+
+    ``scalars=False`` leaves out the attribute copies of the jam record's
+    scalars (phi_J, z_J, ...): a result store keeps them in the task's values.
+    """
     from . import __version__
     g.create_dataset("positions", data=packing.positions)
     g.create_dataset("angles", data=packing.angles)
     g.create_dataset("sizes", data=np.asarray(packing.sizes))
-    g.attrs["shape"] = packing.shape
-    g.attrs["alpha"] = packing.alpha
-    g.attrs["n"] = packing.n
-    g.attrs["box"] = packing.box
-    g.attrs["strain"] = packing.strain
-    g.attrs["newton_tol"] = packing.newton_tol
-    g.attrs["newton_maxit"] = packing.newton_maxit
-    g.attrs["skin"] = packing.skin
-    g.attrs["pyjam_version"] = __version__
-    g.attrs["packing_fraction"] = packing.packing_fraction()
+    attrs = {"shape": packing.shape, "alpha": float(packing.alpha), "n": int(packing.n), "box": float(packing.box),
+             "strain": float(packing.strain), "newton_tol": float(packing.newton_tol),
+             "newton_maxit": int(packing.newton_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
+             "packing_fraction": float(packing.packing_fraction())}
     info = jam_info(packing)
-    for k in _SCALARS:
+    for k in _SCALARS if scalars else ():
         v = info.get(k)
         if v is not None:
-            g.attrs[k] = v
+            attrs[k] = v
     if not history:
         info = {k: v for k, v in info.items() if k != "history"}
-    g.create_dataset("info_json", data=json.dumps(_jsonable(info)))
-    g.attrs["complete"] = True
+    g.create_dataset("info_json", data=dumps(info))
+    attrs["complete"] = True                    # last: a group without it is an interrupted write
+    set_attrs(g, attrs)
 
 
 def read_packing(g):
@@ -220,7 +240,7 @@ def _write_header(f, attrs):
     f.attrs["pyjam_version"] = __version__
     f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
     for k, v in (attrs or {}).items():
-        f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(_jsonable(v))
+        f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else dumps(v)
 
 
 def save(path, packings, *, mode="w", attrs=None, history=True):

@@ -127,7 +127,7 @@ def test_schema_round_trip(tmp_path):
         assert g.attrs["kind"] == "jam" and g.attrs["status"] == "ok" and bool(g.attrs["complete"])
         assert json.loads(g.attrs["spec_json"]) == jam[0].spec()
         assert (g.attrs["shape"], g.attrs["alpha"], g.attrs["n"], g.attrs["seed"]) == ("disk", 1.0, 24, 1)
-        assert "positions" in g["packings/packing"] and "phi_J" in g["values"].attrs
+        assert "positions" in g["packings/packing"] and "phi_J" in json.loads(g["values"].attrs["json"])
     assert not os.path.exists(str(path) + JOURNAL_SUFFIX) and not os.path.exists(str(path) + LOCK_SUFFIX)
     direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
     with ens.Store(path) as s:

@@ -42,8 +42,8 @@ import warnings
 import numpy as np
 
 from .. import _atomic
-from ..io import (FORMAT_VERSION, STORE_FORMAT_NAME, _kind_of, _text, open_for_reading, read_packing,
-                  write_packing)
+from ..io import (FORMAT_VERSION, STORE_FORMAT_NAME, _kind_of, _text, dumps, open_for_reading, read_packing,
+                  set_attrs, write_packing)
 from .task import Task, canonical_json
 
 __all__ = ["Store", "StoreWriter", "Record", "StoreLockedError", "TaskResult", "provenance",
@@ -100,8 +100,12 @@ class TaskResult:
 # Values: a dict of scalars / arrays / strings / nested dicts <-> an HDF5 group
 # --------------------------------------------------------------------------------------------------
 def _write_values(g, values, where="values"):
-    from ..io import _jsonable
-    json_keys = []
+    """Arrays of numbers and bools become datasets, nested dicts groups, everything else one JSON attribute.
+
+    (One attribute for all the scalars: an HDF5 attribute costs ~70 us to
+    write, and a task's scalars are read together anyway.)
+    """
+    scalars = {}
     for k, v in values.items():
         if not isinstance(k, str) or not k or "/" in k:
             raise ValueError(f"{where}: keys must be non-empty strings without '/', got {k!r}")
@@ -113,37 +117,14 @@ def _write_values(g, values, where="values"):
             if a.ndim >= 1 and a.dtype.kind in "biuf":
                 g.create_dataset(k, data=a)
                 continue
-        if isinstance(v, (bool, np.bool_)):
-            g.attrs[k] = bool(v)
-        elif isinstance(v, (int, np.integer)):
-            g.attrs[k] = int(v)
-        elif isinstance(v, (float, np.floating)):
-            g.attrs[k] = float(v)
-        elif isinstance(v, str):
-            g.attrs[k] = v
-        else:
-            g.attrs[k] = json.dumps(_jsonable(v))
-            json_keys.append(k)
-    if json_keys:
-        g.attrs["_json_attrs"] = json.dumps(json_keys)
-
-
-def _plain(v):
-    if isinstance(v, bytes):
-        return v.decode()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
+        scalars[k] = v
+    if scalars:
+        set_attrs(g, {"json": dumps(scalars)})
 
 
 def _read_values(g):
     import h5py
-    json_keys = set(json.loads(_text(g.attrs["_json_attrs"]))) if "_json_attrs" in g.attrs else set()
-    out = {}
-    for k, v in g.attrs.items():
-        if k == "_json_attrs":
-            continue
-        out[k] = json.loads(_text(v)) if k in json_keys else _plain(v)
+    out = json.loads(_text(g.attrs["json"])) if "json" in g.attrs else {}
     for k, item in g.items():
         out[k] = _read_values(item) if isinstance(item, h5py.Group) else item[()]
     return out
@@ -154,20 +135,18 @@ def _read_values(g):
 # --------------------------------------------------------------------------------------------------
 def _write_task_group(g, spec, result, history=True):
     out = result.outcome
-    g.attrs["spec_json"] = canonical_json(spec)
-    g.attrs["kind"] = spec["kind"]
-    g.attrs["source"] = spec["source"] or ""
-    g.attrs["status"] = "ok" if out.ok else "failed"
-    g.attrs["message"] = str(out.message or "")
-    for k, v in spec["params"].items():
-        if k not in _RESERVED and isinstance(v, (bool, int, float, str)):
-            g.attrs[k] = v
-    g.attrs["provenance_json"] = json.dumps(result.provenance)
     _write_values(g.create_group("values"), out.values or {})
     pk = g.create_group("packings")
     for name, p in (out.packings or {}).items():
-        write_packing(pk.create_group(name), p, history=history)
-    g.attrs["complete"] = True
+        write_packing(pk.create_group(name), p, history=history, scalars=False)
+    attrs = {"spec_json": canonical_json(spec), "kind": spec["kind"], "source": spec["source"] or "",
+             "status": "ok" if out.ok else "failed", "message": str(out.message or "")}
+    for k, v in spec["params"].items():
+        if k not in _RESERVED and isinstance(v, (bool, int, float, str)):
+            attrs[k] = v
+    attrs["provenance_json"] = dumps(result.provenance)
+    attrs["complete"] = True
+    set_attrs(g, attrs)
 
 
 class Record:
@@ -395,10 +374,13 @@ def _release_lock(path, fd):
     os.close(fd)
 
 
-def _write_store_header(f, command=None):
+def _write_store_header(f, command=None, journal=False):
     from .. import __version__
     f.attrs["format"] = STORE_FORMAT_NAME
     f.attrs["format_version"] = FORMAT_VERSION
+    if journal:                       # a journal entry: only its task group is merged
+        f.create_group("tasks")
+        return
     f.attrs["pyjam_version"] = __version__
     f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
     if command:
@@ -514,7 +496,7 @@ class StoreWriter:
         tmp = os.path.join(self.journal, f".{key}.{os.getpid()}.part")
         try:
             with h5py.File(tmp, "w") as f:
-                _write_store_header(f)
+                _write_store_header(f, journal=True)
                 _write_task_group(f["tasks"].create_group(key), spec, result, self.history)
             os.replace(tmp, final)
         finally:
