@@ -34,7 +34,7 @@ import numpy as np
 
 from . import _atomic
 
-__all__ = ["save", "load", "write_packing", "read_packing", "open_for_reading", "file_kind",
+__all__ = ["save", "load", "write_packing", "read_packing", "encode_packing", "EncodedPacking", "open_for_reading", "file_kind",
            "BadGroupWarning", "FORMAT_NAME", "FORMAT_VERSION", "STORE_FORMAT_NAME"]
 
 FORMAT_NAME = "pyjam"
@@ -131,16 +131,17 @@ def _attach_jam_info(packing, info: dict):
 # --------------------------------------------------------------------------------------------------
 # One packing group
 # --------------------------------------------------------------------------------------------------
-def write_packing(g, packing, *, history=True, scalars=True):
-    """Write ``packing`` into the (empty) h5py group ``g`` (schema: docs/file-format.md).
+class EncodedPacking(dict):
+    """A packing reduced to what its group holds (datasets and attributes), ready to write.
 
-    ``scalars=False`` leaves out the attribute copies of the jam record's
-    scalars (phi_J, z_J, ...): a result store keeps them in the task's values.
+    Made by :func:`encode_packing` (e.g. on a worker, so that the JSON
+    encoding of the record is not done by the single writing process).
     """
+
+
+def encode_packing(packing, *, history=True, scalars=True) -> EncodedPacking:
+    """The datasets and attributes of ``packing``'s group (see :func:`write_packing`)."""
     from . import __version__
-    g.create_dataset("positions", data=packing.positions)
-    g.create_dataset("angles", data=packing.angles)
-    g.create_dataset("sizes", data=np.asarray(packing.sizes))
     attrs = {"shape": packing.shape, "alpha": float(packing.alpha), "n": int(packing.n), "box": float(packing.box),
              "strain": float(packing.strain), "newton_tol": float(packing.newton_tol),
              "newton_maxit": int(packing.newton_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
@@ -152,9 +153,24 @@ def write_packing(g, packing, *, history=True, scalars=True):
             attrs[k] = v
     if not history:
         info = {k: v for k, v in info.items() if k != "history"}
-    g.create_dataset("info_json", data=dumps(info))
+    datasets = {"positions": np.ascontiguousarray(packing.positions), "angles": np.ascontiguousarray(packing.angles),
+                "sizes": np.asarray(packing.sizes, dtype=float), "info_json": dumps(info)}
     attrs["complete"] = True                    # last: a group without it is an interrupted write
-    set_attrs(g, attrs)
+    return EncodedPacking(datasets=datasets, attrs=attrs)
+
+
+def write_packing(g, packing, *, history=True, scalars=True):
+    """Write ``packing`` (a Packing or an :class:`EncodedPacking`) into the empty h5py group ``g``.
+
+    Schema: docs/file-format.md. ``scalars=False`` leaves out the attribute
+    copies of the jam record's scalars (phi_J, z_J, ...): a result store
+    keeps them in the task's values.
+    """
+    enc = packing if isinstance(packing, EncodedPacking) else encode_packing(packing, history=history,
+                                                                             scalars=scalars)
+    for name, data in enc["datasets"].items():
+        g.create_dataset(name, data=data)
+    set_attrs(g, enc["attrs"])
 
 
 def read_packing(g):

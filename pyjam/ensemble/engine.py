@@ -17,6 +17,7 @@ import time
 import traceback
 import warnings
 
+from ..io import encode_packing
 from .executors import make_executor
 from .kinds import Outcome, get_kind
 from .store import StoreWriter, TaskResult, provenance
@@ -28,8 +29,13 @@ _DETAIL_QUEUE = None           # set in worker processes by the executor: progre
 _DETAIL_INTERVAL = 1.0         # seconds between two progress lines of one task
 
 
-def execute(run_fn, spec, source, report=None):
-    """Run one task (on a worker) and return its :class:`~pyjam.ensemble.store.TaskResult`."""
+def execute(run_fn, spec, source, report=None, history=True):
+    """Run one task (on a worker) and return its :class:`~pyjam.ensemble.store.TaskResult`.
+
+    The packings of the outcome are encoded here (:func:`pyjam.io.encode_packing`,
+    with or without the protocol ``history``), so that the JSON encoding of
+    their records happens on the workers, not in the one process that writes.
+    """
     key = Task(spec["kind"], spec["params"], spec["source"]).key
     last = [0.0]
 
@@ -58,8 +64,16 @@ def execute(run_fn, spec, source, report=None):
         except Exception as e:  # noqa: BLE001 - a failed task is recorded, never lost
             tb = traceback.format_exc()
             out = Outcome(ok=False, message=f"{type(e).__name__}: {e}")
+    t_task = time.perf_counter() - t0
+    try:
+        out = dataclasses.replace(out, packings={name: encode_packing(p, history=history, scalars=False)
+                                                 for name, p in (out.packings or {}).items()})
+    except Exception as e:  # noqa: BLE001 - e.g. a user function returning something odd
+        tb = traceback.format_exc()
+        out = Outcome(ok=False, message=f"cannot encode the packings of the result: {type(e).__name__}: {e}")
     prov = provenance()
-    prov.update({"started": started, "wall_time": time.perf_counter() - t0, "evaluations": out.evaluations,
+    prov.update({"started": started, "wall_time": t_task, "encode_time": time.perf_counter() - t0 - t_task,
+                 "evaluations": out.evaluations,
                  "warnings": sorted({f"{w.category.__name__}: {w.message}" for w in caught})[:20]})
     if tb is not None:
         prov["traceback"] = tb
@@ -186,10 +200,8 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
                 t = ready.pop()
                 kind = get_kind(t.kind)
                 src = writer.packing(*_split_source(t.source)) if t.source is not None else None
-                if ex.name == "serial":
-                    fut = ex.submit(execute, kind.run, t.spec(), src, lambda key, text, t=t: progress.detail(t, text))
-                else:
-                    fut = ex.submit(execute, kind.run, t.spec(), src)
+                report = (lambda key, text, t=t: progress.detail(t, text)) if ex.name == "serial" else None
+                fut = ex.submit(execute, kind.run, t.spec(), src, report, history)
                 in_flight[fut] = t
             fut = ex.next_done(timeout=0.5)
             if details is not None:
