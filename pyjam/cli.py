@@ -66,7 +66,7 @@ def _mean_sem(x):
     return float(x.mean()), (float(x.std(ddof=1)) / math.sqrt(x.size) if x.size > 1 else math.nan)
 
 
-def _run(tasks, store, args, label, format_result, fresh=False, history=True):
+def _run(tasks, store, args, label, format_result, fresh=False, history=False):
     from .ensemble import Progress, run
     progress = Progress(label, format_result=format_result, quiet=args.quiet)
     return run(tasks, store, executor=_executor(args), workers=args.workers, retry_failed=args.retry_failed,
@@ -141,7 +141,7 @@ def _cmd_jam(args):
     check_writable_target(args.output, "output")
     label = f"jam {args.shape} N={args.n}"
     summary = _run(tasks, args.output, args, label, _jam_line(len(alphas) > 1), fresh=args.fresh,
-                   history=not args.no_history)
+                   history=args.history)
     _jam_summary(args.output, {t.key for t in tasks})
     return _finish(summary, args.output)
 
@@ -322,7 +322,10 @@ def build_parser():
     j.add_argument("--accelerate", action="store_true", help="secant steps toward the band")
     j.add_argument("-o", "--output", help="result store to write or resume (default pyjam-SHAPE-aALPHA-NN-sSEEDS.h5)")
     j.add_argument("--fresh", action="store_true", help="discard an existing store of that name and start afresh")
-    j.add_argument("--no-history", action="store_true", help="do not store the per-step protocol history")
+    hist = j.add_mutually_exclusive_group()
+    hist.add_argument("--history", action="store_true",
+                      help="also store the per-step protocol history (~150 kB per packing)")
+    hist.add_argument("--no-history", action="store_true", help="do not store it (the default)")
     _add_executor_options(j)
     j.set_defaults(func=_cmd_jam)
     la = sub.add_parser("ladder", help="compress the jam packings of a store through dphis: G, z, p per rung")

@@ -34,8 +34,9 @@ import numpy as np
 
 from . import _atomic
 
-__all__ = ["save", "load", "write_packing", "read_packing", "encode_packing", "EncodedPacking", "open_for_reading", "file_kind",
-           "BadGroupWarning", "FORMAT_NAME", "FORMAT_VERSION", "STORE_FORMAT_NAME"]
+__all__ = ["save", "load", "write_packing", "read_packing", "encode_packing", "EncodedPacking", "open_for_reading",
+           "file_kind", "jam_info", "set_attrs", "dumps", "BadGroupWarning", "FORMAT_NAME", "FORMAT_VERSION",
+           "STORE_FORMAT_NAME"]
 
 FORMAT_NAME = "pyjam"
 FORMAT_VERSION = 1
@@ -373,7 +374,13 @@ def load(path, *, index=None, strict=False):
             return _read_groups(path, groups, index, strict)
     from .ensemble.store import Store
     with Store(path) as store:
-        groups = [(rec_key, g) for rec_key, g in store.jam_packing_groups()]
+        groups = store.jam_packing_groups()
+        if store.damaged:
+            bad = "; ".join(f"{k!r} ({why})" for k, why in sorted(store.damaged.items()))
+            if strict:
+                raise ValueError(f"{path}: damaged task group(s): {bad}")
+            warnings.warn(f"{path}: skipped {len(store.damaged)} damaged task group(s): {bad}", BadGroupWarning,
+                          stacklevel=2)
         return _read_groups(path, groups, index, strict)
 
 

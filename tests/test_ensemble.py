@@ -25,6 +25,8 @@ import pyjam.cli
 from pyjam import ensemble as ens
 from pyjam.ensemble.store import JOURNAL_SUFFIX, LOCK_SUFFIX
 
+from ensemble_helpers import die, fail_always, mixed_values  # noqa: E402  (tests/ is on sys.path)
+
 DISKS = dict(shapes="disk", alphas=[1.0], n=24)
 
 
@@ -104,17 +106,6 @@ def test_jam_grid_checks_everything_before_running():
 # --------------------------------------------------------------------------------------------------
 # The store's schema
 # --------------------------------------------------------------------------------------------------
-def _mixed(packing, report):
-    return {"x": 1.5, "k": 7, "flag": True, "name": "disk", "none": None, "arr": np.arange(4.0),
-            "ints": [1, 2, 3], "bools": np.array([True, False]), "mat": np.eye(2), "words": ["a", "b"],
-            "nested": {"y": -2.0, "deep": {"z": [0.5]}}, "same": packing}
-
-
-def mixed_values(packing):
-    """A user function returning every kind of value a store keeps."""
-    return _mixed(packing, None)
-
-
 def test_schema_round_trip(tmp_path):
     path = tmp_path / "s.h5"
     jam = small_grid("1")
@@ -195,6 +186,34 @@ def test_dask_local_cluster_equals_serial(serial_store, tmp_path):
 # --------------------------------------------------------------------------------------------------
 # Resume, failures, foreign files, locks
 # --------------------------------------------------------------------------------------------------
+def test_history_only_when_asked(tmp_path):
+    direct = pyjam.jam("disk", 1.0, 24, 0, 1e-12)
+    ens.run(small_grid("0"), tmp_path / "a.h5", executor="serial")
+    ens.run(small_grid("0"), tmp_path / "b.h5", executor="serial", history=True)
+    a, b = pyjam.load(tmp_path / "a.h5")[0], pyjam.load(tmp_path / "b.h5")[0]
+    assert "history" not in a.info and a.info["steps"] == direct.info["steps"]
+    assert _strip_times(b.info["history"]) == _strip_times(direct.info["history"])
+
+
+def test_a_damaged_task_group_is_named_not_fatal(tmp_path, capsys):
+    path = tmp_path / "s.h5"
+    tasks = small_grid("0-2")
+    ens.run(tasks, path, executor="serial")
+    with h5py.File(path, "a") as f:                      # damage one task by hand
+        del f["tasks"][tasks[1].key]["packings/packing/positions"]
+        f["tasks"][tasks[2].key].attrs["spec_json"] = json.dumps({"kind": "jam", "params": {}, "source": None})
+    with pytest.warns(pyjam.io.BadGroupWarning) as rec:
+        back = pyjam.load(path)
+    text = " ".join(str(w.message) for w in rec)
+    assert tasks[1].key in text and "positions" in text and tasks[2].key in text and tasks[0].key not in text
+    assert len(back) == 1
+    with pytest.raises(ValueError, match="do not hash to its key"):
+        pyjam.load(path, strict=True)
+    assert pyjam.cli.main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"damaged: {tasks[2].key}" in out and "do not hash to its key" in out
+
+
 def test_resume_skips_completed_tasks(tmp_path):
     path = tmp_path / "r.h5"
     first = ens.run(small_grid("0-1"), path, executor="serial")
@@ -204,10 +223,6 @@ def test_resume_skips_completed_tasks(tmp_path):
     assert (again.done, again.skipped, again.total) == (2, 2, 4)
     after = content(path)
     assert len(after) == 4 and all(after[k] == v for k, v in before.items())
-
-
-def fail_always(packing, reason="boom"):
-    raise RuntimeError(reason)
 
 
 def test_failed_tasks_are_stored_counted_and_retried_only_when_asked(tmp_path, capsys):
@@ -236,6 +251,18 @@ def test_failed_tasks_are_stored_counted_and_retried_only_when_asked(tmp_path, c
     s3 = ens.run(ok + unconverged + raising, path, executor="serial", retry_failed=True)
     assert (s3.done, s3.failed, s3.skipped) == (0, 2, 1)
     assert len(content(path)) == 3
+
+
+def test_a_dying_worker_is_a_stored_failure_and_the_run_goes_on(tmp_path):
+    path = tmp_path / "w.h5"
+    ens.run(small_grid("0-1"), path, executor="serial")
+    jam = small_grid("0-1")
+    tasks = ens.call_tasks(die, jam[:1]) + ens.call_tasks(mixed_values, jam)
+    s = ens.run(tasks, path, workers=1, max_in_flight=1)
+    assert (s.done, s.failed) == (2, 1)
+    with ens.Store(path) as st:
+        r = st.record(tasks[0].key)
+        assert r.status == "failed" and "worker failure" in r.message and "BrokenProcessPool" in r.message
 
 
 def test_dependents_of_a_failed_source_are_not_run(tmp_path):
@@ -360,7 +387,7 @@ def test_kill_9_at_random_moments_then_resume_gives_the_uninterrupted_result(tmp
     path = tmp_path / "killed.h5"
     rng = np.random.default_rng(20261216)
     seen = []
-    for trial in range(6):
+    for _ in range(6):
         p = _runner(path, seeds)
         assert p.stdout.readline().strip() == "start"
         time.sleep(rng.uniform(0.0, 0.5))
@@ -383,7 +410,7 @@ def test_reader_polling_during_a_run_never_stops_it_nor_sees_a_partial_task(tmp_
     counts = []
     while p.poll() is None:
         counts.append(_check_readable(path))
-        with h5py.File(path, "r") if path.exists() else _null() as f:   # a plain h5py reader, with HDF5 locking
+        with h5py.File(path, "r") if path.exists() else _null():   # a plain h5py reader, with HDF5 locking
             pass
     out, err = p.communicate()
     assert p.returncode == 0, err
@@ -420,6 +447,7 @@ def test_progress_when_not_a_terminal_is_plain_lines(tmp_path):
 
 
 def test_progress_on_a_terminal_uses_a_bar(tmp_path):
+    pytest.importorskip("tqdm")
     err, out = _io.StringIO(), _io.StringIO()
     prog = ens.Progress("jam", stream=err, out=out, tty=True)
     ens.run(small_grid("0-1"), tmp_path / "p.h5", executor="serial", progress=prog)

@@ -11,6 +11,7 @@ with timing, captured warnings, exception capture and provenance.
 """
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import datetime
 import time
@@ -71,8 +72,9 @@ def execute(run_fn, spec, source, report=None, history=True):
     except Exception as e:  # noqa: BLE001 - e.g. a user function returning something odd
         tb = traceback.format_exc()
         out = Outcome(ok=False, message=f"cannot encode the packings of the result: {type(e).__name__}: {e}")
+    t_encode = time.perf_counter() - t0 - t_task
     prov = provenance()
-    prov.update({"started": started, "wall_time": t_task, "encode_time": time.perf_counter() - t0 - t_task,
+    prov.update({"started": started, "wall_time": t_task, "encode_time": t_encode,
                  "evaluations": out.evaluations,
                  "warnings": sorted({f"{w.category.__name__}: {w.message}" for w in caught})[:20]})
     if tb is not None:
@@ -130,7 +132,7 @@ class _NullProgress:
 
 
 def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=False, progress=None,
-        history=True, max_in_flight=None, command=None, merge_every=200):
+        history=False, max_in_flight=None, command=None, merge_every=200):
     """Run ``tasks`` into ``store`` and return a :class:`RunSummary`.
 
     Parameters
@@ -151,7 +153,9 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
         ``task_done(task, result)``, ``close(summary)``
         (:class:`pyjam.ensemble.progress.Progress` for a terminal).
     history : bool
-        Keep the jam protocol's per-step history in stored packings.
+        Keep the jam protocol's per-step history in stored packings (off by
+        default: it is ~150 kB per packing, 10x the rest, and its JSON
+        encoding costs a few % of an N = 120 disk jam).
     max_in_flight : int, optional
         Tasks submitted at once (default 2 x workers).
     """
@@ -201,7 +205,14 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
                 kind = get_kind(t.kind)
                 src = writer.packing(*_split_source(t.source)) if t.source is not None else None
                 report = (lambda key, text, t=t: progress.detail(t, text)) if ex.name == "serial" else None
-                fut = ex.submit(execute, kind.run, t.spec(), src, report, history)
+                try:
+                    fut = ex.submit(execute, kind.run, t.spec(), src, report, history)
+                except concurrent.futures.BrokenExecutor:
+                    # a worker died (its tasks in flight are stored as failures): start a fresh pool
+                    ex.close(cancel=True)
+                    ex = make_executor(executor, workers=workers)
+                    details = getattr(ex, "details", None)
+                    fut = ex.submit(execute, kind.run, t.spec(), src, report, history)
                 in_flight[fut] = t
             fut = ex.next_done(timeout=0.5)
             if details is not None:
@@ -227,8 +238,8 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             progress.task_done(t, res)
         for deps in waiting.values():
             summary.blocked += [d.key for d in deps]
-    except KeyboardInterrupt:
-        summary.interrupted = True
+    except BaseException as e:             # Ctrl-C, or the store failed (disk full): stop the workers now
+        summary.interrupted = isinstance(e, KeyboardInterrupt)
         if ex is not None:
             ex.close(cancel=True)
             ex = None

@@ -46,7 +46,8 @@ class Progress:
     stream, out : file-like
         Progress (default stderr) and results (default stdout).
     tty : bool, optional
-        Force the terminal (tqdm) or the plain mode; default: ``stream.isatty()``.
+        Force the terminal (a tqdm bar, if tqdm is installed) or the plain mode;
+        default: ``stream.isatty()``.
     detail_every : float
         Seconds between two plain detail lines of one running task.
     """
@@ -71,8 +72,13 @@ class Progress:
         todo = total - already
         if self.quiet:
             return
+        tqdm = None
         if self.tty:
-            from tqdm import tqdm
+            try:
+                from tqdm import tqdm
+            except ImportError:            # optional: without it, plain lines on a terminal too
+                tqdm = None
+        if tqdm is not None:
             self._bar = tqdm(total=todo, desc=self.label, file=self.stream, unit="task", dynamic_ncols=True,
                              smoothing=0.1)
             if already:

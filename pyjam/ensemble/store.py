@@ -411,7 +411,7 @@ class StoreWriter:
         Another process is writing the store.
     """
 
-    def __init__(self, path, *, fresh=False, merge_every=200, history=True, command=None):
+    def __init__(self, path, *, fresh=False, merge_every=200, history=False, command=None):
         self.path = _atomic.check_writable_target(os.fspath(path), "store")
         self.journal = self.path + JOURNAL_SUFFIX
         self.merge_every = int(merge_every)

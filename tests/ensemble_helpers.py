@@ -1,0 +1,20 @@
+"""User functions for the ensemble tests: importable by name in worker processes (tests/ is on sys.path)."""
+import os
+
+import numpy as np
+
+
+def mixed_values(packing):
+    """Every kind of value a store keeps."""
+    return {"x": 1.5, "k": 7, "flag": True, "name": "disk", "none": None, "arr": np.arange(4.0),
+            "ints": [1, 2, 3], "bools": np.array([True, False]), "mat": np.eye(2), "words": ["a", "b"],
+            "nested": {"y": -2.0, "deep": {"z": [0.5]}}, "same": packing}
+
+
+def fail_always(packing, reason="boom"):
+    raise RuntimeError(reason)
+
+
+def die(packing):
+    """Kill the worker process running this task."""
+    os._exit(3)
