@@ -294,7 +294,7 @@ def test_info_into_a_closed_pipe_ends_quietly(tmp_path):
 
 
 def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
-    cmd = [sys.executable, "-m", "pyjam", "jam", "--shape", "ellipse", "-n", "48", "--seeds", "0-39",
+    cmd = [sys.executable, "-m", "pyjam", "jam", "--shape", "disk", "-n", "48", "--seeds", "0-199",
            "--workers", "2", "-o", "c.h5"]
     p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     while True:                                  # wait until some results are in
@@ -308,5 +308,5 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert "interrupted" in err and "rerun the same command to resume" in err
     n_done = len(pyjam.load(tmp_path / "c.h5"))
-    assert 1 <= n_done < 40
+    assert 1 <= n_done < 200
     assert not [n for n in os.listdir(tmp_path) if n != "c.h5"]       # no journal, lock or temporary left

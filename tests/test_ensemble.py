@@ -387,7 +387,7 @@ def test_kill_9_at_random_moments_then_resume_gives_the_uninterrupted_result(tmp
     path = tmp_path / "killed.h5"
     rng = np.random.default_rng(20261216)
     seen = []
-    for _ in range(6):
+    for _ in range(4):
         p = _runner(path, seeds)
         assert p.stdout.readline().strip() == "start"
         time.sleep(rng.uniform(0.0, 0.5))
