@@ -156,10 +156,11 @@ def _sources(args):
         raise ValueError(f"{args.store} is a packing file, not a result store: make one with `pyjam jam -o STORE`")
     match = {k: v for k, v in (("shape", args.shape), ("alpha", args.alpha), ("n", args.n)) if v is not None}
     with Store(args.store) as s:
-        keys = [r.key for r in s.records(kind="jam", status="ok", **match)]
-    if not keys:
+        labels = {r.key: f"{r.params['shape']} alpha={r.params['alpha']:g} N={r.params['n']} seed={r.params['seed']}"
+                  for r in s.records(kind="jam", status="ok", **match)}
+    if not labels:
         raise ValueError(f"{args.store} holds no successful jam task" + (f" with {match}" if match else ""))
-    return keys
+    return labels
 
 
 def _add_source_filters(p):
@@ -175,13 +176,14 @@ def _cmd_ladder(args):
     opts = {"ftol": args.ftol}
     if args.keep_packings:
         opts["keep_packings"] = True
-    tasks = ladder_tasks(_sources(args), dphis, **opts)
+    labels = _sources(args)
+    tasks = ladder_tasks(list(labels), dphis, **opts)
 
     def fmt(task, result):
         v = result.outcome.values
         if "G" not in v:
-            return f"ladder of {task.source[:8]}: FAILED: {result.outcome.message}"
-        return (f"ladder of {task.source[:8]}: {len(v['G'])} rungs, G = {v['G'][0]:.4e} ... {v['G'][-1]:.4e}, "
+            return f"ladder of {labels[task.source]}: FAILED: {result.outcome.message}"
+        return (f"ladder of {labels[task.source]}: {len(v['G'])} rungs, G = {v['G'][0]:.4e} ... {v['G'][-1]:.4e}, "
                 f"z = {v['z'][0]:.3f} ... {v['z'][-1]:.3f}" + (f"  ({result.outcome.message})"
                                                              if result.outcome.message else ""))
     return _finish(_run(tasks, args.store, args, "ladder", fmt), args.store)
@@ -190,16 +192,16 @@ def _cmd_ladder(args):
 def _cmd_shear(args):
     from .ensemble import parse_floats, shear_tasks
     dphis = parse_floats(args.dphi, "--dphi")
-    sources = _sources(args)
+    labels = _sources(args)
     tasks = []
     for d in dphis:
-        tasks += shear_tasks(sources, dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=d, ftol=args.ftol)
+        tasks += shear_tasks(list(labels), dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=d, ftol=args.ftol)
 
     def fmt(task, result):
         v = result.outcome.values
         if "sigma_xy" not in v:
-            return f"shear of {task.source[:8]} at dphi {task.params['dphi']:g}: FAILED: {result.outcome.message}"
-        return (f"shear of {task.source[:8]} at dphi {task.params['dphi']:g}: {len(v['gamma']) - 1} steps, "
+            return f"shear of {labels[task.source]} at dphi {task.params['dphi']:g}: FAILED: {result.outcome.message}"
+        return (f"shear of {labels[task.source]} at dphi {task.params['dphi']:g}: {len(v['gamma']) - 1} steps, "
                 f"final sigma_xy = {v['sigma_xy'][-1]:.4e}, f_r = {v['f_r'][-1]:.3f}"
                 + ("" if result.ok else f"  ({result.outcome.message})"))
     return _finish(_run(tasks, args.store, args, "shear", fmt), args.store)

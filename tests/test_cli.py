@@ -258,7 +258,7 @@ def test_ladder_and_shear_commands(disk_file, tmp_path, capsys):
     shutil.copyfile(disk_file, path)
     rc, out, err = run_main(["ladder", str(path), "--dphis", "1e-4,1e-2", "--serial", "-q"])
     assert rc == 0, err
-    assert out.count("ladder of ") == 2 and "2 task(s) run" in out
+    assert out.count("ladder of disk alpha=1 N=24 seed=") == 2 and "2 task(s) run" in out
     rc, out, err = run_main(["shear", str(path), "--dphi", "1e-3", "--gamma-max", "0.004", "--dgamma", "1e-3",
                              "--serial", "-q"])
     assert rc == 0, err
@@ -270,6 +270,10 @@ def test_ladder_and_shear_commands(disk_file, tmp_path, capsys):
     assert len(lad) == 2 and len(sh) == 2
     assert all(list(r.values["dphi"]) == [1e-4, 1e-2] and r.values["G"].shape == (2,) for r in lad)
     assert all(r.values["stress"].shape == (2, 2, 2) for r in lad)
+    # every option the computation used is recorded, defaults included
+    assert all(r.values["options"]["ftol"] == 1e-13 and r.values["options"]["max_ratio"] == 2.0 for r in lad)
+    assert all(r.values["options"]["dgamma"] == 1e-3 and r.values["options"]["method"] == "fire" and
+               r.values["options"]["compress"]["max_ratio"] == 2.0 for r in sh)
     assert all(r.values["gamma"].shape == (5,) and r.params["dphi"] == 1e-3 for r in sh)
     rc, out, err = run_main(["ladder", str(path), "--dphis", "1e-4,1e-2", "--serial", "-q"])
     assert rc == 0 and "0 task(s) run, 2 already stored" in out

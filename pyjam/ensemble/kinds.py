@@ -132,6 +132,17 @@ def _rung_jammed(q) -> bool:
     return bool(jam_outcome(q).get("jammed", q.contact_statistics()["n_contacts"] > 0 and q.pressure() > 0))
 
 
+def resolved_options(func, given: dict) -> dict:
+    """``given`` completed with the defaults of ``func``'s keyword parameters (what the call really used)."""
+    import inspect
+    out = {}
+    for name, p in inspect.signature(func).parameters.items():
+        if p.default is not inspect.Parameter.empty and name not in ("progress", "keep_packings", "dphis"):
+            out[name] = p.default
+    out.update(given)
+    return out
+
+
 def run_ladder(params, source, report):
     """Compress ``source`` through ``params["dphis"]``; G, z, p, stress, energy per rung."""
     from ..response import compression_ladder, shear_modulus
@@ -173,6 +184,7 @@ def run_ladder(params, source, report):
     values = {k: np.asarray(v) for k, v in cols.items()}
     values["stress"] = np.asarray(stress).reshape(-1, 2, 2)
     values["phi_J_reference"] = float(jam_outcome(source).get("phi_J", source.packing_fraction()))
+    values["options"] = dict(resolved_options(compression_ladder, opts), zero_tol=zero_tol)
     n_unjammed = int(np.sum(~values["jammed"]))
     return Outcome(values=values, packings=packings, ok=True,
                    message="" if n_unjammed == 0 else f"{n_unjammed} rung(s) unjammed")
@@ -187,7 +199,7 @@ _SHEAR_FIELDS = ("gamma", "sigma_xy", "pressure", "energy_per_particle", "z", "f
 
 def run_shear(params, source, report):
     """Quasistatic shear of ``source`` (first compressed to phi_J + ``dphi`` when ``dphi > 0``)."""
-    from ..response import compress
+    from ..response import compress, compression_ladder
     from ..shear import quasistatic_shear
     opts = dict(params)
     dphi = float(opts.pop("dphi", 0.0))
@@ -207,6 +219,9 @@ def run_shear(params, source, report):
             report(f"step {k}/{n_steps} gamma {rec.gamma:.4f} sigma_xy {rec.sigma_xy:.3e}")
     values = {k: np.asarray(v) for k, v in cols.items()}
     values["phi"] = float(p.packing_fraction())
+    values["options"] = resolved_options(quasistatic_shear, opts)
+    if dphi > 0:
+        values["options"]["compress"] = resolved_options(compression_ladder, compress_opts)   # compress() calls it
     bad = np.flatnonzero(~values["converged"])
     ok = bad.size == 0
     msg = "" if ok else (f"{bad.size} of {values['converged'].size - 1} relaxations did not converge "
