@@ -257,12 +257,22 @@ def test_a_dying_worker_is_a_stored_failure_and_the_run_goes_on(tmp_path):
     path = tmp_path / "w.h5"
     ens.run(small_grid("0-1"), path, executor="serial")
     jam = small_grid("0-1")
-    tasks = ens.call_tasks(die, jam[:1]) + ens.call_tasks(mixed_values, jam)
+    tasks = ens.call_tasks(mixed_values, jam[:1]) + ens.call_tasks(die, jam[:1]) + ens.call_tasks(mixed_values, jam[1:])
     s = ens.run(tasks, path, workers=1, max_in_flight=1)
     assert (s.done, s.failed) == (2, 1)
     with ens.Store(path) as st:
-        r = st.record(tasks[0].key)
+        r = st.record(tasks[1].key)
         assert r.status == "failed" and "worker failure" in r.message and "BrokenProcessPool" in r.message
+
+
+def test_workers_dying_before_any_result_stop_the_run_and_store_nothing(tmp_path):
+    path = tmp_path / "w.h5"
+    jam = small_grid("0")
+    ens.run(jam, path, executor="serial")
+    with pytest.raises(RuntimeError, match="died before finishing any task"):
+        ens.run(ens.call_tasks(die, jam), path, workers=1)
+    with ens.Store(path) as st:
+        assert len(st) == 1
 
 
 def test_dependents_of_a_failed_source_are_not_run(tmp_path):

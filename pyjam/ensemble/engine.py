@@ -197,6 +197,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
         ex = make_executor(executor, workers=workers)
         limit = max_in_flight or 2 * ex.workers
         in_flight = {}
+        results_from_pool = 0
         ready.reverse()                     # pop() from the end keeps the caller's order
         details = getattr(ex, "details", None)
         while ready or in_flight:
@@ -212,6 +213,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
                     ex.close(cancel=True)
                     ex = make_executor(executor, workers=workers)
                     details = getattr(ex, "details", None)
+                    results_from_pool = 0
                     fut = ex.submit(execute, kind.run, t.spec(), src, report, history)
                 in_flight[fut] = t
             fut = ex.next_done(timeout=0.5)
@@ -225,7 +227,15 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             t = in_flight.pop(fut)
             try:
                 res = fut.result()
-            except Exception as e:  # noqa: BLE001 - a dead worker, an unpicklable result: a stored failure
+                results_from_pool += 1
+            except concurrent.futures.BrokenExecutor as e:
+                if results_from_pool == 0:
+                    # the workers die before finishing anything: the environment, not a task (say so, store nothing)
+                    raise RuntimeError(f"the worker processes died before finishing any task ({e}); tasks in flight: "
+                                       + ", ".join(x.label() for x in [t, *in_flight.values()])
+                                       + " (run with executor='serial' / --serial to see the error)") from None
+                res = _worker_failure(t.spec(), e)
+            except Exception as e:  # noqa: BLE001 - an unpicklable result, a lost Dask worker: a stored failure
                 res = _worker_failure(t.spec(), e)
             writer.write(res)
             if res.ok:

@@ -109,8 +109,21 @@ def _worker_init(detail_queue, parent):
     engine._DETAIL_QUEUE = detail_queue
 
 
+def _main_is_importable() -> bool:
+    """Whether a spawned worker can re-import ``__main__`` (not so for a script read from stdin)."""
+    import sys
+    main = sys.modules.get("__main__")
+    if getattr(getattr(main, "__spec__", None), "name", None):
+        return True
+    path = getattr(main, "__file__", None)
+    return path is None or os.path.isfile(path)
+
+
 class ProcessExecutor(_Callbacks):
     """Local worker processes (``concurrent.futures.ProcessPoolExecutor``, spawn).
+
+    (``fork`` when ``__main__`` cannot be re-imported by a spawned worker:
+    a script read from stdin.)
 
     Parameters
     ----------
@@ -125,7 +138,7 @@ class ProcessExecutor(_Callbacks):
         self.workers = default_workers() if workers is None else int(workers)
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers!r}")
-        ctx = multiprocessing.get_context("spawn")
+        ctx = multiprocessing.get_context("spawn" if _main_is_importable() else "fork")
         self.detail_queue = ctx.Queue()
         # spawned workers inherit os.environ at start (they start on demand): set it for the pool's life
         self._saved_env = {k: os.environ.get(k) for k in THREAD_ENV}
