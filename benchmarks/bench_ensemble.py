@@ -55,6 +55,23 @@ def content(path):
     return out
 
 
+_RAW = """
+import sys, pyjam
+for s in sys.argv[3:]:
+    pyjam.jam(sys.argv[1], float(sys.argv[2]), 120, int(s))
+"""
+
+
+def _raw(shape, alpha, seed_lists):
+    """Wall time of plain pyjam.jam loops, one process per seed list, all at once (no engine)."""
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", _RAW, shape, str(alpha), *map(str, seeds)])
+             for seeds in seed_lists]
+    for p in procs:
+        p.wait()
+    return time.perf_counter() - t0
+
+
 def throughput(tmp, shape, alpha, count, repeats):
     tasks = ens.jam_tasks(shape, [alpha], 120, range(count))
     times = {1: [], 2: []}
@@ -72,8 +89,12 @@ def throughput(tmp, shape, alpha, count, repeats):
                 busy[w].append(sum(r.provenance["wall_time"] for r in st.records()) / (w * times[w][-1]))
     same = content(stores[1]) == content(stores[2])
     t1, t2 = statistics.median(times[1]), statistics.median(times[2])
+    # what the machine gives right now: the same jams as plain loops in 1 process and in 2 processes
+    seeds = list(range(count))
+    raw1 = _raw(shape, alpha, [seeds])
+    raw2 = _raw(shape, alpha, [seeds[0::2], seeds[1::2]])
     return {"shape": shape, "alpha": alpha, "jams": count, "t1": times[1], "t2": times[2],
-            "speedup": t1 / t2, "identical": same, "busy1": busy[1], "busy2": busy[2],
+            "speedup": t1 / t2, "identical": same, "busy1": busy[1], "busy2": busy[2], "raw1": raw1, "raw2": raw2,
             "load": os.getloadavg()[0]}
 
 
@@ -187,7 +208,10 @@ def main(argv=None):
                   f"**speed-up {tp['speedup']:.2f}x** (target >= 1.8); results identical: {tp['identical']}; "
                   f"workers busy inside tasks {', '.join(f'{b:.0%}' for b in tp['busy1'])} (1 worker), "
                   f"{', '.join(f'{b:.0%}' for b in tp['busy2'])} (2 workers) of the run; "
-                  f"load average after: {tp['load']:.2f} (other jobs on the 2 cores slow the tasks, not the engine)",
+                  f"load average after: {tp['load']:.2f}. Without the engine (plain jam loops in 1 and in 2 "
+                  f"processes) the machine gave {tp['raw1'] / tp['raw2']:.2f}x at the same time "
+                  f"({tp['raw1']:.1f} s vs {tp['raw2']:.1f} s): the engine reached "
+                  f"{tp['speedup'] / (tp['raw1'] / tp['raw2']):.0%} of that.",
                   ""]
         print(lines[-2], flush=True)
         lines += ["## 2. Engine cost per task (median of 3 repeats)",
