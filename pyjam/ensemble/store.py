@@ -234,15 +234,18 @@ class Store:
             self._files.append(f)
             for key, g in f.get("tasks", {}).items():
                 journal[key] = g
-        if not os.path.exists(self.path) and not os.path.isdir(jdir):
-            raise FileNotFoundError(2, "no such store", self.path)
-        if os.path.exists(self.path):
-            f = open_for_reading(self.path)
-            self._files.append(f)
-            if _kind_of(f, self.path) != "store":
-                self.close()
-                raise ValueError(f"{self.path} is a pyjam packing file, not a result store")
-            self._groups.update(f["tasks"].items())
+        try:
+            if not os.path.exists(self.path) and not os.path.isdir(jdir):
+                raise FileNotFoundError(2, "no such store", self.path)
+            if os.path.exists(self.path):
+                f = open_for_reading(self.path)
+                self._files.append(f)
+                if _kind_of(f, self.path) != "store":
+                    raise ValueError(f"{self.path} is a pyjam packing file, not a result store")
+                self._groups.update(f["tasks"].items())
+        except BaseException:
+            self.close()
+            raise
         self._groups.update(journal)
 
     def close(self):
