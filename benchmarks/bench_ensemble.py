@@ -40,12 +40,25 @@ def strip_times(obj):
     return obj
 
 
+def _bytes(values):
+    """Values as comparable bytes: arrays bit for bit (with dtype), nested dicts recursively, the rest as JSON."""
+    out = {}
+    for k, v in sorted(values.items()):
+        if isinstance(v, dict):
+            out[k] = _bytes(v)
+        elif isinstance(v, np.ndarray):
+            out[k] = (v.tobytes(), v.dtype.str, v.shape)
+        else:
+            out[k] = json.dumps(v)
+    return out
+
+
 def content(path):
     """Everything a store holds except provenance (timings, host), as bytes."""
     out = {}
     with ens.Store(path) as s:
         for r in s.records():
-            vals = {k: np.asarray(v).tobytes() for k, v in sorted(r.values.items())}
+            vals = _bytes(r.values)
             packs = {}
             for name in r.packing_names:
                 p = r.packing(name)
