@@ -115,10 +115,8 @@ def jam_info(packing) -> dict:
 
 def _attach_jam_info(packing, info: dict):
     """Inverse of :func:`jam_info` on a freshly read packing."""
-    try:
-        from .protocol import JamResult          # the typed record, once it exists
-    except ImportError:
-        JamResult = None
+    import pyjam
+    JamResult = getattr(pyjam, "JamResult", None)   # the typed record, once it exists
     if JamResult is not None and hasattr(JamResult, "from_dict") and "phi_J" in info:
         try:
             packing.jam_result = JamResult.from_dict(info)
