@@ -100,31 +100,18 @@ def _text(v):
 
 
 # --------------------------------------------------------------------------------------------------
-# The jam outcome of a packing: the ONE place that knows where a Packing keeps it.
+# The jam record of a packing: the ONE place that knows where a Packing keeps it.
 # --------------------------------------------------------------------------------------------------
 def jam_info(packing) -> dict:
     """The JSON-able record of how a packing was made (phi_J, z_J, converged, history, options, ...).
 
-    Today ``packing.info``; a ``packing.jam_result`` (with ``to_dict()``) takes precedence when present.
+    ``packing.jam_result.to_dict()``; for a packing without one (e.g. read
+    from a file written before the typed record existed), its ``info``.
     """
     res = getattr(packing, "jam_result", None)
-    if res is not None and hasattr(res, "to_dict"):
-        return dict(res.to_dict())
+    if res is not None:
+        return res.to_dict()
     return dict(getattr(packing, "info", None) or {})
-
-
-def _attach_jam_info(packing, info: dict):
-    """Inverse of :func:`jam_info` on a freshly read packing."""
-    import pyjam
-    JamResult = getattr(pyjam, "JamResult", None)   # the typed record, once it exists
-    if JamResult is not None and hasattr(JamResult, "from_dict") and "phi_J" in info:
-        try:
-            packing.jam_result = JamResult.from_dict(info)
-            return packing
-        except (TypeError, ValueError, KeyError):
-            pass
-    packing.info = info
-    return packing
 
 
 # --------------------------------------------------------------------------------------------------
@@ -134,7 +121,7 @@ class EncodedPacking(dict):
     """A packing reduced to what its group holds (datasets and attributes), ready to write.
 
     Made by :func:`encode_packing` (e.g. on a worker, so that the JSON
-    encoding of the record is not done by the single writing process).
+    encoding of the records is not done by the single writing process).
     """
 
 
@@ -145,16 +132,25 @@ def encode_packing(packing, *, history=True, scalars=True) -> EncodedPacking:
              "strain": float(packing.strain), "newton_tol": float(packing.newton_tol),
              "newton_maxit": int(packing.newton_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
              "packing_fraction": float(packing.packing_fraction())}
-    info = jam_info(packing)
-    for k in _SCALARS if scalars else ():
-        v = info.get(k)
-        if v is not None:
-            attrs[k] = v
-    if not history:
-        info = {k: v for k, v in info.items() if k != "history"}
     datasets = {"positions": np.ascontiguousarray(packing.positions), "angles": np.ascontiguousarray(packing.angles),
-                "sizes": np.asarray(packing.sizes, dtype=float), "info_json": dumps(info)}
-    attrs["complete"] = True                    # last: a group without it is an interrupted write
+                "sizes": np.asarray(packing.sizes, dtype=float)}
+    result = getattr(packing, "jam_result", None)
+    if result is not None:
+        for k in _SCALARS if scalars else ():
+            v = getattr(result, k)
+            if v is not None:
+                attrs[k] = v
+        if not history:
+            result = result.without_history()
+        datasets["jam_result_json"] = dumps(result.to_dict())
+    compression = getattr(packing, "compression_result", None)
+    if compression is not None:
+        datasets["compression_result_json"] = dumps(compression.to_dict())
+    info = dict(packing.info)
+    if not history:                         # a record of the time before jam_result: history lived here
+        info.pop("history", None)
+    datasets["info_json"] = dumps(info)
+    attrs["complete"] = True                # last: a group without it is an interrupted write
     return EncodedPacking(datasets=datasets, attrs=attrs)
 
 
@@ -172,27 +168,38 @@ def write_packing(g, packing, *, history=True, scalars=True):
     set_attrs(g, enc["attrs"])
 
 
+def _read_json(g, name):
+    return json.loads(_text(g[name][()]))
+
+
 def read_packing(g):
-    """Read the packing group ``g``; ``ValueError`` says what is wrong with it."""
+    """Read the packing group ``g`` (with its ``info``, ``jam_result``, ``compression_result``).
+
+    ``ValueError`` says what is wrong with the group.
+    """
     from .packing import Packing
+    from .results import CompressionResult, JamResult
     try:
         if not bool(g.attrs.get("complete", False)):
             raise ValueError("incomplete (interrupted write)")
         for key in ("positions", "angles", "sizes", "info_json"):
             if key not in g:
                 raise ValueError(f"missing dataset {key!r}")
-        info = json.loads(_text(g["info_json"][()]))
+        info = _read_json(g, "info_json")
+        jam_result = JamResult.from_dict(_read_json(g, "jam_result_json")) if "jam_result_json" in g else None
+        compression = (CompressionResult.from_dict(_read_json(g, "compression_result_json"))
+                       if "compression_result_json" in g else None)
         p = Packing(_text(g.attrs["shape"]), float(g.attrs["alpha"]), g["positions"][()], g["angles"][()],
                     g["sizes"][()], float(g.attrs["box"]), float(g.attrs["strain"]),
                     newton_tol=float(g.attrs["newton_tol"]), newton_maxit=int(g.attrs["newton_maxit"]),
-                    skin=float(g.attrs["skin"]))
+                    skin=float(g.attrs["skin"]), info=info, jam_result=jam_result, compression_result=compression)
         if p.n != int(g.attrs["n"]):
             raise ValueError(f"n = {int(g.attrs['n'])} but positions hold {p.n}")
     except (KeyError, ValueError, TypeError, json.JSONDecodeError) as e:
         raise ValueError(str(e) or type(e).__name__) from None
     except OSError as e:                     # unreadable data inside an otherwise readable file
         raise ValueError(f"unreadable ({e})") from None
-    return _attach_jam_info(p, info)
+    return p
 
 
 # --------------------------------------------------------------------------------------------------
@@ -274,8 +281,8 @@ def save(path, packings, *, mode="w", attrs=None, history=True):
     attrs : dict, optional
         Extra file-level attributes (e.g. the command that made the file).
     history : bool
-        Keep the protocol's per-step history in ``info_json`` (about 100 kB
-        per packing); ``False`` drops it for large ensembles.
+        Keep the protocol's per-step history of ``packing.jam_result`` (about
+        100 kB per packing); ``False`` drops it for large ensembles.
     """
     from .packing import Packing
     h5py = _h5py()
@@ -348,8 +355,8 @@ def load(path, *, index=None, strict=False):
 
     Returns
     -------
-    list of Packing (or one Packing with ``index``), each with its jam record
-    (phi_J, z_J, options, history, ...) restored. From a result store: the
+    list of Packing (or one Packing with ``index``), each with its ``info``,
+    ``jam_result`` and ``compression_result`` restored. From a result store: the
     packings of its successful jam tasks, ordered by shape, alpha, N, seed.
 
     Raises

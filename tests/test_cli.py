@@ -69,13 +69,13 @@ def test_jam_writes_file_and_reports(jam_file):
     assert len(ps) == 2
     for seed, (p, ln) in enumerate(zip(ps, lines), start=1):
         assert p.shape == "disk" and p.n == 24
-        assert p.info["seed"] == seed and p.info["converged"] is True
+        assert p.jam_result.seed == seed and p.jam_result.converged is True
         phi = float(re.search(r"phi_J = ([0-9.]+)", ln).group(1))
         z = float(re.search(r"z_J = ([0-9.]+)", ln).group(1))
-        assert phi == pytest.approx(p.info["phi_J"], abs=5e-8)
-        assert z == pytest.approx(p.info["z_J"], abs=5e-5)
+        assert phi == pytest.approx(p.jam_result.phi_J, abs=5e-8)
+        assert z == pytest.approx(p.jam_result.z_J, abs=5e-5)
         # the printed isostatic comparison matches the stored counts
-        assert f"N_c = {p.info['n_contacts']} (isostatic {p.info['n_contacts_iso']})" in ln
+        assert f"N_c = {p.jam_result.n_contacts} (isostatic {p.jam_result.n_contacts_iso})" in ln
     # the CLI runs the library protocol: same packing as jam() with the same seed
     direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
     np.testing.assert_array_equal(direct.positions, ps[0].positions)
@@ -84,8 +84,8 @@ def test_jam_writes_file_and_reports(jam_file):
 def test_jam_with_explicit_alpha(disk_file):
     ps = pyjam.load(disk_file)
     assert len(ps) == 2
-    assert [p.info["seed"] for p in ps] == [1, 2]
-    assert all(p.info["converged"] and p.shape == "disk" and p.n == 24 for p in ps)
+    assert [p.jam_result.seed for p in ps] == [1, 2]
+    assert all(p.jam_result.converged and p.shape == "disk" and p.n == 24 for p in ps)
 
 
 def test_info_summarizes_a_store_by_shape_and_alpha(disk_file, capsys):
@@ -93,8 +93,8 @@ def test_info_summarizes_a_store_by_shape_and_alpha(disk_file, capsys):
     out = capsys.readouterr().out
     assert f"{disk_file}: result store, 2 task(s), jam 2; 0 failed" in out
     ps = pyjam.load(disk_file)
-    phis = np.array([p.info["phi_J"] for p in ps])
-    zs = np.array([p.info["z_J"] for p in ps])
+    phis = np.array([p.jam_result.phi_J for p in ps])
+    zs = np.array([p.jam_result.z_J for p in ps])
     row = [ln.split() for ln in out.splitlines() if ln.split()[:1] == ["disk"]]
     assert len(row) == 1
     shape, alpha, n, ok, failed, phi, phi_sem, z, z_sem = row[0]
@@ -114,8 +114,8 @@ def test_info_prints_packings_of_a_packing_file(disk_file, tmp_path, capsys):
     assert "2 packing(s)" in out
     for k, p in enumerate(ps):
         assert f"[{k}] disk" in out
-        assert f"phi_J={p.info['phi_J']:.7f}" in out
-        assert f"z_J={p.info['z_J']:.4f}" in out
+        assert f"phi_J={p.jam_result.phi_J:.7f}" in out
+        assert f"z_J={p.jam_result.z_J:.4f}" in out
         assert f"seed={k + 1}" in out
 
 
@@ -231,7 +231,7 @@ def test_seeds_spec_and_its_errors(tmp_path, capsys):
     rc, out, err = run_main(["jam", "--shape", "disk", "-n", "24", "--seeds", "3,1", "-o", str(path), "--serial",
                              "-q"])
     assert rc == 0, err
-    assert sorted(p.info["seed"] for p in pyjam.load(path)) == [1, 3]
+    assert sorted(p.jam_result.seed for p in pyjam.load(path)) == [1, 3]
     rc, out, err = run_main(["jam", "--shape", "disk", "-n", "24", "--seed", "1", "--count", "3", "-o", str(path),
                              "--serial", "-q"])
     assert rc == 0 and "1 task(s) run, 2 already stored" in out       # seeds 1, 2, 3: only 2 is new

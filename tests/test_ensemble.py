@@ -137,14 +137,14 @@ def test_schema_round_trip(tmp_path):
     with ens.Store(path) as s:
         r = s.record(jam[0].key)
         assert r.ok and r.kind == "jam" and r.params == jam[0].params and r.source is None
-        assert r.values["phi_J"] == direct.info["phi_J"] and r.values["converged"] is True
-        assert r.values["bracket"].tolist() == direct.info["bracket"]     # numeric lists come back as arrays
+        assert r.values["phi_J"] == direct.jam_result.phi_J and r.values["converged"] is True
+        assert tuple(r.values["bracket"].tolist()) == direct.jam_result.bracket   # numeric lists come back as arrays
         p = r.packing()
         np.testing.assert_array_equal(p.positions, direct.positions)
         assert p.energy() == direct.energy()
         prov = r.provenance
         assert prov["pyjam_version"] == pyjam.__version__ and prov["host"] and prov["wall_time"] > 0
-        assert prov["evaluations"] == direct.info["evaluations"]
+        assert prov["evaluations"] == direct.jam_result.evaluations
         assert "git_commit" in prov and prov["python"] and prov["started"]
         c = s.record(calls[0].key)
         assert c.source == jam[0].key and c.params["function"].endswith(":mixed_values")
@@ -158,7 +158,7 @@ def test_schema_round_trip(tmp_path):
         assert v["words"] == ["a", "b"] and v["nested"]["y"] == -2.0
         np.testing.assert_array_equal(v["nested"]["deep"]["z"], [0.5])
         np.testing.assert_array_equal(c.packing("same").positions, direct.positions)
-        assert pyjam.load(path)[0].info["phi_J"] == direct.info["phi_J"]
+        assert pyjam.load(path)[0].jam_result.phi_J == direct.jam_result.phi_J
 
 
 # --------------------------------------------------------------------------------------------------
@@ -204,8 +204,8 @@ def test_history_only_when_asked(tmp_path):
     ens.run(small_grid("0"), tmp_path / "a.h5", executor="serial")
     ens.run(small_grid("0"), tmp_path / "b.h5", executor="serial", history=True)
     a, b = pyjam.load(tmp_path / "a.h5")[0], pyjam.load(tmp_path / "b.h5")[0]
-    assert "history" not in a.info and a.info["steps"] == direct.info["steps"]
-    assert _strip_times(b.info["history"]) == _strip_times(direct.info["history"])
+    assert a.jam_result.history is None and a.jam_result.steps == direct.jam_result.steps
+    assert _strip_times(list(b.jam_result.history)) == _strip_times(list(direct.jam_result.history))
 
 
 def test_a_damaged_task_group_is_named_not_fatal(tmp_path, capsys):

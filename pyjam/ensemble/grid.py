@@ -110,7 +110,7 @@ def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
     seeds = parse_seeds(seeds)
     n = check_n(n)
     vtol = check_positive_scalar("vtol", vtol)
-    _check_jam_options(options)
+    _check_jam_options(vtol, options)
     out = []
     for shape in shapes:
         shape = check_shape(shape)
@@ -124,21 +124,16 @@ def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
     return out
 
 
-def _check_jam_options(options):
-    """Unknown option names and a bad method fail here, not once per task on the workers."""
-    import inspect
-
-    from ..minimize import METHODS
-    from ..protocol import jam
-    sig = inspect.signature(jam).parameters
-    known = {k for k, p in sig.items() if p.kind is p.KEYWORD_ONLY} | {"newton_tol", "newton_maxit", "skin"}
+def _check_jam_options(vtol, options):
+    """Unknown option names and bad values fail here, not once per task on the workers."""
+    from ..options import JamOptions
+    from ..protocol import _OPTION_NAMES, _PACKING_OPTION_NAMES
     for k in options:
-        if k in ("progress", "packing"):
-            raise ValueError(f"jam option {k!r} cannot be a task parameter")
-        if k not in known:
-            raise ValueError(f"unknown jam option {k!r}; known: {sorted(known - {'progress', 'packing'})}")
-    if "method" in options and options["method"] not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {options['method']!r}")
+        if k in ("progress", "packing", "options", "sizes"):
+            raise ValueError(f"jam option {k!r} cannot be a task parameter (give the options one by one)")
+        if k not in _OPTION_NAMES | _PACKING_OPTION_NAMES:
+            raise ValueError(f"unknown jam option {k!r}; known: {sorted(_OPTION_NAMES | _PACKING_OPTION_NAMES)}")
+    JamOptions(vtol=vtol, **{k: v for k, v in options.items() if k in _OPTION_NAMES})    # checks every value
 
 
 def source_keys(sources, kind="jam"):
@@ -156,7 +151,7 @@ def ladder_tasks(sources, dphis, **options) -> list:
     """One ladder task per source: compress through ``dphis`` (:func:`pyjam.compression_ladder`).
 
     ``options``: ``method``, ``ftol``, ``max_ratio``, ``max_steps`` (the
-    ladder), ``zero_tol`` (the shear modulus), ``keep_packings`` (store each
+    ladder), ``shear_modulus`` (a dict of :func:`pyjam.shear_modulus` options), ``keep_packings`` (store each
     rung's packing as ``rung_NNN``, to shear it later).
     """
     dphis = sorted(float(d) for d in dphis)

@@ -16,8 +16,9 @@ other than seeds in ``params``): then where it runs never changes its
 result. Built in:
 
 ``jam``     ``pyjam.jam(shape, alpha, n, seed, **options)`` -> the onset packing and its record.
-``ladder``  compress the source through ``dphis`` (:func:`pyjam.compression_ladder`); per rung G, z,
-            pressure, stress, energy, rattlers, the jammed flag (optionally the packings).
+``ladder``  compress the source through ``dphis`` (:func:`pyjam.compression_ladder`); per rung G
+            (:func:`pyjam.shear_modulus`, options ``shear_modulus={...}``), z, pressure, stress, energy,
+            rattlers, the jammed and converged flags (optionally the packings).
 ``shear``   quasistatic shear of the source (optionally first compressed by ``dphi``); per step
             the :class:`pyjam.ShearRecord` fields.
 ``call``    any importable function ``f(packing, **kwargs) -> dict`` of scalars, arrays, strings,
@@ -104,8 +105,7 @@ JAM_VALUES = ("phi_J", "phi_J_extrapolated", "z_J", "n_rattlers", "n_rotational_
 def jam_outcome(packing) -> dict:
     """The jam record of a packing as a dict: the ONE place the ensemble reads it.
 
-    Delegates to :func:`pyjam.io.jam_info` (``packing.info`` today, the typed
-    ``packing.jam_result`` once it exists).
+    Delegates to :func:`pyjam.io.jam_info` (``packing.jam_result.to_dict()``).
     """
     from ..io import jam_info
     return jam_info(packing)
@@ -128,8 +128,13 @@ def run_jam(params, source, report):
 # --------------------------------------------------------------------------------------------------
 # ladder
 # --------------------------------------------------------------------------------------------------
-def _rung_jammed(q) -> bool:
-    return bool(jam_outcome(q).get("jammed", q.contact_statistics()["n_contacts"] > 0 and q.pressure() > 0))
+def _rung_record(q):
+    """(jammed, converged, message, evaluations) of a ladder rung: the one place that reads it."""
+    cr = getattr(q, "compression_result", None)
+    if cr is not None:
+        return bool(cr.jammed), bool(cr.converged), str(cr.message), int(cr.evaluations)
+    st = q.contact_statistics()
+    return bool(st["n_contacts"] > 0 and q.pressure() > 0), True, "", 0
 
 
 def resolved_options(func, given: dict) -> dict:
@@ -137,7 +142,8 @@ def resolved_options(func, given: dict) -> dict:
     import inspect
     out = {}
     for name, p in inspect.signature(func).parameters.items():
-        if p.default is not inspect.Parameter.empty and name not in ("progress", "keep_packings", "dphis"):
+        if p.default is not inspect.Parameter.empty and name not in ("progress", "keep_packings", "dphis",
+                                                                      "return_details"):
             out[name] = p.default
     out.update(given)
     return out
@@ -149,45 +155,46 @@ def run_ladder(params, source, report):
     opts = dict(params)
     dphis = opts.pop("dphis")
     keep = bool(opts.pop("keep_packings", False))
-    zero_tol = opts.pop("zero_tol", 1e-10)
+    g_opts = dict(opts.pop("shear_modulus", {}) or {})
     cols = {k: [] for k in ("dphi", "phi", "G", "z", "n_rattlers", "n_contacts", "pressure",
-                            "energy_per_particle", "jammed")}
-    stress, packings = [], {}
-    done = 0
-    try:
-        for k, (dphi, q) in enumerate(compression_ladder(source, dphis, **opts)):
-            jammed = _rung_jammed(q)
-            g = math.nan
-            if jammed:
-                try:
-                    g = float(shear_modulus(q, zero_tol=zero_tol))
-                except ValueError:            # no contact network after all
-                    jammed = False
-            z, nr = q.contact_number()
-            st = q.contact_statistics()
-            cols["dphi"].append(dphi)
-            cols["phi"].append(q.packing_fraction())
-            cols["G"].append(g)
-            cols["z"].append(float(z))
-            cols["n_rattlers"].append(int(nr))
-            cols["n_contacts"].append(int(st["n_contacts"]))
-            cols["pressure"].append(float(q.pressure()))
-            cols["energy_per_particle"].append(float(q.energy_per_particle()))
-            cols["jammed"].append(bool(jammed))
-            stress.append(np.asarray(q.stress(), dtype=float))
-            if keep:
-                packings[f"rung_{k:03d}"] = q
-            done = k + 1
-            report(f"rung {done}/{len(dphis)} dphi {dphi:.1e} G {g:.3e}")
-    except RuntimeError as e:
-        raise RuntimeError(f"{e} (after {done} of {len(dphis)} rungs)") from None
+                            "energy_per_particle", "jammed", "converged", "evaluations")}
+    stress, packings, problems = [], {}, []
+    for k, (dphi, q) in enumerate(compression_ladder(source, dphis, **opts)):
+        jammed, converged, message, evals = _rung_record(q)
+        g = math.nan
+        if jammed:
+            try:
+                g = float(shear_modulus(q, **g_opts))
+            except ValueError:            # no contact network after all
+                jammed = False
+        st = q.contact_statistics()
+        cols["dphi"].append(dphi)
+        cols["phi"].append(q.packing_fraction())
+        cols["G"].append(g)
+        cols["z"].append(float(st["z"]))
+        cols["n_rattlers"].append(int(st["n_rattlers"]))
+        cols["n_contacts"].append(int(st["n_contacts"]))
+        cols["pressure"].append(float(q.pressure()))
+        cols["energy_per_particle"].append(float(q.energy_per_particle()))
+        cols["jammed"].append(bool(jammed))
+        cols["converged"].append(bool(converged))
+        cols["evaluations"].append(evals)
+        stress.append(np.asarray(q.stress(), dtype=float))
+        if message:
+            problems.append(message)
+        if keep:
+            packings[f"rung_{k:03d}"] = q
+        report(f"rung {k + 1}/{len(dphis)} dphi {dphi:.1e} G {g:.3e}")
     values = {k: np.asarray(v) for k, v in cols.items()}
     values["stress"] = np.asarray(stress).reshape(-1, 2, 2)
     values["phi_J_reference"] = float(jam_outcome(source).get("phi_J", source.packing_fraction()))
-    values["options"] = dict(resolved_options(compression_ladder, opts), zero_tol=zero_tol)
-    n_unjammed = int(np.sum(~values["jammed"]))
-    return Outcome(values=values, packings=packings, ok=True,
-                   message="" if n_unjammed == 0 else f"{n_unjammed} rung(s) unjammed")
+    values["options"] = dict(resolved_options(compression_ladder, opts),
+                             shear_modulus=resolved_options(shear_modulus, g_opts))
+    ok = bool(values["converged"].all()) and len(values["dphi"]) == len(dphis)
+    n_unjammed = int(np.sum(~values["jammed"] & values["converged"]))
+    message = "; ".join(problems[:3]) if not ok else (f"{n_unjammed} rung(s) unjammed" if n_unjammed else "")
+    return Outcome(values=values, packings=packings, ok=ok, message=message,
+                   evaluations=int(values["evaluations"].sum()))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -208,6 +215,9 @@ def run_shear(params, source, report):
     p = source
     if dphi > 0:
         p = compress(source, dphi, **compress_opts)
+        _, converged, message, _ = _rung_record(p)
+        if not converged:
+            return Outcome(ok=False, message=f"the compression to dphi = {dphi:g} before shearing failed: {message}")
     cols = {k: [] for k in _SHEAR_FIELDS}
     last = None
     n_steps = int(round(float(opts.get("gamma_max", 1.0)) / abs(float(opts.get("dgamma", 1e-3)))))
