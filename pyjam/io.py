@@ -69,6 +69,11 @@ def _json_default(obj):
     return repr(obj)
 
 
+def _jsonable(obj):
+    """``obj`` as plain JSON types (NumPy values converted; anything else unknown as its repr)."""
+    return json.loads(dumps(obj))
+
+
 def dumps(obj) -> str:
     """JSON text of ``obj`` (NumPy values converted; anything else unknown as its repr)."""
     return json.dumps(obj, default=_json_default)
