@@ -86,8 +86,12 @@ def _raw(shape, alpha, seed_lists):
 
 
 def throughput(tmp, shape, alpha, count, repeats):
+    """Engine with 1 and 2 workers, and plain jam loops in 1 and 2 processes, interleaved (the load of other
+    jobs on the machine drifts: only measurements taken side by side compare)."""
     tasks = ens.jam_tasks(shape, [alpha], 120, range(count))
+    seeds = list(range(count))
     times = {1: [], 2: []}
+    raw = {1: [], 2: []}
     busy = {1: [], 2: []}
     stores = {}
     for rep in range(repeats):
@@ -100,14 +104,12 @@ def throughput(tmp, shape, alpha, count, repeats):
             stores[w] = path
             with ens.Store(path) as st:          # fraction of the run the workers spent inside tasks
                 busy[w].append(sum(r.provenance["wall_time"] for r in st.records()) / (w * times[w][-1]))
+            raw[w].append(_raw(shape, alpha, [seeds] if w == 1 else [seeds[0::2], seeds[1::2]]))
     same = content(stores[1]) == content(stores[2])
     t1, t2 = statistics.median(times[1]), statistics.median(times[2])
-    # what the machine gives right now: the same jams as plain loops in 1 process and in 2 processes
-    seeds = list(range(count))
-    raw1 = _raw(shape, alpha, [seeds])
-    raw2 = _raw(shape, alpha, [seeds[0::2], seeds[1::2]])
+    r1, r2 = statistics.median(raw[1]), statistics.median(raw[2])
     return {"shape": shape, "alpha": alpha, "jams": count, "t1": times[1], "t2": times[2],
-            "speedup": t1 / t2, "identical": same, "busy1": busy[1], "busy2": busy[2], "raw1": raw1, "raw2": raw2,
+            "speedup": t1 / t2, "identical": same, "busy1": busy[1], "busy2": busy[2], "raw1": r1, "raw2": r2,
             "load": os.getloadavg()[0]}
 
 
@@ -213,7 +215,7 @@ def main(argv=None):
              f"`python -P benchmarks/bench_ensemble.py{' --quick' if a.quick else ''}`, pyjam {pyjam.__version__}, "
              f"{ens.default_workers()} usable cores, load average at start {os.getloadavg()[0]:.2f}", ""]
     with tempfile.TemporaryDirectory() as tmp:
-        tp = throughput(tmp, "ellipse", 1.5, 8, 2) if not a.quick else throughput(tmp, "disk", 1.0, 8, 1)
+        tp = throughput(tmp, "ellipse", 1.5, 12, 2) if not a.quick else throughput(tmp, "disk", 1.0, 8, 1)
         lines += ["## 1. Throughput, 1 vs 2 local workers",
                   f"{tp['jams']} jams, {tp['shape']} alpha {tp['alpha']} N = 120: 1 worker "
                   f"{', '.join(f'{t:.1f}' for t in tp['t1'])} s; "
@@ -222,8 +224,8 @@ def main(argv=None):
                   f"workers busy inside tasks {', '.join(f'{b:.0%}' for b in tp['busy1'])} (1 worker), "
                   f"{', '.join(f'{b:.0%}' for b in tp['busy2'])} (2 workers) of the run; "
                   f"load average after: {tp['load']:.2f}. Without the engine (plain jam loops in 1 and in 2 "
-                  f"processes) the machine gave {tp['raw1'] / tp['raw2']:.2f}x at the same time "
-                  f"({tp['raw1']:.1f} s vs {tp['raw2']:.1f} s): the engine reached "
+                  f"processes, interleaved with the engine's runs) the machine gave {tp['raw1'] / tp['raw2']:.2f}x "
+                  f"(medians {tp['raw1']:.1f} s vs {tp['raw2']:.1f} s): the engine reached "
                   f"{tp['speedup'] / (tp['raw1'] / tp['raw2']):.0%} of that.",
                   ""]
         print(lines[-2], flush=True)
