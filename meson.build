@@ -87,8 +87,22 @@ py.install_sources([
     'pyjam/results.py',
     'pyjam/band.py',
     'pyjam/testing.py',
+    'pyjam/_atomic.py',
   ],
   subdir: 'pyjam',
+)
+
+py.install_sources([
+    'pyjam/ensemble/__init__.py',
+    'pyjam/ensemble/task.py',
+    'pyjam/ensemble/kinds.py',
+    'pyjam/ensemble/grid.py',
+    'pyjam/ensemble/store.py',
+    'pyjam/ensemble/executors.py',
+    'pyjam/ensemble/engine.py',
+    'pyjam/ensemble/progress.py',
+  ],
+  subdir: 'pyjam/ensemble',
 )
 
 # Fortran unit tests (`meson test`): one program per module, `error stop` on
