@@ -50,7 +50,7 @@ module pyjam_hessian
     use pyjam_kinds, only: dp
     use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
     use pyjam_neighbours, only: min_image
-    use pyjam_interactions, only: shape_disk, shape_dimer, shape_ellipse, disk_pair
+    use pyjam_interactions, only: shape_disk, shape_dimer, shape_ellipse, disk_kernel
     implicit none
     private
     public :: system_hessian, disk_pair_hessian, dimer_pair_hessian, ellipse_pair_hessian
@@ -59,14 +59,14 @@ contains
 
     !> One disk-disk (or monomer-monomer) overlap: dV/drho and d2V/drho2.
     !! The overlap decision, h and dV/drho are the energy loop's own
-    !! (pyjam_interactions::disk_pair). singular: coincident centres
+    !! (pyjam_interactions::disk_pair, through disk_kernel). singular: coincident centres
     !! (overlapping, no direction: left out).
     pure subroutine disk_pair_hessian(dx, dy, sig, hit, singular, gv, kv)
         real(dp), intent(in) :: dx, dy, sig
         logical, intent(out) :: hit, singular
         real(dp), intent(out) :: gv(2), kv(2, 2)
         real(dp) :: r2, r, h, ex, ey, c, v
-        call disk_pair(dx, dy, sig, hit, v, gv(1), gv(2), h)
+        call disk_kernel(dx, dy, sig, hit, v, gv(1), gv(2), h)
         singular = .false.
         kv = 0.0_dp
         if (.not. hit) return

@@ -12,8 +12,9 @@
 !!
 !! The pair physics of each shape is written once, in one kernel per shape
 !! (`disk_pair`, `dimer_pair`, `ellipse_pair`: energy, dV/dr_ij, dV/dtheta_i,
-!! dV/dtheta_j, overlap), which the energy loop and the contact records call
-!! (and pyjam_hessian's disk and monomer terms).
+!! dV/dtheta_j, overlap), which the energy loop and the contact records call;
+!! other modules (pyjam_hessian's disk and monomer terms) call them through
+!! the public out-of-line copies disk_kernel, dimer_kernel, ellipse_kernel.
 !!
 !! Scratch work(2, n_work_columns(shape, n)), owned by the caller (filled by
 !! `prepare_work` at every evaluation):
@@ -41,7 +42,7 @@ module pyjam_interactions
     private
     public :: shape_disk, shape_dimer, shape_ellipse, n_contact_reals, far_box_lengths
     public :: n_sites, n_work_columns, particles_valid, evaluate, evaluate_contacts
-    public :: prepare_evaluation, disk_pair, dimer_pair, ellipse_pair
+    public :: prepare_evaluation, disk_kernel, dimer_kernel, ellipse_kernel
 
     integer, parameter :: shape_disk = 0, shape_dimer = 1, shape_ellipse = 2
     !> reals per contact record: fx, fy (force on i), rx, ry (r_ij), overlap,
@@ -158,6 +159,40 @@ contains
         gti = c * dfdti
         gtj = c * dfdtj
     end subroutine ellipse_pair
+
+    ! The kernels for other modules (pyjam_hessian, the unit tests): out-of-line
+    ! entry points, so that the kernels themselves stay private and are inlined
+    ! into the pair loops here (public, gfortran stopped inlining disk_pair and
+    ! dimer_pair: disk and dimer energy loops 1.4-1.6x slower, measured).
+
+    !> disk_pair (same arguments).
+    pure subroutine disk_kernel(dx, dy, sig, hit, v, gx, gy, h)
+        real(dp), intent(in) :: dx, dy, sig
+        logical, intent(out) :: hit
+        real(dp), intent(out) :: v, gx, gy, h
+        call disk_pair(dx, dy, sig, hit, v, gx, gy, h)
+    end subroutine disk_kernel
+
+    !> dimer_pair (same arguments).
+    pure subroutine dimer_kernel(dx, dy, sig, di, ci, si, dj, cj, sj, hit, v, gx, gy, &
+            dti, dtj, h)
+        real(dp), intent(in) :: dx, dy, sig, di, ci, si, dj, cj, sj
+        logical, intent(out) :: hit
+        real(dp), intent(out) :: v, gx, gy, dti, dtj, h
+        call dimer_pair(dx, dy, sig, di, ci, si, dj, cj, sj, hit, v, gx, gy, dti, dtj, h)
+    end subroutine dimer_kernel
+
+    !> ellipse_pair (same arguments).
+    pure subroutine ellipse_kernel(dx, dy, ci, si, ai, bi, cj, sj, aj, bj, tol, &
+            maxit, hit, v, g, gti, gtj, h, lam, wx, wy, iters)
+        real(dp), intent(in) :: dx, dy, ci, si, ai, bi, cj, sj, aj, bj, tol
+        integer, intent(in) :: maxit
+        logical, intent(out) :: hit
+        real(dp), intent(out) :: v, g(2), gti, gtj, h, lam, wx, wy
+        integer, intent(out) :: iters
+        call ellipse_pair(dx, dy, ci, si, ai, bi, cj, sj, aj, bj, tol, maxit, hit, v, g, &
+            gti, gtj, h, lam, wx, wy, iters)
+    end subroutine ellipse_kernel
 
     ! ------------------------------------------------------------------
     ! loops over the pair list
@@ -533,9 +568,11 @@ contains
     !! list refreshed. col = the first work column of the site positions the
     !! pair loops read (xs = work(1:2, col:)), or 0 if they read q itself.
     !! info = 1 if the pair list needs more than maxp slots (state(3) = pairs
-    !! needed), err_q if q is not finite (nothing else touched). Every pair
-    !! loop (energy, contacts, pyjam_hessian) starts here, so all of them see
-    !! the same separations. Arguments are trusted (the facade validates them).
+    !! needed), err_q if q is not finite (nothing else touched). The contact
+    !! records and pyjam_hessian start here, and `evaluate` writes the same
+    !! steps out, so all of them see the same separations (far coordinates
+    !! included: the unit tests compare each with its wrapped image). Arguments
+    !! are trusted (the facade validates them).
     subroutine prepare_evaluation(shape, nd, n, q, rot_len, a, b, box, g, skin, ref, &
             g_ref, maxp, pairs, state, work, col, info)
         integer, intent(in) :: shape, nd, n, maxp
@@ -577,9 +614,25 @@ contains
         integer(i8), intent(inout) :: state(3), stats(3)
         real(dp), intent(out) :: energy, grad(nd, n)
         integer, intent(out) :: info
-        integer :: col
-        call prepare_evaluation(shape, nd, n, q, rot_len, a, b, box, g, skin, ref, g_ref, &
-            maxp, pairs, state, work, col, info)
+        integer :: cls, col
+        ! prepare_evaluation's steps written out (the hot path): calling it cost
+        ! the dimer energy about 3 % at N = 480 (benchmarks/compare_builds.py)
+        cls = coordinate_class(nd, n, q, box)
+        if (cls < 0) then
+            energy = 0.0_dp
+            grad = 0.0_dp
+            info = err_q
+            return
+        end if
+        call prepare_work(shape, nd, n, q, rot_len, a, b, box, g, cls == 1, work)
+        col = site_column(shape, n, cls == 1)
+        if (col > 0) then
+            call refresh_pairs(shape, n, 2, work(1, col), a, b, box, g, skin, ref, g_ref, &
+                maxp, pairs, state, info)
+        else
+            call refresh_pairs(shape, n, nd, q, a, b, box, g, skin, ref, g_ref, maxp, &
+                pairs, state, info)
+        end if
         if (info /= 0) then
             energy = 0.0_dp
             grad = 0.0_dp

@@ -486,8 +486,9 @@ class EnergyModel:
         fstate = np.array([state.dt, state.alpha, state.n_pos], dtype=np.float64)
         steps = evals = 0
         while True:
+            args = self._args(q, rot_len)
             e, fmax, k, ne, reason, info = _api.fire(
-                *self._args(q, rot_len)[:2], v.T, *self._args(q, rot_len)[2:], self.stats,
+                *args[:2], v.T, *args[2:], self.stats,
                 ftol, etol, max_steps - steps, params.dt_max, params.n_min, params.f_inc, params.f_dec,
                 params.alpha_start, params.f_alpha, fstate)
             steps += int(k)

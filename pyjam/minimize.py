@@ -121,6 +121,10 @@ def _check_max_steps(max_steps, method, n):
     return max_steps
 
 
+#: FireParams() made once (frozen, validated): the protocols call minimize thousands of times.
+_DEFAULT_FIRE = FireParams()
+
+
 @dataclasses.dataclass(frozen=True)
 class _Run:
     """What a method's runner needs besides the model, q and rot_len."""
@@ -197,7 +201,7 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     for name, val in (("de_tol", de_tol), ("e_min", e_min)):
         if not (np.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be positive and finite, got {val!r}")
-    fp = FireParams() if fire_params is None else fire_params
+    fp = _DEFAULT_FIRE if fire_params is None else fire_params
     if not isinstance(fp, FireParams):
         raise ValueError(f"fire_params must be a pyjam.fire.FireParams, got {type(fp).__name__}")
     over = {k: v for k, v in (("dt_start", dt_start), ("dt_max", dt_max)) if v is not None}

@@ -7,7 +7,7 @@
 program test_pyjam_hessian
     use pyjam_kinds, only: dp, i8
     use pyjam_interactions, only: evaluate, n_sites, n_work_columns, shape_disk, shape_dimer, &
-        shape_ellipse, disk_pair, dimer_pair, ellipse_pair
+        shape_ellipse, disk_kernel, dimer_kernel, ellipse_kernel
     use pyjam_hessian, only: disk_pair_hessian, dimer_pair_hessian, ellipse_pair_hessian
     use pyjam_api, only: hessian_coo
     use pyjam_status, only: status_ok, err_work_size, err_nnz_size, err_q
@@ -47,14 +47,14 @@ contains
             ti = 6.0_dp * u(7)
             tj = 6.0_dp * u(8)
             ! disks (and monomers)
-            call disk_pair(dx, dy, 0.5_dp * (bi + bj), hit, v, gx, gy, h)
+            call disk_kernel(dx, dy, 0.5_dp * (bi + bj), hit, v, gx, gy, h)
             call disk_pair_hessian(dx, dy, 0.5_dp * (bi + bj), hit2, sing, gv, kv)
             call check(hit .eqv. hit2 .and. .not. sing, 'disk kernels: same overlap decision')
             call check(gv(1) == gx .and. gv(2) == gy, 'disk kernels: the same dV/dr')
             ! dimer monomer pairs: offsets +-(a - b)/2 along u
             di = merge(0.5_dp, -0.5_dp, u(1) > 0.5_dp) * (min(ai, 2.0_dp * bi) - bi)
             dj = merge(0.5_dp, -0.5_dp, u(2) > 0.5_dp) * (min(aj, 2.0_dp * bj) - bj)
-            call dimer_pair(dx, dy, 0.5_dp * (bi + bj), di, cos(ti), sin(ti), dj, cos(tj), sin(tj), &
+            call dimer_kernel(dx, dy, 0.5_dp * (bi + bj), di, cos(ti), sin(ti), dj, cos(tj), sin(tj), &
                 hit, v, gx, gy, gti, gtj, h)
             oix = di * cos(ti)
             oiy = di * sin(ti)
@@ -67,7 +67,7 @@ contains
             call check_close(gp(3), gti, 0.0_dp, big, 'dimer kernels: dV/dtheta_i')
             call check_close(gp(4), gtj, 0.0_dp, big, 'dimer kernels: dV/dtheta_j')
             ! ellipses
-            call ellipse_pair(dx, dy, cos(ti), sin(ti), ai, bi, cos(tj), sin(tj), aj, bj, 1e-12_dp, 60, &
+            call ellipse_kernel(dx, dy, cos(ti), sin(ti), ai, bi, cos(tj), sin(tj), aj, bj, 1e-12_dp, 60, &
                 hit, v, g2, gti, gtj, h, lam, wx, wy, it)
             call ellipse_pair_hessian(dx, dy, cos(ti), sin(ti), ai, bi, cos(tj), sin(tj), aj, bj, &
                 1e-12_dp, 60, hit2, sing, gp, kp, it2)
