@@ -341,7 +341,7 @@ sys.stdin.readline()
 def test_second_writer_refused_and_crashed_writer_leaves_no_stale_lock(tmp_path):
     path = tmp_path / "s.h5"
     holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(path)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, text=True, cwd=tmp_path)   # not the source tree
     try:
         assert holder.stdout.readline().strip() == "locked"
         with pytest.raises(ens.StoreLockedError, match=f"being written by another process \\(pid {holder.pid}"):
