@@ -7,7 +7,9 @@
 !!     M(lambda) = (1 - lambda) A + lambda B,          0 < lambda < 1,
 !! strictly concave in lambda. Its maximum F* = max F gives
 !!     r / sigma_ij = sqrt(F*)
-!! (the seed's Eqs. 8-11 rewritten; REFERENCE.md). In 2D
+!! (Perram and Wertheim, J. Comput. Phys. 58, 409 (1985); Eqs. 8-11 of Schreck,
+!! Xu and O'Hern, "A comparison of jamming behavior in systems composed of
+!! dimer- and ellipse-shaped particles", rewritten). In 2D
 !!     F = N / D,  N = lambda (1 - lambda) n(lambda),
 !!     n(lambda) = r^T adj(M) r = (1 - lambda) n_a + lambda n_b   (linear),
 !!     D(lambda) = det M = (1 - lambda)^2 d_a + lambda^2 d_b
@@ -22,7 +24,7 @@
 !! suffers cancellation, for alpha = 1 exactly as for alpha = 100; and P, P'
 !! and F are evaluated from N, D and their derivatives at lambda directly,
 !! never through expanded monomial coefficients. No quantity is 0/0 at
-!! alpha = 1 (the seed's chi and beta are not used).
+!! alpha = 1 (the paper's chi and beta are not used).
 !!
 !! Convergence criterion: the iteration stops when the Newton update of
 !! lambda is at most `tol` in absolute value (lambda is in (0, 1)); such a
@@ -36,7 +38,7 @@ module pyjam_contact
     use pyjam_kinds, only: dp
     implicit none
     private
-    public :: pw_coefficients, pw_maximize, pw_gradient
+    public :: pw_coefficients, pw_maximize, pw_gradient, pw_contact_distance
 
 contains
 
@@ -165,7 +167,7 @@ contains
 
     !> Partial derivatives of F at fixed lambda (envelope theorem), and the
     !! vector w = M^-1 r that also locates the contact point:
-    !! the effective contact point of the seed's Appendix D is
+    !! the effective contact point of Appendix D of Schreck et al. is
     !! r_i - (1 - lambda) A w, equivalently r_j + lambda B w.
     pure subroutine pw_gradient(proj, ci, si, ai, bi, cj, sj, aj, bj, da, db, cab, &
             lam, dfdr, dfdti, dfdtj, wx, wy)
@@ -199,5 +201,57 @@ contains
         dfdti = -2.0_dp * ll * om * (ai2 - bi2) * wui * wvi
         dfdtj = -2.0_dp * ll * lam * (aj2 - bj2) * wuj * wvj
     end subroutine pw_gradient
+
+    !> Contact distance sigma of one pair with its derivatives, for any scale.
+    !!
+    !! The PW function is invariant under a common scaling of the axes and
+    !! depends on r only through its direction and length, so the solve runs
+    !! on the axes scaled by 2^-e (e = exponent of the longest axis) and on r
+    !! scaled by 2^-f (f = exponent of its largest component). Scaling by a
+    !! power of two is exact: for every pair whose intermediate quantities
+    !! neither overflow nor underflow unscaled, the result is bit for bit the
+    !! unscaled one; other pairs (lengths of 1e-200 or 1e200) are solved as
+    !! accurately as pairs of lengths near 1. Requires finite r /= 0,
+    !! 0 < b <= a and a_max / b_min <= 2^100 (see pyjam_api::contact_distance).
+    pure subroutine pw_contact_distance(rx, ry, ti, tj, ai, bi, aj, bj, tol, maxit, &
+            sigma, lam, iters, dsdr, dsdti, dsdtj)
+        real(dp), intent(in) :: rx, ry            !! separation r_i - r_j (nonzero)
+        real(dp), intent(in) :: ti, tj            !! orientations (radians)
+        real(dp), intent(in) :: ai, bi, aj, bj    !! FULL axes
+        real(dp), intent(in) :: tol               !! |delta lambda| criterion
+        integer, intent(in) :: maxit              !! maximum Newton updates
+        real(dp), intent(out) :: sigma, lam       !! contact distance, optimal lambda
+        integer, intent(out) :: iters             !! updates used (maxit + 1: not converged)
+        real(dp), intent(out) :: dsdr(2)          !! d sigma / d r
+        real(dp), intent(out) :: dsdti, dsdtj     !! d sigma / d theta_i, d sigma / d theta_j
+        real(dp) :: na, nb, da, db, cab, lam0, fstar, ci, si, cj, sj, rr, s, c
+        real(dp) :: dfdr(2), dfdti, dfdtj, wx, wy, proj(4), r(2), sai, sbi, saj, sbj
+        integer :: e, f
+        e = exponent(max(ai, aj))
+        f = exponent(max(abs(rx), abs(ry)))
+        sai = scale(ai, -e)
+        sbi = scale(bi, -e)
+        saj = scale(aj, -e)
+        sbj = scale(bj, -e)
+        r = [scale(rx, -f), scale(ry, -f)]
+        ci = cos(ti)
+        si = sin(ti)
+        cj = cos(tj)
+        sj = sin(tj)
+        call pw_coefficients(r(1), r(2), ci, si, sai, sbi, cj, sj, saj, sbj, &
+            na, nb, da, db, cab, lam0, proj)
+        call pw_maximize(na, nb, da, db, cab, lam0, tol, maxit, 0.0_dp, lam, fstar, iters)
+        call pw_gradient(proj, ci, si, sai, sbi, cj, sj, saj, sbj, da, db, cab, lam, &
+            dfdr, dfdti, dfdtj, wx, wy)
+        rr = sqrt(r(1)**2 + r(2)**2)
+        s = sqrt(fstar)
+        ! scaled sigma = |r| / sqrt(F):  d sigma = d|r| / s - |r| dF / (2 s^3)
+        c = -rr / (2.0_dp * s**3)
+        ! unscaled: sigma = 2^e sigma~(2^-f r): d/dr gains 2^(e-f), d/dtheta 2^e
+        sigma = scale(rr / s, e)
+        dsdr = scale(r / (rr * s) + c * dfdr, e - f)
+        dsdti = scale(c * dfdti, e)
+        dsdtj = scale(c * dfdtj, e)
+    end subroutine pw_contact_distance
 
 end module pyjam_contact

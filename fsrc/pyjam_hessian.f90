@@ -50,7 +50,7 @@ module pyjam_hessian
     use pyjam_kinds, only: dp
     use pyjam_contact, only: pw_coefficients, pw_maximize, pw_gradient
     use pyjam_neighbours, only: min_image
-    use pyjam_interactions, only: shape_disk, shape_dimer, shape_ellipse
+    use pyjam_interactions, only: shape_disk, shape_dimer, shape_ellipse, disk_kernel
     implicit none
     private
     public :: system_hessian, disk_pair_hessian, dimer_pair_hessian, ellipse_pair_hessian
@@ -58,28 +58,26 @@ module pyjam_hessian
 contains
 
     !> One disk-disk (or monomer-monomer) overlap: dV/drho and d2V/drho2.
-    !! singular: coincident centres (overlapping, no direction: left out).
+    !! The overlap decision, h and dV/drho are the energy loop's own
+    !! (pyjam_interactions::disk_pair, through disk_kernel). singular: coincident centres
+    !! (overlapping, no direction: left out).
     pure subroutine disk_pair_hessian(dx, dy, sig, hit, singular, gv, kv)
         real(dp), intent(in) :: dx, dy, sig
         logical, intent(out) :: hit, singular
         real(dp), intent(out) :: gv(2), kv(2, 2)
-        real(dp) :: r2, r, h, ex, ey, c
-        r2 = dx * dx + dy * dy
-        hit = r2 < sig * sig
+        real(dp) :: r2, r, h, ex, ey, c, v
+        call disk_kernel(dx, dy, sig, hit, v, gv(1), gv(2), h)
         singular = .false.
-        gv = 0.0_dp
         kv = 0.0_dp
         if (.not. hit) return
+        r2 = dx * dx + dy * dy
         if (r2 <= 0.0_dp) then
             singular = .true.
             return
         end if
         r = sqrt(r2)
-        h = 1.0_dp - r / sig
         ex = dx / r
         ey = dy / r
-        gv(1) = -(h / sig) * ex
-        gv(2) = -(h / sig) * ey
         c = 1.0_dp / (sig * r)
         kv(1, 1) = c * (ex * ex - h)
         kv(2, 1) = c * (ex * ey)
@@ -238,18 +236,22 @@ contains
 
     !> Hessian (COO), Xi and d2E along the affine shear and compression, over a pair list.
     !!
-    !! pairs over particles (disks, ellipses) or monomer sites (dimers); work
-    !! as filled by pyjam_interactions::prepare_work for rot_len = 1. Entries
-    !! are 0-based coordinate indices nd (i - 1) + c - 1; duplicates are to be
+    !! pairs over particles (disks, ellipses) or monomer sites (dimers), and
+    !! xs, work as pyjam_interactions::prepare_evaluation left them for
+    !! rot_len = 1: xs(1:2, :) the site positions the energy loop reads
+    !! (particle centres, wrapped for far inputs; monomer sites for dimers),
+    !! work(1:2, 1:n) cos and sin of theta (dimers, ellipses). Entries are
+    !! 0-based coordinate indices nd (i - 1) + c - 1; duplicates are to be
     !! summed. nnz = entries needed; only the first maxnnz are stored.
     !! nsingular counts overlapping pairs with coincident centres (left out);
     !! nfailed counts PW solves that did not meet tol.
-    subroutine system_hessian(shape, nd, n, q, a, b, box, g, tol, maxit, npairs, pairs, &
+    subroutine system_hessian(shape, nd, n, ldx, xs, a, b, box, g, tol, maxit, npairs, pairs, &
             work, maxnnz, rows, cols, vals, nnz, xi, xi_c, e_gg, e_ss, nsingular, nfailed)
-        integer, intent(in) :: shape, nd, n, maxit, npairs, maxnnz
-        real(dp), intent(in) :: q(nd, n), a(n), b(n), box, g, tol
+        integer, intent(in) :: shape, nd, n, ldx, maxit, npairs, maxnnz
+        real(dp), intent(in) :: xs(ldx, *)   !! site positions in rows 1, 2
+        real(dp), intent(in) :: a(n), b(n), box, g, tol
         integer, intent(in) :: pairs(2, npairs)
-        real(dp), intent(in) :: work(2, 3 * n)
+        real(dp), intent(in) :: work(2, *)
         integer, intent(inout) :: rows(maxnnz), cols(maxnnz)
         real(dp), intent(inout) :: vals(maxnnz)
         integer, intent(out) :: nnz, nsingular, nfailed
@@ -281,8 +283,8 @@ contains
             do p = 1, npairs
                 i = pairs(1, p)
                 j = pairs(2, p)
-                dx = q(1, i) - q(1, j)
-                dy = q(2, i) - q(2, j)
+                dx = xs(1, i) - xs(1, j)
+                dy = xs(2, i) - xs(2, j)
                 call min_image(dx, dy, box, inv_box, shift)
                 call disk_pair_hessian(dx, dy, 0.5_dp * (b(i) + b(j)), hit, singular, gv, kv)
                 if (singular) nsingular = nsingular + 1
@@ -297,8 +299,8 @@ contains
             do p = 1, npairs
                 si = pairs(1, p)
                 sj = pairs(2, p)
-                dx = work(1, n + si) - work(1, n + sj)
-                dy = work(2, n + si) - work(2, n + sj)
+                dx = xs(1, si) - xs(1, sj)
+                dy = xs(2, si) - xs(2, sj)
                 call min_image(dx, dy, box, inv_box, shift)
                 i = (si + 1) / 2
                 j = (sj + 1) / 2
@@ -323,8 +325,8 @@ contains
             do p = 1, npairs
                 i = pairs(1, p)
                 j = pairs(2, p)
-                dx = q(1, i) - q(1, j)
-                dy = q(2, i) - q(2, j)
+                dx = xs(1, i) - xs(1, j)
+                dy = xs(2, i) - xs(2, j)
                 call min_image(dx, dy, box, inv_box, shift)
                 call ellipse_pair_hessian(dx, dy, work(1, i), work(2, i), a(i), b(i), &
                     work(1, j), work(2, j), a(j), b(j), tol, maxit, hit, singular, gp, kp, iters)

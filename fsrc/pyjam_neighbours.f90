@@ -23,16 +23,40 @@
 !! r_c sqrt(1 + g^2) wide (in x); with fewer than 3 cells a side the search
 !! falls back to all pairs, which is cheap for the small boxes concerned.
 module pyjam_neighbours
-    use pyjam_kinds, only: dp
+    use pyjam_kinds, only: dp, i8
+    use pyjam_periodic, only: far_image, real_floor
     implicit none
     private
     public :: min_image, pairs_valid, build_pairs, update_pairs
 
+    !> separations below this many box lengths take min_image's fast path
+    real(dp), parameter :: near_image = 2.0_dp**29
+
 contains
+
+    !> Minimum-image separation under Lees-Edwards boundary conditions.
+    !!
+    !! Correct for every finite (dx, dy): separations within 2^29 box lengths
+    !! take the fast path (min_image_near); farther ones are reduced with
+    !! exact remainders (pyjam_periodic::far_image, out of line). On return
+    !! |dx|, |dy| <= L/2.
+    pure subroutine min_image(dx, dy, box, inv_box, shift)
+        real(dp), intent(inout) :: dx, dy   !! separation, replaced by its minimum image
+        real(dp), intent(in) :: box         !! box side L
+        real(dp), intent(in) :: inv_box     !! 1 / L (a multiply is cheaper than a divide)
+        real(dp), intent(in) :: shift       !! g L, g the wrapped strain, |g| <= 1/2
+        ! NaN fails the test and takes the far path too (no int() of NaN)
+        if (abs(dx) * inv_box < near_image .and. abs(dy) * inv_box < near_image) then
+            call min_image_near(dx, dy, box, inv_box, shift)
+        else
+            call far_image(dx, dy, box, shift)
+        end if
+    end subroutine min_image
 
     include 'pyjam_min_image.inc'
 
     !> True if a pair list built at (ref, g_ref) is still valid at (pos, g).
+    !! A NaN or overflowing displacement (a corrupted ref) counts as invalid.
     pure logical function pairs_valid(n, nd, pos, ref, box, g, g_ref, skin)
         integer, intent(in) :: n, nd
         real(dp), intent(in) :: pos(nd, n), ref(2, n)
@@ -41,6 +65,7 @@ contains
         integer :: i
         m1 = 0.0_dp
         m2 = 0.0_dp
+        pairs_valid = .false.
         do i = 1, n
             d2 = (pos(1, i) - ref(1, i))**2 + (pos(2, i) - ref(2, i))**2
             if (d2 > m2) then
@@ -50,12 +75,15 @@ contains
                 else
                     m2 = d2
                 end if
+            else if (.not. d2 <= m2) then
+                return              ! NaN
             end if
         end do
         pairs_valid = sqrt(m1) + sqrt(m2) + abs(g - g_ref) * box <= skin
     end function pairs_valid
 
-    !> Build the pair list. On return `npairs` is the number of pairs found;
+    !> Build the pair list. On return `npairs` is the number of pairs found
+    !! (a 64-bit count: a pathological configuration can need more than 2^31);
     !! if it exceeds `maxp`, only the first `maxp` were stored and the caller
     !! must enlarge the list and build again.
     subroutine build_pairs(n, nd, pos, ext, per, box, g, skin, maxp, npairs, pairs)
@@ -65,7 +93,7 @@ contains
         integer, intent(in) :: per           !! sites per owner: 1, or 2 (dimer monomers)
         real(dp), intent(in) :: box, g, skin
         integer, intent(in) :: maxp
-        integer, intent(out) :: npairs
+        integer(i8), intent(out) :: npairs
         integer, intent(inout) :: pairs(2, maxp)
         real(dp) :: rc, shift, emax
         integer :: ncx, ncy
@@ -114,20 +142,22 @@ contains
         end subroutine all_pairs
 
         subroutine cell_pairs()
-            integer, allocatable :: head(:), next(:), cell(:)
+            integer, allocatable :: head(:), next(:)
             integer :: i, j, ix, iy, jx, jy, kx, ky, c
             real(dp) :: sx, sy
-            allocate(head(ncx * ncy), next(n), cell(n))
+            allocate(head(ncx * ncy), next(n))
             head = 0
             do i = n, 1, -1
                 sy = pos(2, i) / box
                 sx = (pos(1, i) - g * pos(2, i)) / box
-                sy = sy - floor(sy)
-                sx = sx - floor(sx)
-                ix = min(int(sx * ncx), ncx - 1)
-                iy = min(int(sy * ncy), ncy - 1)
+                ! fractional parts with a REAL floor: floor() returns a default
+                ! integer, which overflows for |s| > 2^31 (a crash, issue 7)
+                sy = sy - real_floor(sy)
+                sx = sx - real_floor(sx)
+                ! clamped, so that no input (not even NaN) indexes outside head
+                ix = max(0, min(int(sx * ncx), ncx - 1))
+                iy = max(0, min(int(sy * ncy), ncy - 1))
                 c = 1 + ix + ncx * iy
-                cell(i) = c
                 next(i) = head(c)
                 head(c) = i
             end do
@@ -150,7 +180,7 @@ contains
                     end do
                 end do
             end do
-            deallocate(head, next, cell)
+            deallocate(head, next)
         end subroutine cell_pairs
 
     end subroutine build_pairs
@@ -167,9 +197,10 @@ contains
         integer, intent(in) :: n, nd, maxp, per
         real(dp), intent(in) :: pos(nd, n), ext(:), box, g, skin
         real(dp), intent(inout) :: ref(2, n), g_ref(1)
-        integer, intent(inout) :: pairs(2, maxp), state(3)
+        integer, intent(inout) :: pairs(2, maxp)
+        integer(i8), intent(inout) :: state(3)
         integer, intent(out) :: info
-        integer :: np
+        integer(i8) :: np
         info = 0
         if (state(1) >= 0) then
             if (pairs_valid(n, nd, pos, ref, box, g, g_ref(1), skin)) return

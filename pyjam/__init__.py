@@ -31,6 +31,7 @@ from .geometry import contact_distance, particle_area, SHAPES
 from .options import JamOptions
 from .results import JamResult, ContactStatistics, CompressionResult
 from .packing import Packing, Contacts, random_packing, bidisperse_sizes, rescale_to, affine_shear
+from .fire import FireParams
 from .minimize import minimize, MinimizeResult
 from .band import BandSearch
 from .protocol import jam
@@ -59,6 +60,7 @@ __all__ = [
     "Contacts",
     "minimize",
     "MinimizeResult",
+    "FireParams",
     "jam",
     "rescale_to",
     "affine_shear",
