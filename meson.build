@@ -57,6 +57,8 @@ py.install_sources([
     'pyjam/plot.py',
     'pyjam/response.py',
     'pyjam/shear.py',
+    'pyjam/shearrun.py',
+    'pyjam/measure.py',
   ],
   subdir: 'pyjam',
 )

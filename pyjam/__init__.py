@@ -31,6 +31,8 @@ from .minimize import minimize, MinimizeResult
 from .protocol import jam, rescale_to, affine_shear
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord
+from .shearrun import shear_run, ShearRun
+from . import measure
 from .io import save, load
 from .interop import save_gsd, load_gsd, freud_box
 from .plot import draw_packing, draw_displacements, draw_mode, animate_shear
@@ -56,6 +58,9 @@ __all__ = [
     "modes",
     "quasistatic_shear",
     "ShearRecord",
+    "shear_run",
+    "ShearRun",
+    "measure",
     "save",
     "load",
     "save_gsd",
