@@ -59,6 +59,7 @@ py.install_sources([
     'pyjam/shear.py',
     'pyjam/shearrun.py',
     'pyjam/measure.py',
+    'pyjam/shearstudy.py',
   ],
   subdir: 'pyjam',
 )

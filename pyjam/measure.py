@@ -396,7 +396,7 @@ def secant_modulus(gamma, sigma, sigma_y):
     the first point where ``Sigma / Sigma^y = 1`` (exactly so when the
     residual stress ``Sigma_xy(gamma_0)`` is zero). Use it on ensemble-mean
     curves (a noisy single curve crosses early). Returns ``(G_int, gamma_y)``;
-    ``(nan, nan)`` if the curve never reaches ``sigma_y``.
+    ``(nan, nan)`` if the curve never reaches ``sigma_y`` or starts at or above it.
     """
     gamma = np.asarray(gamma, dtype=float)
     sigma = np.asarray(sigma, dtype=float)
@@ -404,8 +404,8 @@ def secant_modulus(gamma, sigma, sigma_y):
     if above.size == 0 or not np.isfinite(sigma_y):
         return float("nan"), float("nan")
     k = int(above[0])
-    if k == 0:
-        raise ValueError("the curve starts at or above sigma_y: no loading branch")
+    if k == 0:                      # starts at or above sigma_y: no loading branch
+        return float("nan"), float("nan")
     s0, s1 = sigma[k - 1], sigma[k]
     gy = gamma[k - 1] + (sigma_y - s0) / (s1 - s0) * (gamma[k] - gamma[k - 1])
     return float((sigma_y - sigma[0]) / (gy - gamma[0])), float(gy)

@@ -129,7 +129,8 @@ def test_secant_modulus_of_a_linear_curve_is_the_modulus_and_subtracts_residual_
     g_int, gy = measure.secant_modulus(gamma, s, 1.5e-3)
     assert g_int == pytest.approx(0.03, rel=1e-12)
     assert gy == pytest.approx((1.5e-3 - 1e-4) / 0.03, rel=1e-12)
-    assert all(math.isnan(v) for v in measure.secant_modulus(gamma, s, 1.0))
+    assert all(math.isnan(v) for v in measure.secant_modulus(gamma, s, 1.0))          # never reaches it
+    assert all(math.isnan(v) for v in measure.secant_modulus(gamma, s, 1e-4))         # starts there
     with pytest.raises(ValueError, match="sigma_y"):
         measure.scaled_curve(gamma, s, 0.03, 0.0)
 
