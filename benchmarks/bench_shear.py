@@ -126,7 +126,7 @@ def _error_study(a, label, settings):
                          "sigma_y_sem": v["sigma_y_sem"], "sigma_y_err_mean": abs(v["sigma_y_mean"] - ref["sigma_y_mean"])
                          / abs(ref["sigma_y_mean"]), "sigma_y_err_per_run_median": float(np.median(d_run)),
                          "g_int_over_g": v["g_int"], "g_int_err_mean_curve": abs(v["g_int"] - ref["g_int"]),
-                         "g_int_err_per_run_median": float(np.median(dgi)), "cpu_s": v["cpu_s"],
+                         "g_int_err_per_run_median": float(np.nanmedian(dgi)) if np.isfinite(dgi).any() else float("nan"), "cpu_s": v["cpu_s"],
                          "evaluations": v["evaluations"], "unconverged": v["unconverged"]})
             print(f"[{label}] {shape} dgamma={dg:g} ftol={ftol:g}: Sigma^y {v['sigma_y_mean']:.4e} +- "
                   f"{v['sigma_y_sem']:.1e} (per-run rel. error vs ref {np.median(d_run):.3f}), G_int/G "
@@ -174,7 +174,8 @@ def write_md(data, path):
                   f"N = {d['n']}, alpha = 1.5, phi - phi_J = 1e-2, {d['seeds']} seeds, gamma to {d['gamma_max']}. "
                   "Reference: the last row of each shape. Per-run errors compare runs from the same start state; "
                   "after the first rearrangement the trajectories separate, so these are of the size of the "
-                  "sample-to-sample spread unless the setting biases the result.", "",
+                  "sample-to-sample spread unless the setting biases the result. CPU s is the sum of the steps' "
+                  "wall times on a machine shared with other jobs (noisy); evaluations are the reliable cost.", "",
                   "| shape | dgamma | ftol | Sigma^y (mean +- sem) | rel. error of the mean | per-run rel. error "
                   "(median) | G_int/G (mean curve) | its error | per-run G_int/G error (median) | CPU s | "
                   "evaluations | unconverged steps |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -39,7 +39,7 @@ def fig10(runs, spec, out, dphi):
             else:
                 frm = fr * float("nan")
             axs[1, col].plot(g, s, color=c, lw=1.2)
-            rows += [(shape, alpha, len(rs), gi, a, b, si) for gi, a, b, si in zip(g, fr, frm, s)]
+            rows += [(shape, alpha, len(rs), gi, a, b, si) for gi, a, b, si in zip(*st.thin(g, fr, frm, s))]
         axs[0, col].set_title(name)
         axs[0, col].legend(title=r"$\alpha$", fontsize=8)
         axs[1, col].set_xlabel(r"$\gamma$")
@@ -47,7 +47,7 @@ def fig10(runs, spec, out, dphi):
     axs[1, 0].set_ylabel(r"nematic order $S$")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {st.label(spec)}; dashed: per monomer pair", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig10_contact_changes.png"), dpi=110)
+    fig.savefig(os.path.join(out, "fig10_contact_changes.png"), dpi=90)
     st.write_csv(os.path.join(out, "fig10_contact_changes.csv"),
                  ["shape", "alpha", "runs", "gamma", "f_r_pair", "f_r_monomer", "nematic_S"], rows)
     return rows

@@ -47,7 +47,7 @@ def fig11(runs, spec, out, dphis):
     axs[0].legend(fontsize=8)
     fig.suptitle(st.label(spec), fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig11_yield_stress.png"), dpi=110)
+    fig.savefig(os.path.join(out, "fig11_yield_stress.png"), dpi=90)
     st.write_csv(os.path.join(out, "fig11_yield_stress.csv"),
                  ["shape", "alpha", "dphi", "runs", "sigma_y", "sigma_y_sem", "within_run_err", "runs_with_plateau",
                   "runs_skipped", "unjammed_fraction"], rows)

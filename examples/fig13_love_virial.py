@@ -46,7 +46,7 @@ def fig13(runs, spec, out, dphi=DPHI):
         ax.plot(g, v, color=c, lw=1.4, label=rf"V (centres), $\alpha$ = {alpha:g}")
         ax.plot(g, lo, color=c, lw=0.8, ls="--", label=rf"L (Love), $\alpha$ = {alpha:g}")
         ax.plot(g, m, color=c, lw=1.0, ls=":", label=rf"M (monomer pairs), $\alpha$ = {alpha:g}")
-        rows += [(alpha, len(rs), gi, a, b, cc) for gi, a, b, cc in zip(g, v, lo, m)]
+        rows += [(alpha, len(rs), gi, a, b, cc) for gi, a, b, cc in zip(*st.thin(g, v, lo, m))]
         yv = st.ensemble_yield_stress(rs, "sigma_xy")
         ym = st.ensemble_yield_stress(rs, "sigma_xy_monomer")
         small = (g > 0) & (g < 0.2) & np.isfinite(v)
@@ -59,7 +59,7 @@ def fig13(runs, spec, out, dphi=DPHI):
     ax.set_title(rf"dimers, $\phi - \phi_J = {dphi:g}$, N = {spec.n_dimer}, {len(spec.seeds)} seeds "
                  "(jammed states)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig13_love_virial.png"), dpi=110)
+    fig.savefig(os.path.join(out, "fig13_love_virial.png"), dpi=90)
     st.write_csv(os.path.join(out, "fig13_love_virial.csv"),
                  ["alpha", "runs", "gamma", "sigma_xy_virial", "sigma_xy_love", "sigma_xy_monomer_pairs"], rows)
     return summary

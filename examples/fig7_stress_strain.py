@@ -36,7 +36,7 @@ def fig7(runs, spec, out, dphi=DPHI):
         for alpha, rs in st.by_alpha(runs, shape, dphi):
             g, m, e, _ = st.mean_curve(rs, "sigma_xy")
             ax.plot(g, m, color=st.color(alpha), lw=1.2, label=f"{alpha:g}")
-            rows += [(shape if alpha != 1 else "disk", alpha, len(rs), gi, mi, ei) for gi, mi, ei in zip(g, m, e)]
+            rows += [(shape if alpha != 1 else "disk", alpha, len(rs), gi, mi, ei) for gi, mi, ei in zip(*st.thin(g, m, e))]
             if shape == "dimer" and abs(alpha - 1.3) < 1e-9:
                 ax.axhline(st.ensemble_yield_stress(rs)["value"], color=st.color(alpha), ls="--", lw=1)
         ax.set_title(name)
@@ -45,7 +45,7 @@ def fig7(runs, spec, out, dphi=DPHI):
     axs[0].set_ylabel(r"$\Sigma_{xy}$ ($\epsilon/b^2$)")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {st.label(spec)}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig7_stress_strain.png"), dpi=110)
+    fig.savefig(os.path.join(out, "fig7_stress_strain.png"), dpi=90)
     st.write_csv(os.path.join(out, "fig7_stress_strain.csv"),
                  ["shape", "alpha", "runs", "gamma", "sigma_xy_mean", "sigma_xy_sem"], rows)
     return fig

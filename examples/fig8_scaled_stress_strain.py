@@ -54,8 +54,9 @@ def fig8(runs, spec, out, dphi=DPHI):
             s = scaling(rs)
             x, y = scaled_curve(*s["curve"], s["G"], s["sigma_y"])
             ax.plot(x, y, color=st.color(alpha), lw=1.2, label=f"{alpha:g}")
-            rows.append((shape if alpha != 1 else "disk", alpha, len(rs), s["G"], s["sigma_y"], s["sigma_y_err"],
-                         s["gamma_y"], s["G_int_over_G"], s["per_run"], s["per_run_err"]))
+            if shape == "ellipse" or alpha != 1.0:          # disks once
+                rows.append((shape if alpha != 1 else "disk", alpha, len(rs), s["G"], s["sigma_y"], s["sigma_y_err"],
+                             s["gamma_y"], s["G_int_over_G"], s["per_run"], s["per_run_err"]))
             if shape == "ellipse":
                 inset.errorbar([alpha], [s["G_int_over_G"]], yerr=[s["per_run_err"]], fmt="o", mfc="none",
                                color=st.color(alpha) or "k")
@@ -70,7 +71,7 @@ def fig8(runs, spec, out, dphi=DPHI):
     axs[0].set_ylabel(r"$\Sigma_{xy} / \Sigma^y$")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {st.label(spec)}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig8_scaled_stress_strain.png"), dpi=110)
+    fig.savefig(os.path.join(out, "fig8_scaled_stress_strain.png"), dpi=90)
     st.write_csv(os.path.join(out, "fig8_g_int.csv"),
                  ["shape", "alpha", "runs", "G", "sigma_y", "sigma_y_err", "gamma_y", "G_int_over_G_mean_curve",
                   "G_int_over_G_per_run", "G_int_over_G_per_run_sem"], rows)

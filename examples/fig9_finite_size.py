@@ -10,6 +10,19 @@ three-piece fit of the jammed-only curve (pyjam.measure.plastic_plateau).
 The plateau is a property of jammed states once the unjammed fraction over
 it is small and the jammed-only curve is still flat there.
 
+``--onset`` also measures the jamming onset of the sheared configurations:
+the seed's compress/decompress protocol (pyjam.jam with ``packing=``) started
+from each run's last state at its own packing fraction. If sheared states
+jam at phi_J(sheared) > phi_J + dphi, shear at this compression unjams them
+whatever N.
+
+``--seed-rule`` reruns the same starts with the seed's own relaxation
+(Appendix C: conjugate gradient stopped when V/N changes by less than 1e-12
+per iteration or falls below 1e-12) in a plain loop of
+``pyjam.affine_shear`` + ``pyjam.minimize(method="cg", rule="energy")``, to
+see whether that rule leaves finite stress where the force rule finds the
+state unjammed.
+
     python -P examples/fig9_finite_size.py                       # quick: N = 48, 96, 192; 3 seeds; gamma to 0.3
     python -P examples/fig9_finite_size.py --sizes 48,96,192,240,480 --seeds 10 --gamma-max 0.5
 
@@ -63,7 +76,7 @@ def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15)):
     axs[0].set_ylabel(r"$\Sigma_{xy}$ ($\epsilon/b^2$)")
     fig.suptitle(rf"dimers $\alpha$ = {alpha:g}, $\phi - \phi_J$ = {DPHI:g}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig9_finite_size.png"), dpi=110)
+    fig.savefig(os.path.join(out, "fig9_finite_size.png"), dpi=90)
     st.write_csv(os.path.join(out, "fig9_finite_size.csv"),
                  ["n", "alpha", "runs", f"unjammed_fraction_gamma_{window[0]:g}_{window[1]:g}", "unjammed_fraction_all",
                   "runs_ever_unjammed", "sigma_y", "sigma_y_sem", "gamma_e", "gamma_p", "slope_elastic",
@@ -71,9 +84,84 @@ def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15)):
     return rows
 
 
+def sheared_onsets(runs_by_n):
+    """phi_J of each run's last configuration minus the phi_J of its start (the isotropic onset)."""
+    import warnings
+
+    import pyjam
+    rows = []
+    for n, rs in sorted(runs_by_n.items()):
+        for r in rs:
+            f = r.final
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                q = pyjam.jam(f.shape, f.alpha, f.n, r.start.info.get("seed", 0), packing=f,
+                              phi0=f.packing_fraction())
+            ok = bool(q.info["converged"])
+            rows.append((n, r.start.info.get("seed"), r.phi_j, float(r.final.strain), q.info["phi_J"] if ok else np.nan,
+                         (q.info["phi_J"] - r.phi_j) if ok else np.nan, bool(r.jammed[-1])))
+            print(f"  N={n} seed={rows[-1][1]}: phi_J(start) {r.phi_j:.5f}, phi_J(sheared to gamma "
+                  f"{rows[-1][3]:.2f}) {rows[-1][4]:.5f}, difference {rows[-1][5]:+.5f}", flush=True)
+    return rows
+
+
+def seed_rule_runs(runs_by_n, gamma_max, out):
+    """Shear the same starts with CG and the seed's energy-change rule; returns {n: [(gamma, sigma, p, v), ...]}."""
+    import warnings
+
+    import pyjam
+    res = {}
+    for n, rs in sorted(runs_by_n.items()):
+        for r in rs:
+            p = r.start.copy()
+            rows = [(0.0, float(p.stress()[0, 1]), p.pressure(), p.energy_per_particle(), True)]
+            for _ in range(int(round(gamma_max / 1e-3))):
+                pyjam.affine_shear(p, 1e-3)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    p, m = pyjam.minimize(p, "cg", rule="energy", copy=False)
+                sig = p.stress()
+                rows.append((p.strain - r.start.strain, float(sig[0, 1]), float(-0.5 * np.trace(sig)),
+                             m.energy_per_particle, bool(m.converged)))
+            res.setdefault(n, []).append(np.array(rows, dtype=float))
+            a = res[n][-1]
+            print(f"  seed rule N={n} seed={r.start.info.get('seed')}: mean Sigma_xy {a[1:, 1].mean():.3e}, "
+                  f"steps with p < 100 ftol: {np.mean(a[1:, 2] < 1e-11):.2f}, median V/N {np.median(a[1:, 3]):.2e}",
+                  flush=True)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
+    rows = []
+    for k, (n, arrs) in enumerate(sorted(res.items())):
+        m = min(len(x) for x in arrs)
+        a = np.stack([x[:m] for x in arrs]).mean(axis=0)
+        axs[0].plot(a[:, 0], a[:, 1], color=f"C{k}", label=f"N = {n} (CG, energy rule)")
+        g, mf, _, _ = st.mean_curve(runs_by_n[n], "sigma_xy")
+        axs[0].plot(g, mf, color=f"C{k}", lw=0.7, ls=":", label=f"N = {n} (FIRE, force rule)")
+        axs[1].semilogy(a[:, 0], np.maximum(a[:, 2], 1e-16), color=f"C{k}", label=f"N = {n} (CG, energy rule)")
+        _, pf, _, _ = st.mean_curve(runs_by_n[n], "pressure")
+        axs[1].semilogy(g, np.maximum(pf, 1e-16), color=f"C{k}", lw=0.7, ls=":")
+        rows += [(n, len(arrs)) + tuple(r) for r in a[::st.CSV_EVERY]]
+    axs[0].set_ylabel(r"$\Sigma_{xy}$")
+    axs[1].set_ylabel("pressure")
+    for ax in axs:
+        ax.set_xlabel(r"$\gamma$")
+        ax.legend(fontsize=7)
+    fig.suptitle("dimers, phi - phi_J = 1e-3: the seed's energy-change rule against the force rule (means over seeds)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "fig9_seed_rule.png"), dpi=90)
+    st.write_csv(os.path.join(out, "fig9_seed_rule.csv"),
+                 ["n", "runs", "gamma", "sigma_xy", "pressure", "v_per_n", "converged_fraction"], rows)
+    return res
+
+
 def main(argv=None):
     def extra(ap):
         ap.add_argument("--sizes", type=str, default="48,96,192")
+        ap.add_argument("--onset", action="store_true", help="jamming onset of the sheared states")
+        ap.add_argument("--seed-rule", action="store_true", help="also shear with CG and the seed's energy rule")
     spec, a = st.parse_args(__doc__, argv, extra)
     sizes = [int(x) for x in a.sizes.split(",")]
     if a.gamma_max is None:
@@ -90,6 +178,17 @@ def main(argv=None):
     for r in rows:
         print(f"{r[0]:<5d} {r[2]:3d}   {r[3]:.3f}             {r[4]:.3f}          {r[5]:2d}    {r[6]:.3e}   "
               f"{r[8]:.4f}   {r[9]:.4f}   {r[10]:.2e} {r[11]:+.2e} {r[12]:.2e}  plateau={r[13]}")
+    if a.seed_rule:
+        seed_rule_runs(runs_by_n, spec.gamma_max, a.out)
+    if a.onset:
+        orows = sheared_onsets(runs_by_n)
+        st.write_csv(os.path.join(a.out, "fig9_sheared_onset.csv"),
+                     ["n", "seed", "phi_J_start", "gamma_end", "phi_J_sheared", "difference", "jammed_at_end"], orows)
+        for n in sizes:
+            d = [r[5] for r in orows if r[0] == n and np.isfinite(r[5])]
+            if d:
+                print(f"N={n}: phi_J(sheared) - phi_J(start) = {np.mean(d):+.5f} +- "
+                      f"{np.std(d, ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float('nan'):.5f} ({len(d)} runs)")
     print(f"wrote {a.out}/fig9_finite_size.png, .csv")
     return 0
 

@@ -48,7 +48,7 @@ def fig9(runs, spec, out, dphi=DPHI, small=0.1):
             ins.plot(g[k], m[k], color=c, lw=1)
             axu.plot(g, unj, color=c, lw=1)
             rows += [(shape if alpha != 1 else "disk", alpha, len(rs), gi, mi, ei, mji, ui)
-                     for gi, mi, ei, mji, ui in zip(g, m, e, mj, unj)]
+                     for gi, mi, ei, mji, ui in zip(*st.thin(g, m, e, mj, unj))]
             if alpha != 1.0:
                 ys = st.ensemble_yield_stress(rs)
                 sy, sy_err = ys["value"], ys["stderr"]
@@ -71,7 +71,7 @@ def fig9(runs, spec, out, dphi=DPHI, small=0.1):
     axs[1, 0].set_ylabel("unjammed\nfraction")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {st.label(spec)}; dotted: jammed states only", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig9_stress_strain.png"), dpi=110)
+    fig.savefig(os.path.join(out, "fig9_stress_strain.png"), dpi=90)
     st.write_csv(os.path.join(out, "fig9_stress_strain.csv"),
                  ["shape", "alpha", "runs", "gamma", "sigma_xy_mean", "sigma_xy_sem", "sigma_xy_mean_jammed",
                   "unjammed_fraction"], rows)

@@ -65,7 +65,7 @@ STEP_FIELDS = {
 }
 
 _UNSET = object()
-_CHECKED = ("dgamma", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min")
+_CHECKED = ("dgamma", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min", "snapshot_every")
 
 
 def _fields_for(shape, love):
@@ -131,6 +131,9 @@ class ShearRun:
         ``rattler_threshold``, ``p_min``.
     start, final : Packing
         The start state and the last relaxed state (the checkpoint).
+    snapshots : dict or None
+        With ``snapshot_every=k``: ``step`` (M,), ``strain`` (M,), ``positions`` (M, N, 2), ``angles`` (M, N)
+        of every k-th relaxed state (the start included); :meth:`frames` turns them into packings.
     modulus : float
         Linear shear modulus G of the start state (Hessian route, :func:`pyjam.shear_modulus`);
         NaN if not computed or the start has no contact network.
@@ -142,9 +145,11 @@ class ShearRun:
     """
 
     def __init__(self, params, start, final, steps, *, modulus=float("nan"), phi_j=float("nan"),
-                 pyjam_version=None):
+                 pyjam_version=None, snapshots=None):
         from . import __version__
         self.params = dict(params)
+        self.params.setdefault("snapshot_every", None)
+        self.snapshots = None if snapshots is None else {k: np.asarray(v) for k, v in snapshots.items()}
         self.start = start
         self.final = final
         self.steps = {k: np.asarray(v) for k, v in steps.items()}
@@ -200,6 +205,26 @@ class ShearRun:
         """:func:`pyjam.measure.yield_stress` of this run, leaving the unjammed states out."""
         return yield_stress(self.steps["gamma"], self.steps[stress], self.steps["jammed"], **kwargs)
 
+    def frames(self):
+        """The snapshots as ``[(ShearRecord, Packing), ...]`` for :func:`pyjam.save_gsd` and
+        :func:`pyjam.animate_shear` (ValueError if the run kept none: ``snapshot_every``)."""
+        from .packing import Packing
+        from .shear import ShearRecord
+        if not self.snapshots:
+            raise ValueError("this run kept no snapshots: make it with shear_run(..., snapshot_every=k)")
+        s0, st = self.start, self.steps
+        out = []
+        for k, strain, pos, ang in zip(self.snapshots["step"], self.snapshots["strain"], self.snapshots["positions"],
+                                       self.snapshots["angles"]):
+            k = int(k)
+            p = Packing(s0.shape, s0.alpha, pos, ang, s0.sizes.copy(), s0.box, float(strain),
+                        newton_tol=s0.newton_tol, newton_maxit=s0.newton_maxit, skin=s0.skin)
+            rec = ShearRecord(float(st["gamma"][k]), float(st["sigma_xy"][k]), float(st["pressure"][k]),
+                              float(st["energy"][k]) / s0.n, float(st["z"][k]), float(st["f_r"][k]),
+                              float(st["nematic"][k]), bool(st["converged"][k]), int(st["evaluations"][k]))
+            out.append((rec, p))
+        return out
+
     def __repr__(self):
         return (f"ShearRun(shape={self.shape!r}, alpha={self.alpha!r}, n={self.n}, dphi={self.dphi:.3g}, "
                 f"dgamma={self.params['dgamma']!r}, steps={self.n_done}/{self.params['n_planned']}, "
@@ -211,6 +236,8 @@ class ShearRun:
         """Flat dict: ``"steps/<field>"`` arrays, ``"start/..."`` and ``"final/..."`` packing entries,
         ``"params/json"`` and ``"summary/..."`` scalars (see docs/shear.md). Arrays are copies."""
         d = {f"steps/{k}": np.array(v) for k, v in self.steps.items()}
+        for k, v in (self.snapshots or {}).items():
+            d[f"snapshots/{k}"] = np.array(v)
         d["params/json"] = json.dumps(self.params)
         for k, v in self.params.items():
             d[f"params/{k}"] = "none" if v is None else v
@@ -238,8 +265,10 @@ class ShearRun:
         if "gamma" not in steps:
             raise ValueError("shear-run data lack 'steps/gamma'")
         start, final = _packing_from(d, "start"), _packing_from(d, "final")
+        snaps = {k[len("snapshots/"):]: np.asarray(v) for k, v in d.items() if k.startswith("snapshots/")}
         return cls(params, start, final, steps, modulus=float(d.get("summary/modulus", np.nan)),
-                   phi_j=float(d.get("summary/phi_j", np.nan)), pyjam_version=d.get("summary/pyjam_version"))
+                   phi_j=float(d.get("summary/phi_j", np.nan)), pyjam_version=d.get("summary/pyjam_version"),
+                   snapshots=snaps or None)
 
     def save(self, path):
         """Write the run to an HDF5 file, atomically (temporary file + rename); returns ``path``."""
@@ -357,7 +386,8 @@ def _phi_j_of(packing, phi_j):
 
 
 def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, ftol=_UNSET, max_steps=_UNSET,
-              love=_UNSET, rattler_threshold=_UNSET, p_min=_UNSET, modulus=True, phi_j=None, n_steps=None,
+              love=_UNSET, rattler_threshold=_UNSET, p_min=_UNSET, snapshot_every=_UNSET, modulus=True, phi_j=None,
+              n_steps=None,
               checkpoint=None, checkpoint_every=100, resume=None, on_failure="warn", progress=None) -> ShearRun:
     r"""Shear a packing quasistatically and measure every relaxed state; see :class:`ShearRun`.
 
@@ -390,6 +420,10 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         Pressure above which a state with a contact network counts as jammed;
         default ``100 * ftol`` (the residual pressure of an unjammed state relaxed
         to ``ftol`` is of order ``ftol``).
+    snapshot_every : int, optional
+        Keep the positions and angles of every k-th relaxed state (and the
+        start) in ``run.snapshots``; ``run.frames()`` gives them to
+        :func:`pyjam.save_gsd` or :func:`pyjam.animate_shear`.
     modulus : bool
         Compute the start state's G by the Hessian route (:func:`pyjam.shear_modulus`).
     phi_j : float, optional
@@ -423,7 +457,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     """
     check_on_failure(on_failure)
     given = {"dgamma": dgamma, "gamma_max": gamma_max, "method": method, "ftol": ftol, "max_steps": max_steps,
-             "love": love, "rattler_threshold": rattler_threshold, "p_min": p_min}
+             "love": love, "rattler_threshold": rattler_threshold, "p_min": p_min, "snapshot_every": snapshot_every}
     run = _resume_source(resume, checkpoint)
     if run is not None:
         params = dict(run.params)
@@ -440,7 +474,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
                 raise ValueError(f"gamma_max = {gm!r} is below the strain already done ({run.n_done} steps)")
             params["gamma_max"], params["n_planned"] = gm, n_new
         run = ShearRun(params, run.start, run.final, run.steps, modulus=run.modulus, phi_j=run.phi_j,
-                       pyjam_version=run.pyjam_version)
+                       pyjam_version=run.pyjam_version, snapshots=run.snapshots)
     else:
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
@@ -465,7 +499,7 @@ def _normalized(k, v, params):
         return float(v)
     if k == "love":
         return bool(v)
-    if k == "max_steps":
+    if k in ("max_steps", "snapshot_every"):
         return None if v is None else int(v)
     if k == "rattler_threshold":
         return int(v)
@@ -517,9 +551,14 @@ def _new_params(given):
     p_min = 100.0 * ftol if p_min is None else float(p_min)
     if not (math.isfinite(p_min) and p_min >= 0):
         raise ValueError(f"p_min must be non-negative and finite, got {g.get('p_min')!r}")
+    every = g.get("snapshot_every")
+    if every is not None:
+        if isinstance(every, bool) or int(every) != every or every < 1:
+            raise ValueError(f"snapshot_every must be a positive integer or None, got {every!r}")
+        every = int(every)
     return {"dgamma": dgamma, "gamma_max": gamma_max, "n_planned": n_planned, "method": method, "ftol": ftol,
             "max_steps": max_steps, "love": bool(g.get("love", False)), "rattler_threshold": int(thr),
-            "p_min": p_min}
+            "p_min": p_min, "snapshot_every": every}
 
 
 def _resume_source(resume, checkpoint):
@@ -565,7 +604,11 @@ def _start_run(packing, params, modulus, phi_j):
     row["wall_time"] = time.perf_counter() - t0
     names = _fields_for(start.shape, params["love"])
     steps = {k: np.array([row[k]], dtype=STEP_FIELDS[k][0]) for k in names}
-    return ShearRun(params, start, start.copy(), steps, modulus=g, phi_j=_phi_j_of(packing, phi_j))
+    snaps = None
+    if params["snapshot_every"]:
+        snaps = {"step": np.array([0]), "strain": np.array([start.strain]), "positions": start.positions[None].copy(),
+                 "angles": start.angles[None].copy()}
+    return ShearRun(params, start, start.copy(), steps, modulus=g, phi_j=_phi_j_of(packing, phi_j), snapshots=snaps)
 
 
 def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
@@ -579,6 +622,8 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
         raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every!r}")
     names = list(run.steps)
     cols = {k: list(v.tolist()) for k, v in run.steps.items()}
+    snaps = {k: list(v) for k, v in run.snapshots.items()} if run.snapshots else None
+    snap_every = prm.get("snapshot_every")
     p = run.final
     codes0 = _codes0(run.start)
     g0 = run.start.strain
@@ -590,8 +635,9 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
 
     def snapshot():
         steps = {k: np.array(cols[k], dtype=STEP_FIELDS[k][0]) for k in names}
+        sn = None if snaps is None else {k: np.array(v) for k, v in snaps.items()}
         return ShearRun(prm, run.start, p, steps, modulus=run.modulus, phi_j=run.phi_j,
-                        pyjam_version=run.pyjam_version)
+                        pyjam_version=run.pyjam_version, snapshots=sn)
 
     k = run.n_done
     committed = (k, p)
@@ -612,6 +658,10 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
                 cols[name].append(row[name])
             committed = (k, q)          # one assignment: consistent if interrupted anywhere
             p = q
+            if snaps is not None and k % snap_every == 0:
+                for key, v in (("step", k), ("strain", q.strain), ("positions", q.positions.copy()),
+                               ("angles", q.angles.copy())):
+                    snaps[key].append(v)
             if not row["converged"]:
                 failures.append((k, row["gamma"], row["max_force"], row["evaluations"]))
                 if on_failure == "raise":
@@ -630,6 +680,12 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
             k, p = committed
             for c in cols.values():
                 del c[k + 1:]
+            if snaps is not None:
+                keep = sum(1 for s in snaps["step"] if s <= k)
+                n_full = min(len(v) for v in snaps.values())
+                keep = min(keep, n_full)
+                for v in snaps.values():
+                    del v[keep:]
             snapshot().save(checkpoint)
         raise
     out = snapshot()

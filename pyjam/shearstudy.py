@@ -32,7 +32,7 @@ import numpy as np
 
 __all__ = ["Spec", "QUICK", "FULL", "tasks_for", "compute", "prepare", "run_task", "load_runs", "mean_curve",
            "run_path", "ALPHA_COLORS", "shape_of", "write_csv", "parse_args", "by_alpha", "color", "label",
-           "ensemble_yield_stress"]
+           "ensemble_yield_stress", "thin", "CSV_EVERY"]
 
 #: The seed's colours per aspect ratio (Figs. 7-10).
 ALPHA_COLORS = {1.0: "black", 1.05: "red", 1.1: "green", 1.2: "blue", 1.3: "gold", 1.4: "darkviolet",
@@ -193,7 +193,8 @@ def compute(store, tasks, workers=2, log=print):
 def load_runs(store, tasks):
     """``{(shape, alpha, n, dphi): [ShearRun, ...]}`` for the tasks whose runs are in the store.
 
-    Runs longer than a task's ``gamma_max`` are cut to it.
+    Runs longer than a task's ``gamma_max`` have their per-step arrays cut to
+    it; ``run.final`` stays the last stored state (``run.final.strain`` says where).
     """
     import pyjam
     out = {}
@@ -226,6 +227,16 @@ def mean_curve(runs, field="sigma_xy", jammed_only=False):
         mean = np.nanmean(vals, axis=0)
         sem = np.nanstd(vals, axis=0, ddof=1) / np.sqrt(count) if len(runs) > 1 else np.full(m, np.nan)
     return gamma, mean, sem, count
+
+
+#: Curves go to CSV every CSV_EVERY-th step (the stored runs keep every step).
+CSV_EVERY = 5
+
+
+def thin(*arrays, every=None):
+    """Every ``every``-th entry (default :data:`CSV_EVERY`) of each array, for CSV output."""
+    k = CSV_EVERY if every is None else int(every)
+    return [np.asarray(a)[::k] for a in arrays]
 
 
 def write_csv(path, header, rows):

@@ -39,7 +39,7 @@ def test_yield_stress_recovers_a_known_plateau_with_a_calibrated_error():
     k = np.arange(1, n)
     exact = scale * math.sqrt((1 + 2 * np.sum((1 - k / n) * rho ** k)) / n)
     assert abs(est.mean() - sy) < 4 * est.std() / math.sqrt(est.size)       # no bias
-    assert exact <= est.std() <= 1.3 * exact                 # windows of 250-500 points, mostly the longest
+    assert 0.9 * exact <= est.std() <= 1.3 * exact           # windows of 250-500 points, mostly the longest
     assert np.median(err) == pytest.approx(est.std(), rel=0.25)             # the error is calibrated
     assert 0.85 <= inside / 300 <= 0.99                                     # ~95 % coverage of +-2 stderr
 

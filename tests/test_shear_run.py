@@ -307,6 +307,9 @@ def _assert_same_run(a, b):
         assert (pa.positions == pb.positions).all() and (pa.angles == pb.angles).all()
         assert pa.strain == pb.strain and pa.box == pb.box
     assert a.params == b.params and a.modulus == b.modulus and a.phi_j == b.phi_j
+    assert (a.snapshots is None) == (b.snapshots is None)
+    for k in (a.snapshots or {}):
+        assert (a.snapshots[k] == b.snapshots[k]).all(), k
 
 
 def test_save_load_and_dict_round_trip(sheared, tmp_path):
@@ -330,9 +333,9 @@ def test_save_load_and_dict_round_trip(sheared, tmp_path):
 
 def test_resumed_run_equals_uninterrupted_bit_for_bit(states, tmp_path):
     p = states["dimer"]
-    full = pyjam.shear_run(p, 4e-3, 0.04, love=True)
+    full = pyjam.shear_run(p, 4e-3, 0.04, love=True, snapshot_every=2)
     # chunks through the plain-dict form (the ensemble store) and through a file
-    part = pyjam.shear_run(p, 4e-3, 0.04, love=True, n_steps=3)
+    part = pyjam.shear_run(p, 4e-3, 0.04, love=True, snapshot_every=2, n_steps=3)
     assert not part.complete and part.n_done == 3
     part = pyjam.shear_run(resume=pyjam.ShearRun.from_dict(part.to_dict()), n_steps=4)
     part.save(tmp_path / "part.h5")
@@ -343,21 +346,37 @@ def test_resumed_run_equals_uninterrupted_bit_for_bit(states, tmp_path):
 
 def test_interrupted_run_resumes_from_its_checkpoint(states, tmp_path):
     p = states["dimer"]
-    full = pyjam.shear_run(p, 4e-3, 0.04)
+    full = pyjam.shear_run(p, 4e-3, 0.04, snapshot_every=3)
     ck = tmp_path / "ck.h5"
 
     def stop_at_5(k, n, row):
         if k == 5:
             raise KeyboardInterrupt
     with pytest.raises(KeyboardInterrupt):
-        pyjam.shear_run(p, 4e-3, 0.04, checkpoint=ck, checkpoint_every=3, progress=stop_at_5)
+        pyjam.shear_run(p, 4e-3, 0.04, snapshot_every=3, checkpoint=ck, checkpoint_every=4, progress=stop_at_5)
     saved = pyjam.ShearRun.load(ck)
-    assert saved.n_done == 5
+    assert saved.n_done == 5 and list(saved.snapshots["step"]) == [0, 3]
     done = pyjam.shear_run(p, checkpoint=ck, resume=True)
     _assert_same_run(full, done)
     # gamma_max may grow on resume: the extension equals a longer run
     longer = pyjam.shear_run(resume=done, gamma_max=0.048)
-    _assert_same_run(pyjam.shear_run(p, 4e-3, 0.048), longer)
+    _assert_same_run(pyjam.shear_run(p, 4e-3, 0.048, snapshot_every=3), longer)
+
+
+def test_snapshots_feed_gsd_export(states, tmp_path):
+    run = pyjam.shear_run(states["ellipse"], 2e-3, 0.008, snapshot_every=2, modulus=False)
+    frames = run.frames()
+    assert [f[0].gamma for f in frames] == list(run.gamma[::2])
+    rec, last = frames[-1]
+    assert (last.positions == run.final.positions).all() and last.strain == run.final.strain
+    assert rec.sigma_xy == run.sigma_xy[-1] and last.energy() == pytest.approx(run.energy[-1], rel=1e-13)
+    pytest.importorskip("gsd")
+    pyjam.save_gsd(tmp_path / "run.gsd", frames)
+    back = pyjam.load_gsd(tmp_path / "run.gsd", records=True)
+    assert len(back) == len(frames)
+    assert back[-1][1].strain == pytest.approx(run.final.strain) and back[-1][0].sigma_xy == rec.sigma_xy
+    with pytest.raises(ValueError, match="snapshot_every"):
+        pyjam.shear_run(states["ellipse"], 2e-3, 0.002, modulus=False).frames()
 
 
 def test_resume_refuses_changed_parameters(sheared):
@@ -389,7 +408,8 @@ def test_unconverged_steps_are_recorded_and_reported_once(states, tmp_path):
                                      ({"method": "newtonish"}, "method"), ({"ftol": 0.0}, "ftol"),
                                      ({"max_steps": 0}, "max_steps"), ({"rattler_threshold": -1}, "rattler"),
                                      ({"p_min": -1.0}, "p_min"), ({"on_failure": "ignore"}, "on_failure"),
-                                     ({"n_steps": -2}, "n_steps"), ({"checkpoint_every": 0}, "checkpoint_every")])
+                                     ({"n_steps": -2}, "n_steps"), ({"checkpoint_every": 0}, "checkpoint_every"),
+                                     ({"snapshot_every": 0}, "snapshot_every")])
 def test_bad_parameters_are_named(states, kw, name):
     args = {"dgamma": 1e-3, "gamma_max": 2e-3, **kw}
     with pytest.raises(ValueError, match=name):
