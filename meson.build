@@ -21,6 +21,7 @@ fcore_src = files(
   'fsrc/pyjam_neighbours.f90',
   'fsrc/pyjam_interactions.f90',
   'fsrc/pyjam_fire.f90',
+  'fsrc/pyjam_hessian.f90',
   'fsrc/pyjam_api.f90',
 )
 core_wrap = custom_target('_core_f2py',
@@ -47,6 +48,7 @@ py.install_sources([
     'pyjam/_validate.py',
     'pyjam/errors.py',
     'pyjam/geometry.py',
+    'pyjam/hessian.py',
     'pyjam/packing.py',
     'pyjam/energy.py',
     'pyjam/cli.py',
@@ -60,6 +62,26 @@ py.install_sources([
     'pyjam/shearrun.py',
     'pyjam/measure.py',
     'pyjam/shearstudy.py',
+    'pyjam/space.py',
+    'pyjam/shapes.py',
+    'pyjam/options.py',
+    'pyjam/results.py',
+    'pyjam/band.py',
+    'pyjam/testing.py',
+    'pyjam/_atomic.py',
   ],
   subdir: 'pyjam',
+)
+
+py.install_sources([
+    'pyjam/ensemble/__init__.py',
+    'pyjam/ensemble/task.py',
+    'pyjam/ensemble/kinds.py',
+    'pyjam/ensemble/grid.py',
+    'pyjam/ensemble/store.py',
+    'pyjam/ensemble/executors.py',
+    'pyjam/ensemble/engine.py',
+    'pyjam/ensemble/progress.py',
+  ],
+  subdir: 'pyjam/ensemble',
 )
