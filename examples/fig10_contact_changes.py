@@ -1,8 +1,10 @@
 """Fig. 10 of the seed: the fraction f_r of contacts at strain gamma that were not contacts at gamma = 0,
-with the nematic order S(gamma) the seed describes in the text.
+with the nematic order S(gamma) the paper describes in the text.
 
 f_r counts contacts by particle pair (solid); for dimers also by monomer pair
-(dashed). S = <cos 2(theta - theta_0)> = |<exp 2 i theta>|, theta_0 the mean
+(dashed); averaged over the jammed states only (an unjammed state keeps only
+residual overlaps of the relaxation's tolerance, whose contact set means
+nothing). S = <cos 2(theta - theta_0)> = |<exp 2 i theta>|, theta_0 the mean
 director. Means over seeds at phi - phi_J = 1e-3 (``--dphi`` for others); the
 seed's caption does not state the compression, its text ties f_r to the
 plastic regime of dimers at 1e-3.
@@ -28,13 +30,13 @@ def fig10(runs, spec, out, dphi):
     for col, shape, name in zip((0, 1), ("ellipse", "dimer"), ("(a) ellipses", "(b) dimers")):
         for alpha, rs in st.by_alpha(runs, shape, dphi):
             if alpha == 1.0:
-                continue                     # the seed's Fig. 10 starts at alpha = 1.05
+                continue                     # the paper's Fig. 10 starts at alpha = 1.05
             c = st.color(alpha)
-            g, fr, _, _ = st.mean_curve(rs, "f_r")
+            g, fr, _, _ = st.mean_curve(rs, "f_r", jammed_only=True)
             _, s, _, _ = st.mean_curve(rs, "nematic")
             axs[0, col].plot(g, fr, color=c, lw=1.2, label=f"{alpha:g}")
             if shape == "dimer":
-                _, frm, _, _ = st.mean_curve(rs, "f_r_monomer")
+                _, frm, _, _ = st.mean_curve(rs, "f_r_monomer", jammed_only=True)
                 axs[0, col].plot(g, frm, color=c, lw=0.8, ls="--")
             else:
                 frm = fr * float("nan")

@@ -9,7 +9,7 @@ Three definitions, all from the same relaxed states:
      particles, so p_ij - p_ji = -r_ij and L = V to rounding;
   M  the virial over monomer pairs (branch vectors between monomer centres),
      which leaves out the stress carried by the rigid bond inside each dimer
-     (pyjam.measure.monomer_virial_stress, bond_tension_stress). The seed's
+     (pyjam.measure.monomer_virial_stress, bond_tension_stress). The paper's
      Fig. 13 "V" differs from its "L" as M differs from V here, so it is most
      likely this sum.
 

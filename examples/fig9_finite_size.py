@@ -11,12 +11,12 @@ The plateau is a property of jammed states once the unjammed fraction over
 it is small and the jammed-only curve is still flat there.
 
 ``--onset`` also measures the jamming onset of the sheared configurations:
-the seed's compress/decompress protocol (pyjam.jam with ``packing=``) started
+the paper's compress/decompress protocol (pyjam.jam with ``packing=``) started
 from each run's last state at its own packing fraction. If sheared states
 jam at phi_J(sheared) > phi_J + dphi, shear at this compression unjams them
 whatever N.
 
-``--seed-rule`` reruns the same starts with the seed's own relaxation
+``--paper-rule`` reruns the same starts with the paper's own relaxation
 (Appendix C: conjugate gradient stopped when V/N changes by less than 1e-12
 per iteration or falls below 1e-12) in a plain loop of
 ``pyjam.affine_shear`` + ``pyjam.minimize(method="cg", rule="energy")``, to
@@ -84,6 +84,11 @@ def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15)):
     return rows
 
 
+def _seed(run):
+    jr = run.start.jam_result
+    return 0 if jr is None or jr.seed is None else int(jr.seed)
+
+
 def sheared_onsets(runs_by_n):
     """phi_J of each run's last configuration minus the phi_J of its start (the isotropic onset)."""
     import warnings
@@ -95,18 +100,17 @@ def sheared_onsets(runs_by_n):
             f = r.final
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                q = pyjam.jam(f.shape, f.alpha, f.n, r.start.info.get("seed", 0), packing=f,
-                              phi0=f.packing_fraction())
-            ok = bool(q.info["converged"])
-            rows.append((n, r.start.info.get("seed"), r.phi_j, float(r.final.strain), q.info["phi_J"] if ok else np.nan,
-                         (q.info["phi_J"] - r.phi_j) if ok else np.nan, bool(r.jammed[-1])))
+                q = pyjam.jam(f.shape, f.alpha, f.n, _seed(r), packing=f, phi0=f.packing_fraction())
+            ok = bool(q.jam_result.converged)
+            pj = q.jam_result.phi_J if ok else np.nan
+            rows.append((n, _seed(r), r.phi_j, float(r.final.strain), pj, pj - r.phi_j, bool(r.jammed[-1])))
             print(f"  N={n} seed={rows[-1][1]}: phi_J(start) {r.phi_j:.5f}, phi_J(sheared to gamma "
                   f"{rows[-1][3]:.2f}) {rows[-1][4]:.5f}, difference {rows[-1][5]:+.5f}", flush=True)
     return rows
 
 
-def seed_rule_runs(runs_by_n, gamma_max, out):
-    """Shear the same starts with CG and the seed's energy-change rule; returns {n: [(gamma, sigma, p, v), ...]}."""
+def paper_rule_runs(runs_by_n, gamma_max, out):
+    """Shear the same starts with CG and the paper's energy-change rule; returns {n: [(gamma, sigma, p, v), ...]}."""
     import warnings
 
     import pyjam
@@ -125,7 +129,7 @@ def seed_rule_runs(runs_by_n, gamma_max, out):
                              m.energy_per_particle, bool(m.converged)))
             res.setdefault(n, []).append(np.array(rows, dtype=float))
             a = res[n][-1]
-            print(f"  seed rule N={n} seed={r.start.info.get('seed')}: mean Sigma_xy {a[1:, 1].mean():.3e}, "
+            print(f"  paper rule N={n} seed={_seed(r)}: mean Sigma_xy {a[1:, 1].mean():.3e}, "
                   f"steps with p < 100 ftol: {np.mean(a[1:, 2] < 1e-11):.2f}, median V/N {np.median(a[1:, 3]):.2e}",
                   flush=True)
     import matplotlib
@@ -148,11 +152,11 @@ def seed_rule_runs(runs_by_n, gamma_max, out):
     for ax in axs:
         ax.set_xlabel(r"$\gamma$")
         ax.legend(fontsize=7)
-    fig.suptitle("dimers, phi - phi_J = 1e-3: the seed's energy-change rule against the force rule (means over seeds)",
+    fig.suptitle("dimers, phi - phi_J = 1e-3: the paper's energy-change rule against the force rule (means over seeds)",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig9_seed_rule.png"), dpi=90)
-    st.write_csv(os.path.join(out, "fig9_seed_rule.csv"),
+    fig.savefig(os.path.join(out, "fig9_paper_rule.png"), dpi=90)
+    st.write_csv(os.path.join(out, "fig9_paper_rule.csv"),
                  ["n", "runs", "gamma", "sigma_xy", "pressure", "v_per_n", "converged_fraction"], rows)
     return res
 
@@ -161,7 +165,7 @@ def main(argv=None):
     def extra(ap):
         ap.add_argument("--sizes", type=str, default="48,96,192")
         ap.add_argument("--onset", action="store_true", help="jamming onset of the sheared states")
-        ap.add_argument("--seed-rule", action="store_true", help="also shear with CG and the seed's energy rule")
+        ap.add_argument("--paper-rule", action="store_true", help="also shear with CG and the paper's energy rule")
     spec, a = st.parse_args(__doc__, argv, extra)
     sizes = [int(x) for x in a.sizes.split(",")]
     if a.gamma_max is None:
@@ -178,8 +182,8 @@ def main(argv=None):
     for r in rows:
         print(f"{r[0]:<5d} {r[2]:3d}   {r[3]:.3f}             {r[4]:.3f}          {r[5]:2d}    {r[6]:.3e}   "
               f"{r[8]:.4f}   {r[9]:.4f}   {r[10]:.2e} {r[11]:+.2e} {r[12]:.2e}  plateau={r[13]}")
-    if a.seed_rule:
-        seed_rule_runs(runs_by_n, spec.gamma_max, a.out)
+    if a.paper_rule:
+        paper_rule_runs(runs_by_n, spec.gamma_max, a.out)
     if a.onset:
         orows = sheared_onsets(runs_by_n)
         st.write_csv(os.path.join(a.out, "fig9_sheared_onset.csv"),

@@ -1,4 +1,4 @@
-r"""The measurements of the seed's Section 4 on sheared packings, as array-level functions.
+r"""The measurements of the paper's Section 4 on sheared packings, as array-level functions.
 
 Everything here takes plain arrays (a stress-strain curve, a contact list, the
 orientations) and returns numbers or small result records, so that the same
@@ -11,7 +11,7 @@ Stress (units eps / b^2, ``Sigma_xy > 0`` resists positive strain)
     :func:`love_stress` (Eq. 21, vectors to the effective contact point of
     Appendix D) and, for dimers, :func:`monomer_virial_stress` (branch vectors
     between *monomer* centres, which ignores the rigid-body constraint; most
-    likely the seed's "virial" of Fig. 13).
+    likely the paper's "virial" of Fig. 13).
 Contacts and order
     :func:`contact_codes`, :func:`changed_fraction` (f_r), :func:`nematic_order`.
 Stress-strain curves
@@ -102,12 +102,12 @@ def monomer_virial_from_contacts(force, rij, offset_i, offset_j, box) -> np.ndar
 def monomer_virial_stress(packing, contacts=None) -> np.ndarray:
     """Monomer-pair virial stress tensor (2, 2) of a dimer packing.
 
-    The seed's Eq. 20 summed over overlapping monomer pairs with the
+    The paper's Eq. 20 summed over overlapping monomer pairs with the
     monomer-centre separations as branch vectors. It ignores that the two
     monomers of a dimer are rigidly bound: the constraint force inside each
     dimer carries stress that this sum leaves out (see
     :func:`bond_tension_stress`). Not the stress of the packing; kept because
-    it is most likely what the seed plotted as "virial" in Fig. 13.
+    it is most likely what the paper plotted as "virial" in Fig. 13.
 
     Parameters
     ----------
@@ -311,7 +311,7 @@ def yield_stress(gamma, sigma, jammed=None, *, max_fraction=0.5, min_fraction=0.
     over ``n_blocks`` contiguous blocks (:func:`batch_means_error`), valid
     when a block (62 steps for 1000 steps at the defaults) is much longer
     than the correlation length of the stress (the strain between stress
-    drops, 10-50 steps in the seed's runs). Trend check: a straight line
+    drops, 10-50 steps in the paper's runs). Trend check: a straight line
     through the block means against their mean strain; ``plateau = False``
     when its slope is significant, ``|slope| > z * stderr(slope)`` (the run
     is too short for Sigma^y). Average over independent runs with
@@ -376,7 +376,7 @@ def combine_runs(values):
 
 
 def scaled_curve(gamma, sigma, modulus, sigma_y):
-    """The seed's Fig. 8 axes: ``(gamma G / Sigma^y, Sigma_xy / Sigma^y)``."""
+    """The paper's Fig. 8 axes: ``(gamma G / Sigma^y, Sigma_xy / Sigma^y)``."""
     sigma_y = float(sigma_y)
     if not np.isfinite(sigma_y) or sigma_y == 0:
         raise ValueError(f"sigma_y must be finite and nonzero, got {sigma_y!r}")
@@ -445,7 +445,7 @@ class PlasticPlateau:
 
 
 def plastic_plateau(gamma, sigma, sigma_y=None, *, flat=0.2, n_candidates=120, min_piece=3):
-    r"""gamma_p, the end of the plastic plateau (dimers at phi - phi_J = 1e-3, the seed's Fig. 9b).
+    r"""gamma_p, the end of the plastic plateau (dimers at phi - phi_J = 1e-3, the paper's Fig. 9b).
 
     Operational definition: over ``gamma_0 <= gamma <= gamma_y`` (``gamma_y``
     the first strain at which the curve reaches ``sigma_y``; the whole curve

@@ -29,10 +29,11 @@ import math
 import os
 import tempfile
 import time
+import warnings
 
 import numpy as np
 
-from .errors import ConvergenceError, check_on_failure, report_failure
+from .errors import ConvergenceError, ConvergenceWarning, check_on_failure, report_failure
 from .measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
                       nematic_order, virial_stress, yield_stress)
 
@@ -88,7 +89,12 @@ def _json_default(obj):
 
 def _packing_dict(p, prefix):
     info = {k: v for k, v in p.info.items() if k != "history"}
+    jr = getattr(p, "jam_result", None)
+    cr = getattr(p, "compression_result", None)
     return {
+        f"{prefix}/jam_result_json": "null" if jr is None else json.dumps(jr.without_history().to_dict(),
+                                                                         default=_json_default),
+        f"{prefix}/compression_result_json": "null" if cr is None else json.dumps(cr.to_dict(), default=_json_default),
         f"{prefix}/positions": np.array(p.positions, dtype=float),
         f"{prefix}/angles": np.array(p.angles, dtype=float),
         f"{prefix}/sizes": np.array(p.sizes, dtype=float),
@@ -101,12 +107,17 @@ def _packing_dict(p, prefix):
 
 def _packing_from(d, prefix):
     from .packing import Packing
+    from .results import CompressionResult, JamResult
     try:
+        jr = json.loads(str(d.get(f"{prefix}/jam_result_json", "null")))
+        cr = json.loads(str(d.get(f"{prefix}/compression_result_json", "null")))
         return Packing(str(d[f"{prefix}/shape"]), float(d[f"{prefix}/alpha"]), np.asarray(d[f"{prefix}/positions"]),
                        np.asarray(d[f"{prefix}/angles"]), np.asarray(d[f"{prefix}/sizes"]),
                        float(d[f"{prefix}/box"]), float(d[f"{prefix}/strain"]),
                        newton_tol=float(d[f"{prefix}/newton_tol"]), newton_maxit=int(d[f"{prefix}/newton_maxit"]),
-                       skin=float(d[f"{prefix}/skin"]), info=json.loads(str(d[f"{prefix}/info_json"])))
+                       skin=float(d[f"{prefix}/skin"]), info=json.loads(str(d[f"{prefix}/info_json"])),
+                       jam_result=None if jr is None else JamResult.from_dict(jr),
+                       compression_result=None if cr is None else CompressionResult.from_dict(cr))
     except KeyError as e:
         raise ValueError(f"shear-run data lack the entry {e.args[0]!r}") from None
 
@@ -136,7 +147,7 @@ class ShearRun:
         of every k-th relaxed state (the start included); :meth:`frames` turns them into packings.
     modulus : float
         Linear shear modulus G of the start state (Hessian route, :func:`pyjam.shear_modulus`);
-        NaN if not computed or the start has no contact network.
+        NaN if not computed or the start is not jammed.
     phi, phi_j, dphi : float
         Packing fraction of the start, the jamming onset it was compressed from (NaN if
         unknown) and ``phi - phi_j``.
@@ -378,6 +389,12 @@ def _codes0(p):
 def _phi_j_of(packing, phi_j):
     if phi_j is not None:
         return float(phi_j)
+    cr = getattr(packing, "compression_result", None)
+    if cr is not None:
+        return float(cr.phi_J_reference)
+    jr = getattr(packing, "jam_result", None)
+    if jr is not None:
+        return float(jr.phi_J)
     for key in ("phi_J_reference", "phi_J"):
         v = packing.info.get(key)
         if v is not None:
@@ -400,9 +417,9 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         relaxed state, ``evaluations[0] > 0``), so that every recorded state
         meets the same force rule. May be omitted when resuming.
     dgamma : float
-        Strain step (default 1e-3, the seed's); negative shears the other way.
+        Strain step (default 1e-3, the paper's); negative shears the other way.
     gamma_max : float
-        Total strain (default 1.0, the seed's); ``round(gamma_max / |dgamma|)`` steps.
+        Total strain (default 1.0, the paper's); ``round(gamma_max / |dgamma|)`` steps.
     method : str
         Relaxation method of :func:`pyjam.minimize` (default ``"fire"``); any
         method ``minimize`` accepts.
@@ -427,8 +444,8 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     modulus : bool
         Compute the start state's G by the Hessian route (:func:`pyjam.shear_modulus`).
     phi_j : float, optional
-        Jamming onset of the start (default ``info["phi_J_reference"]`` or
-        ``info["phi_J"]`` of the packing, else unknown).
+        Jamming onset of the start (default: ``packing.compression_result.phi_J_reference``,
+        else ``packing.jam_result.phi_J``, else unknown).
     n_steps : int, optional
         Do at most this many strain steps in this call (the run is then
         incomplete, ``run.complete`` False, and can be resumed).
@@ -479,7 +496,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
         params = _new_params(given)
-        run = _start_run(packing, params, modulus, phi_j)
+        run = _start_run(packing, params, modulus, phi_j, on_failure)
     return _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress)
 
 
@@ -575,7 +592,7 @@ def _resume_source(resume, checkpoint):
     raise ValueError(f"resume must be a ShearRun, a path or True, got {type(resume).__name__}")
 
 
-def _start_run(packing, params, modulus, phi_j):
+def _start_run(packing, params, modulus, phi_j, on_failure):
     from .minimize import rotation_lengths
     from .packing import Packing
     if not isinstance(packing, Packing):
@@ -595,12 +612,10 @@ def _start_run(packing, params, modulus, phi_j):
     row = _measure(start.copy(), _codes0(start), params["love"], params["rattler_threshold"], params["p_min"], rl)
     row.update(gamma=0.0, evaluations=evals, converged=converged)
     g = float("nan")
-    if modulus:
+    if modulus and row["jammed"]:
+        # an unjammed start (no contact network or zero pressure) has no linear response: G stays NaN
         from .response import shear_modulus
-        try:
-            g = float(shear_modulus(start))
-        except ValueError:          # no contact network: G = 0 is not defined by the Hessian route
-            g = float("nan")
+        g = float(shear_modulus(start, on_failure=on_failure))
     row["wall_time"] = time.perf_counter() - t0
     names = _fields_for(start.shape, params["love"])
     steps = {k: np.array([row[k]], dtype=STEP_FIELDS[k][0]) for k in names}
@@ -648,9 +663,15 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
             # one step of the generator from the last relaxed packing: a fresh model and pair list
             gen = quasistatic_shear(p, prm["dgamma"], abs(prm["dgamma"]), method=prm["method"], ftol=prm["ftol"],
                                     max_steps=prm["max_steps"], keep_packings=True)
-            next(gen)
-            rec, q = next(gen)
-            gen.close()
+            with warnings.catch_warnings(record=True) as caught:
+                # the generator reports a failed relaxation itself; shear_run reports the run's once
+                warnings.simplefilter("always", ConvergenceWarning)
+                next(gen)
+                rec, q = next(gen)
+                gen.close()
+            for w in caught:
+                if not issubclass(w.category, ConvergenceWarning):
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
             row = _measure(q, codes0, prm["love"], prm["rattler_threshold"], prm["p_min"], rl)
             row.update(gamma=q.strain - g0, converged=bool(rec.converged), evaluations=int(rec.evaluations),
                        wall_time=time.perf_counter() - t0)

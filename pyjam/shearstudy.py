@@ -1,4 +1,4 @@
-"""The seed's shear study (Figs. 7-11, 13) as resumable tasks over a store directory, and their aggregation.
+"""The paper's shear study (Figs. 7-11, 13) as resumable tasks over a store directory, and their aggregation.
 
 A study is a set of shear runs keyed by (shape, alpha, N, seed, phi - phi_J,
 dgamma, method, ftol). :func:`compute` makes what the store lacks, in
@@ -34,7 +34,7 @@ __all__ = ["Spec", "QUICK", "FULL", "tasks_for", "compute", "prepare", "run_task
            "run_path", "ALPHA_COLORS", "shape_of", "write_csv", "parse_args", "by_alpha", "color", "label",
            "ensemble_yield_stress", "thin", "CSV_EVERY"]
 
-#: The seed's colours per aspect ratio (Figs. 7-10).
+#: The paper's colours per aspect ratio (Figs. 7-10).
 ALPHA_COLORS = {1.0: "black", 1.05: "red", 1.1: "green", 1.2: "blue", 1.3: "gold", 1.4: "darkviolet",
                 1.5: "cyan"}
 
@@ -44,7 +44,7 @@ class Spec:
     """Sizes and ranges of a study.
 
     ``n_ellipse`` is used for ellipses and disks, ``n_dimer`` for dimers
-    (the seed: 480 and 240, equal numbers of disk sites).
+    (the paper: 480 and 240, equal numbers of disk sites).
     """
     n_ellipse: int
     n_dimer: int
@@ -63,7 +63,7 @@ class Spec:
 #: Quick mode: small packings, few seeds, gamma to 0.5 (minutes on 2 cores).
 QUICK = Spec(n_ellipse=48, n_dimer=48, seeds=(1, 2, 3), alphas=(1.0, 1.1, 1.3, 1.5), dphis=(1e-1, 1e-2, 1e-3),
              gamma_max=0.5)
-#: The seed's study: N = 480 ellipses / 240 dimers, 7 aspect ratios, 3 compressions, gamma to 1, 10 seeds.
+#: The paper's study: N = 480 ellipses / 240 dimers, 7 aspect ratios, 3 compressions, gamma to 1, 10 seeds.
 FULL = Spec(n_ellipse=480, n_dimer=240, seeds=tuple(range(1, 11)), alphas=(1.0, 1.05, 1.1, 1.2, 1.3, 1.4, 1.5),
             dphis=(1e-1, 1e-2, 1e-3), gamma_max=1.0)
 
@@ -262,7 +262,7 @@ def parse_args(doc, argv=None, extra=None):
     """
     import argparse
     ap = argparse.ArgumentParser(description=doc.split("\n")[0])
-    ap.add_argument("--full", action="store_true", help="the seed's sizes and ranges (hours to days on 2 cores)")
+    ap.add_argument("--full", action="store_true", help="the paper's sizes and ranges (hours to days on 2 cores)")
     ap.add_argument("--n-ellipse", type=int)
     ap.add_argument("--n-dimer", type=int)
     ap.add_argument("--seeds", type=int, help="number of seeds (1..k)")

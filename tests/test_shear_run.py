@@ -85,7 +85,7 @@ def test_initial_modulus_is_the_hessian_route(states, sheared):
     for shape, run in sheared.items():
         assert run.modulus == pyjam.shear_modulus(states[shape])
         assert run.dphi == pytest.approx(1e-2, rel=1e-9)
-        assert run.phi_j == states[shape].info["phi_J_reference"]
+        assert run.phi_j == states[shape].compression_result.phi_J_reference
 
 
 def test_records_agree_with_the_packing_methods(sheared):
@@ -116,7 +116,7 @@ def test_love_equals_virial_on_sheared_states(sheared, shape):
 
 
 def _touching_point(rij, th_i, th_j, a_i, b_i, a_j, b_j):
-    """Contact point of two ellipses moved along r_ij until they just touch (the seed's Fig. 12a),
+    """Contact point of two ellipses moved along r_ij until they just touch (the paper's Fig. 12a),
     from the support functions: r_i - r_j = A n / sqrt(n.A n) + B n / sqrt(n.B n) for the common
     normal n. Returns (sigma, vector from centre i to the point, vector from centre j)."""
     def shape_matrix(th, a, b):
@@ -283,7 +283,7 @@ def test_an_unjammed_start_is_flagged_and_has_no_yield_stress():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         p = pyjam.jam("dimer", 1.2, 24, 2)
-    pyjam.rescale_to(p, p.info["phi_J"] - 5e-3)
+    pyjam.rescale_to(p, p.jam_result.phi_J - 5e-3)
     p, res = pyjam.minimize(p, ftol=1e-13)
     assert res.converged
     run = pyjam.shear_run(p, 2e-3, 0.04)
