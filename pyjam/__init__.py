@@ -37,6 +37,8 @@ from .band import BandSearch
 from .protocol import jam
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord
+from .shearrun import shear_run, ShearRun
+from . import measure
 from .io import save, load
 from .interop import save_gsd, load_gsd, freud_box
 from .plot import draw_packing, draw_displacements, draw_mode, animate_shear
@@ -71,6 +73,9 @@ __all__ = [
     "modes",
     "quasistatic_shear",
     "ShearRecord",
+    "shear_run",
+    "ShearRun",
+    "measure",
     "save",
     "load",
     "save_gsd",
