@@ -59,7 +59,7 @@ def part_step(a, out):
         prep = time.perf_counter() - t0
         fresh, direct, cont, evals = [], [], [], []
         q = p
-        for rep in range(2):
+        for _rep in range(2):
             # (a) shear_run: fresh model per step, the generator's own records, all measurements
             run = pyjam.shear_run(q, 1e-3, a.steps * 1e-3, method=a.method, modulus=False)
             fresh += list(run.wall_time[1:])
@@ -123,10 +123,12 @@ def _error_study(a, label, settings):
             d_run = np.abs(np.array(v["sigma_y"]) - np.array(ref["sigma_y"])) / np.abs(ref["sigma_y_mean"])
             dgi = np.abs(np.array(v["g_int_runs"]) - np.array(ref["g_int_runs"]))
             rows.append({"shape": shape, "dgamma": dg, "ftol": ftol, "sigma_y": v["sigma_y_mean"],
-                         "sigma_y_sem": v["sigma_y_sem"], "sigma_y_err_mean": abs(v["sigma_y_mean"] - ref["sigma_y_mean"])
-                         / abs(ref["sigma_y_mean"]), "sigma_y_err_per_run_median": float(np.median(d_run)),
+                         "sigma_y_sem": v["sigma_y_sem"],
+                         "sigma_y_err_mean": abs(v["sigma_y_mean"] - ref["sigma_y_mean"]) / abs(ref["sigma_y_mean"]), "sigma_y_err_per_run_median": float(np.median(d_run)),
                          "g_int_over_g": v["g_int"], "g_int_err_mean_curve": abs(v["g_int"] - ref["g_int"]),
-                         "g_int_err_per_run_median": float(np.nanmedian(dgi)) if np.isfinite(dgi).any() else float("nan"), "cpu_s": v["cpu_s"],
+                         "g_int_err_per_run_median": (float(np.nanmedian(dgi)) if np.isfinite(dgi).any()
+                                                      else float("nan")),
+                         "cpu_s": v["cpu_s"],
                          "evaluations": v["evaluations"], "unconverged": v["unconverged"]})
             print(f"[{label}] {shape} dgamma={dg:g} ftol={ftol:g}: Sigma^y {v['sigma_y_mean']:.4e} +- "
                   f"{v['sigma_y_sem']:.1e} (per-run rel. error vs ref {np.median(d_run):.3f}), G_int/G "

@@ -36,7 +36,8 @@ def fig7(runs, spec, out, dphi=DPHI):
         for alpha, rs in st.by_alpha(runs, shape, dphi):
             g, m, e, _ = st.mean_curve(rs, "sigma_xy")
             ax.plot(g, m, color=st.color(alpha), lw=1.2, label=f"{alpha:g}")
-            rows += [(shape if alpha != 1 else "disk", alpha, len(rs), gi, mi, ei) for gi, mi, ei in zip(*st.thin(g, m, e))]
+            label = shape if alpha != 1 else "disk"
+            rows += [(label, alpha, len(rs), gi, mi, ei) for gi, mi, ei in zip(*st.thin(g, m, e))]
             if shape == "dimer" and abs(alpha - 1.3) < 1e-9:
                 ax.axhline(st.ensemble_yield_stress(rs)["value"], color=st.color(alpha), ls="--", lw=1)
         ax.set_title(name)

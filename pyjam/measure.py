@@ -479,7 +479,7 @@ def plastic_plateau(gamma, sigma, sigma_y=None, *, flat=0.2, n_candidates=120, m
     cand = np.unique(np.linspace(m, g.size - 1 - m, int(n_candidates)).round().astype(int))
     best = (np.inf, None, None, None)
     base = np.column_stack([np.ones_like(g), g])
-    for a_i, a in enumerate(cand):
+    for a in cand:
         bs = cand[cand >= a + m]
         if bs.size == 0:
             continue

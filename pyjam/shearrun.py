@@ -262,7 +262,7 @@ class ShearRun:
         return d
 
     @classmethod
-    def from_dict(cls, d) -> "ShearRun":
+    def from_dict(cls, d) -> ShearRun:
         """Inverse of :meth:`to_dict` (extra keys are ignored)."""
         try:
             params = json.loads(str(d["params/json"]))
@@ -313,7 +313,7 @@ class ShearRun:
         return path
 
     @classmethod
-    def load(cls, path) -> "ShearRun":
+    def load(cls, path) -> ShearRun:
         """Read a run written by :meth:`save`; ValueError for a foreign, newer or damaged file."""
         import h5py
         path = os.fspath(path)
