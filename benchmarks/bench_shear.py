@@ -124,7 +124,8 @@ def _error_study(a, label, settings):
             dgi = np.abs(np.array(v["g_int_runs"]) - np.array(ref["g_int_runs"]))
             rows.append({"shape": shape, "dgamma": dg, "ftol": ftol, "sigma_y": v["sigma_y_mean"],
                          "sigma_y_sem": v["sigma_y_sem"],
-                         "sigma_y_err_mean": abs(v["sigma_y_mean"] - ref["sigma_y_mean"]) / abs(ref["sigma_y_mean"]), "sigma_y_err_per_run_median": float(np.median(d_run)),
+                         "sigma_y_err_mean": abs(v["sigma_y_mean"] - ref["sigma_y_mean"]) / abs(ref["sigma_y_mean"]),
+                         "sigma_y_err_per_run_median": float(np.median(d_run)),
                          "g_int_over_g": v["g_int"], "g_int_err_mean_curve": abs(v["g_int"] - ref["g_int"]),
                          "g_int_err_per_run_median": (float(np.nanmedian(dgi)) if np.isfinite(dgi).any()
                                                       else float("nan")),
