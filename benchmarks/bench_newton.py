@@ -84,7 +84,8 @@ def part_a(p, dphis, repeats):
                     "newton_force": qn.max_generalized_force(), "fire_force": qf.max_generalized_force(),
                     "newton_converged": rn.converged, "fire_converged": rf.converged,
                     "newton_iterations": rn.newton_iterations, "newton_total_iterations": rn.iterations,
-                    "fallback": rn.fallback, "fire_steps": rf.iterations, "max_dx_newton_fire": float(np.abs(dx).max())})
+                    "fallback": rn.fallback, "fire_steps": rf.iterations,
+                    "max_dx_newton_fire": float(np.abs(dx).max())})
         print(f"  (a) dphi {dphi:g}: newton {tn:.3f}s ({rn.newton_iterations} it, F {out[-1]['newton_force']:.1e}) "
               f"fire {tf:.2f}s ({rf.iterations} steps, F {out[-1]['fire_force']:.1e}) ratio {tf / tn:.1f}", flush=True)
     return out
@@ -117,7 +118,8 @@ def part_c(states, repeats):
             return pyjam.minimize(x, method, ftol=1e-13)
         (xn, rn), tn = median_time(lambda: step("newton"), repeats)
         (xf, rf), tf = median_time(lambda: step("fire"), max(1, repeats // 2))
-        out.append({"state": label, "t_newton": tn, "t_fire": tf, "ratio": tf / tn, "newton_iterations": rn.newton_iterations,
+        out.append({"state": label, "t_newton": tn, "t_fire": tf, "ratio": tf / tn,
+                    "newton_iterations": rn.newton_iterations,
                     "fallback": rn.fallback, "fire_steps": rf.iterations, "newton_force": xn.max_generalized_force(),
                     "fire_force": xf.max_generalized_force(), "sigma_xy_rel_diff":
                     abs(xn.stress()[0, 1] / xf.stress()[0, 1] - 1)})
@@ -158,7 +160,8 @@ def part_e(p, repeats):
         (q, r), t = median_time(lambda: pyjam.minimize(start, "newton", ftol=1e-14, etol=1e-16,
                                                        newton_params={"stall_window": w}), repeats)
         out["stall_window"].append({"stall_window": w, "t": t, "stop": r.stop, "fallback": r.fallback,
-                                    "newton_iterations": r.newton_iterations, "fire_steps": r.iterations - r.newton_iterations})
+                                    "newton_iterations": r.newton_iterations,
+                                    "fire_steps": r.iterations - r.newton_iterations})
     disk = pyjam.jam("disk", 1.0, 60, 1)
     for res in (0.2, 0.05, 0.01):
         t0 = time.perf_counter()
@@ -198,7 +201,8 @@ def fmt_md(res):
                  f"{r['newton_force']:.1e} | {r['t_fire']:.2f} | {r['fire_steps']} | {r['fire_force']:.1e} | "
                  f"**{r['ratio']:.0f}** | {r['max_dx_newton_fire']:.1e} |")
     L += ["", "## (b) which matrix (same states; ftol 1e-14, etol 1e-16)", "",
-          "| dphi | variant | time (s) | stop | Newton it. | all it. | fallback | force | V/N |", "|---|---|---|---|---|---|---|---|---|"]
+          "| dphi | variant | time (s) | stop | Newton it. | all it. | fallback | force | V/N |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for r in res["b"]:
         L.append(f"| {r['dphi']:g} | {r['variant']} | {r['t']:.3f} | {r['stop']} | {r['newton_iterations']} | "
                  f"{r['iterations']} | {r['fallback']} | {r['force']:.1e} | {r['v_per_n']:.2e} |")
@@ -218,7 +222,8 @@ def fmt_md(res):
     e = res["e"]
     L += ["", "## (e) knobs against run time", "", "Newton ftol (start: dphi = 1e-5; error against ftol = 1e-14):", "",
           "| ftol | time (s) | iterations | max dx |", "|---|---|---|---|"]
-    L += [f"| {r['ftol']:g} | {r['t']:.3f} | {r['newton_iterations']} | {r['max_dx_vs_1e-14']:.1e} |" for r in e["ftol"]]
+    L += [f"| {r['ftol']:g} | {r['t']:.3f} | {r['newton_iterations']} | {r['max_dx_vs_1e-14']:.1e} |"
+          for r in e["ftol"]]
     L += ["", "stall_window (the FIRE-fallback threshold; start: dphi = -1e-5, a decompression to below onset):", "",
           "| stall_window | time (s) | stop | Newton it. | FIRE steps |", "|---|---|---|---|---|"]
     L += [f"| {r['stall_window']} | {r['t']:.3f} | {r['stop']} | {r['newton_iterations']} | {r['fire_steps']} |"
@@ -246,7 +251,8 @@ def main():
     ap.add_argument("--parts", default="abcdef")
     args = ap.parse_args()
     res = {"date": time.strftime("%Y-%m-%d %H:%M"), "platform": platform.platform(), "repeats": args.repeats,
-           "load_start": os.getloadavg()[0], "command": "python -P benchmarks/bench_newton.py " + " ".join(sys.argv[1:])}
+           "load_start": os.getloadavg()[0],
+           "command": "python -P benchmarks/bench_newton.py " + " ".join(sys.argv[1:])}
     ell = jammed(args.cache, "ellipse", 1.5, 480, 1)
     for k in "abcdef":
         res.setdefault(k, [] if k != "e" else {"ftol": [], "stall_window": [], "resolution": []})

@@ -31,11 +31,14 @@ from .geometry import contact_distance, particle_area, SHAPES
 from .options import JamOptions
 from .results import JamResult, ContactStatistics, CompressionResult
 from .packing import Packing, Contacts, random_packing, bidisperse_sizes, rescale_to, affine_shear
+from .fire import FireParams
 from .minimize import minimize, MinimizeResult
 from .band import BandSearch
 from .protocol import jam
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord
+from .shearrun import shear_run, ShearRun
+from . import measure
 from .io import save, load
 from .interop import save_gsd, load_gsd, freud_box
 from .plot import draw_packing, draw_displacements, draw_mode, animate_shear
@@ -59,6 +62,7 @@ __all__ = [
     "Contacts",
     "minimize",
     "MinimizeResult",
+    "FireParams",
     "jam",
     "rescale_to",
     "affine_shear",
@@ -69,6 +73,9 @@ __all__ = [
     "modes",
     "quasistatic_shear",
     "ShearRecord",
+    "shear_run",
+    "ShearRun",
+    "measure",
     "save",
     "load",
     "save_gsd",

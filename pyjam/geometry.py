@@ -22,9 +22,10 @@ __all__ = ["contact_distance", "particle_area", "minimum_image", "squared_distan
 DEFAULT_NEWTON_TOL = 1e-10
 #: Default cap on Newton updates; the bracketed iteration needs about 3-6.
 DEFAULT_NEWTON_MAXIT = 60
-#: Largest accepted ratio of a major axis to the smaller minor axis of a pair
-#: (the quartic of the contact function overflows double precision near 1e77).
-MAX_LENGTH_RATIO = 1e50
+#: Largest accepted ratio of a major axis to the smaller minor axis of a pair,
+#: the core's limit (pyjam_checks::check_pair): within it, every product of the
+#: scaled Perram-Wertheim solve (up to eighth powers) stays a normal number.
+MAX_LENGTH_RATIO = 2.0**100
 
 _api = _core.pyjam_api
 
@@ -64,7 +65,7 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
         vals.append(arr)
     if not np.all(np.isfinite(r)):
         raise ValueError("rij contains NaN or infinite values")
-    if np.any(np.hypot(r[..., 0], r[..., 1]) == 0.0):
+    if np.any(np.all(r == 0.0, axis=-1)):   # not r.r == 0: that under/overflows for tiny/huge r
         raise ValueError("rij must be nonzero: the contact distance along a zero separation is undefined")
     ti, tj, ai, bi, aj, bj = vals
     for name, b in (("b_i", bi), ("b_j", bj)):
@@ -80,16 +81,10 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
         bad = a / MAX_LENGTH_RATIO > small
         if np.any(bad):
             k = np.unravel_index(int(np.argmax(bad)), batch) if batch else ()
-            raise ValueError(f"{name} = {a[k]:.3g} is more than {MAX_LENGTH_RATIO:.0e} times the smaller minor "
-                             f"axis ({small[k]:.3g}): the contact function cannot be evaluated in double "
-                             "precision at such length ratios")
+            raise ValueError(f"{name} = {a[k]:.3g} is more than 2^100 times the smaller minor axis "
+                             f"({small[k]:.3g}): the axes of a pair must lie within a factor 2^100 of each other "
+                             "for the contact function to be evaluated in double precision")
     return r, batch, vals
-
-
-def _power_of_two(x):
-    """The power of two nearest below ``x`` (> 0): dividing by it is exact."""
-    _, e = np.frexp(x)
-    return np.ldexp(1.0, e - 1)
 
 
 def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
@@ -115,7 +110,7 @@ def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
     a_i, b_i, a_j, b_j : array_like
         FULL major and minor axes (``a >= b > 0``), broadcast likewise. Any
         absolute scale is accepted (sigma is homogeneous in the axes); a major
-        axis more than ``MAX_LENGTH_RATIO`` (1e50) times the smaller minor axis
+        axis more than ``MAX_LENGTH_RATIO`` (2^100) times the smaller minor axis
         is refused.
     tol : float, optional
         Newton stops when the last update of lambda is at most ``tol`` (> 0).
@@ -136,33 +131,31 @@ def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
     """
     tol = check_positive_scalar("tol", tol)
     maxit = check_int("maxit", maxit, minimum=1)
+    if maxit >= 2**31:
+        raise ValueError(f"maxit must be below 2^31, got {maxit}")
     on_failure = check_on_failure(on_failure)
     r, batch, (ti, tj, ai, bi, aj, bj) = _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j)
     m = int(np.prod(batch, dtype=np.int64))
     if m == 0:
         empty = np.zeros(batch)
         return (empty, np.zeros(batch + (2,)), empty.copy(), empty.copy()) if return_derivatives else empty
-    # scale lengths and separations by powers of two (exact): any absolute scale is then
-    # representable, and results for ordinary inputs are unchanged bit for bit
-    s = _power_of_two(np.maximum(bi, bj))
-    t = _power_of_two(np.hypot(r[..., 0], r[..., 1]))
+    # the core solves on lengths and separations scaled by exact powers of two
+    # (pyjam_contact::pw_contact_distance): any absolute scale is representable
     flat = lambda x: np.ascontiguousarray(x.reshape(m))  # noqa: E731
-    sigma, lam, iters, dsdr, dsdti, dsdtj = _api.contact_distance(
-        np.ascontiguousarray((r / t[..., None]).reshape(m, 2)).T, flat(ti), flat(tj), flat(ai / s),
-        flat(bi / s), flat(aj / s), flat(bj / s), tol, maxit)
-    if not np.all(np.isfinite(sigma) & (sigma > 0.0)):
-        raise ValueError("contact_distance: the contact function is not representable in double precision for "
-                         f"{int(np.sum(~np.isfinite(sigma) | (sigma <= 0.0)))} of {m} pairs (extreme axes a_i, "
-                         "b_i, a_j, b_j)")
+    sigma, lam, iters, dsdr, dsdti, dsdtj, bad, info = _api.contact_distance(
+        np.ascontiguousarray(r.reshape(m, 2)).T, flat(ti), flat(tj), flat(ai), flat(bi), flat(aj), flat(bj),
+        tol, maxit)
+    if info != 0:   # the core's own checks; the ones above make this a bug report
+        text = bytes(_api.status_message(int(info))).decode("ascii").strip()
+        raise ValueError(f"contact_distance: {text} (pair {np.unravel_index(bad - 1, batch)})" if bad > 0
+                         else f"contact_distance: {text}")
     if np.any(iters > maxit):
         report_failure(f"contact_distance: Perram-Wertheim Newton iteration did not reach tol={tol} within "
                        f"maxit={maxit} for {int(np.sum(iters > maxit))} of {m} pairs", on_failure)
-    s = s.reshape(batch)
-    sigma = sigma.reshape(batch) * s
+    sigma = sigma.reshape(batch)
     if not return_derivatives:
         return sigma
-    return (sigma, dsdr.T.reshape(batch + (2,)) * (s / t)[..., None], dsdti.reshape(batch) * s,
-            dsdtj.reshape(batch) * s)
+    return sigma, dsdr.T.reshape(batch + (2,)), dsdti.reshape(batch), dsdtj.reshape(batch)
 
 
 def minimum_image(d, box, strain=0.0):

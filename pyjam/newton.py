@@ -226,7 +226,10 @@ def _hessian(model, q, rl, s):
 
 
 def _gauss_newton(model, q, rl, s, c=None):
-    """``J^T J`` with ``J = dh/dq`` (scaled) from the contact records: ``dh/dr_i = -F_ij / h``, ``dh/dtheta = -tau / h``."""
+    """``J^T J`` with ``J = dh/dq`` (scaled) from the contact records.
+
+    ``dh/dr_i = -F_ij / h``, ``dh/dtheta = -tau / h``.
+    """
     n, nd = q.shape
     if c is None:
         c = model.contacts(_raw(q, rl), np.ones(n))
@@ -280,7 +283,10 @@ def _split_matrix(H, G, mask):
 
 
 def _factorize(A):
-    """SuperLU in symmetric mode, diagonal pivots: (lu, number of negative pivots or None if it pivoted off the diagonal)."""
+    """SuperLU in symmetric mode, diagonal pivots.
+
+    Returns (lu, number of negative pivots, or None if it pivoted off the diagonal).
+    """
     try:
         lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     except RuntimeError:            # exactly singular (cannot happen with mu > 0 unless NaN)

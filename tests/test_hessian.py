@@ -461,41 +461,99 @@ def test_bad_arguments():
         q.model().hessian_coo(np.zeros((3, 2)))
 
 
-def _facade_args(shape_id=2, nd=3):
-    n = 2
-    q = np.array([[0.0, 0.0, 0.3], [0.9, 0.2, 1.0]])[:, :nd].T.copy(order="F")
-    work = np.zeros((2, 3 * n), order="F")
-    work[0, :n], work[1, :n] = np.cos([0.3, 1.0]), np.sin([0.3, 1.0])
-    pairs = np.array([[1], [2]], dtype=np.int32, order="F")
-    args = {"shape_id": shape_id, "q": q, "a": np.array([1.5, 1.5]), "b": np.array([1.0, 1.0]), "box": 10.0,
-            "g": 0.0, "tol": 1e-12, "maxit": 60, "npairs": 1, "pairs": pairs, "work": work}
-    bufs = (np.empty(36, np.int32), np.empty(36, np.int32), np.empty(36))
-    return args, bufs
+def _facade_args(shape="ellipse", n_pairs_slots=16, **over):
+    """Arguments of pyjam_api.hessian_coo for two overlapping particles, workspace sized by the core."""
+    sid = {"disk": 0, "dimer": 1, "ellipse": 2}[shape]
+    nd = 2 if shape == "disk" else 3
+    nsites, nwork, nstate, nstats, nrec, info = _api.workspace_sizes(sid, 2)
+    assert info == 0
+    q = np.array([[3.0, 3.0, 0.3], [3.9, 3.2, 1.0]])[:, :nd].T.copy(order="F")
+    args = dict(shape_id=sid, q=q, a=np.array([1.5, 1.5]) if shape != "disk" else np.ones(2), b=np.ones(2),
+                box=10.0, g=0.0, skin=0.3, tol=1e-12, maxit=60, ref=np.zeros((2, nsites), order="F"),
+                g_ref=np.zeros(1), pairs=np.zeros((2, n_pairs_slots), dtype=np.int32, order="F"),
+                state=np.array([-1, 0, 0], dtype=np.int64), work=np.zeros((2, nwork), order="F"))
+    args.update(over)
+    maxnnz = 4 * nd * nd * args["pairs"].shape[1]
+    args.update(rows=np.empty(maxnnz, np.int32), cols=np.empty(maxnnz, np.int32), vals=np.empty(maxnnz))
+    return args
 
 
 def test_fortran_facade_validates_its_input():
-    def info(**change):
-        args, (r, c, v) = _facade_args()
-        args.update(change)
-        return _api.hessian_coo(args.pop("shape_id"), args.pop("q"), args.pop("a"), args.pop("b"), args.pop("box"),
-                                args.pop("g"), args.pop("tol"), args.pop("maxit"), args.pop("npairs"),
-                                args.pop("pairs"), args.pop("work"), r, c, v)[-1]
-    args, _ = _facade_args()
-    assert info() == 0
-    assert info(shape_id=3) == -1
-    assert info(shape_id=0) == -2                              # disks have nd = 2
-    assert info(npairs=2) == -3
-    assert info(pairs=np.array([[1], [3]], dtype=np.int32, order="F")) == -4
-    assert info(pairs=np.array([[2], [2]], dtype=np.int32, order="F")) == -4
-    bad = args["q"].copy(order="F")
-    bad[0, 1] = np.nan
-    assert info(q=bad) == -5
-    assert info(box=-1.0) == -6
-    assert info(a=np.array([0.5, 1.5])) == -6                  # a < b
-    assert info(tol=0.0) == -7
-    # too small a buffer: info 1 and the size needed
-    args, _ = _facade_args()
-    small = (np.empty(5, np.int32), np.empty(5, np.int32), np.empty(5))
-    out = _api.hessian_coo(args["shape_id"], args["q"], args["a"], args["b"], args["box"], args["g"], args["tol"],
-                           args["maxit"], args["npairs"], args["pairs"], args["work"], *small)
-    assert out[-1] == 1 and out[0] == 36
+    """The facade's codes are those of energy_gradient (pyjam_status), each refused before anything is
+    computed; only 1 (pair list full) asks for a retry. The old work(2, 3n) layout is refused for disks
+    and ellipses (it was read past the end of their scratch)."""
+    import pyjam.energy as energy_mod
+
+    def call(shape="ellipse", **over):
+        args = _facade_args(shape, **over)
+        state0 = args["state"].copy()
+        nnz, xi, xi_c, e_gg, e_ss, nsing, nfail, info = _api.hessian_coo(**args)
+        if info != 0:   # nothing computed, nothing built
+            assert nnz == 0 and np.all(xi == 0) and np.all(xi_c == 0) and e_gg == 0 and e_ss == 0
+            if info < 0:
+                np.testing.assert_array_equal(args["state"], state0)
+        return info, nnz, args
+
+    for shape in ("disk", "dimer", "ellipse"):
+        info, nnz, _ = call(shape)
+        nd = 2 if shape == "disk" else 3
+        assert info == 0 and nnz > 0 and nnz % (4 * nd * nd) == 0   # whole pair blocks
+    q_nan = _facade_args()["q"].copy(order="F")
+    q_nan[0, 1] = np.nan
+    cases = [
+        (dict(shape_id=3), -1), (dict(shape_id=0), -2),                         # disks have nd = 2
+        (dict(ref=np.zeros((2, 3), order="F")), -4),
+        (dict(work=np.zeros((2, 6), order="F")), -6),                           # the old 3n layout
+        (dict(state=np.array([17, 0, 0], dtype=np.int64)), -7),                # beyond the list
+        (dict(maxit=0), -9), (dict(tol=0.0), -10), (dict(tol=float("nan")), -10),
+        (dict(box=float("inf")), -11), (dict(q=q_nan), -12),
+        (dict(a=np.array([0.5, 1.5])), -14),                                   # a < b
+        (dict(b=np.array([1.0, -1.0]), a=np.array([1.5, 1.5])), -14),
+        (dict(box=2.9), -15), (dict(skin=-0.1), -16), (dict(g=0.7), -17),
+    ]
+    for over, code in cases:
+        info, _, _ = call(**over)
+        assert info == code, (over, info, code)
+        assert energy_mod.status_message(info) != "unknown status code"
+    assert call("disk", work=np.zeros((2, 6), order="F"))[0] == -6
+    # too small COO buffers: refused up front (no partial fill, no retry code)
+    args = _facade_args()
+    for k in ("rows", "cols", "vals"):
+        args[k] = args[k][:-1].copy()
+    out = _api.hessian_coo(**args)
+    assert out[-1] == -50 and out[0] == 0
+    assert "4 nd^2 maxp" in energy_mod.status_message(-50)
+    # a one-slot pair list that the pair does not fit: status 1 and the pairs needed
+    info, _, args = call(pairs=np.zeros((2, 1), dtype=np.int32, order="F"), q=np.array(
+        [[3.0, 3.0, 0.3], [3.9, 3.2, 1.0], [5.0, 3.0, 0.0]]).T.copy(order="F"), a=np.full(3, 1.5),
+        b=np.ones(3), ref=np.zeros((2, 3), order="F"), work=np.zeros((2, 6), order="F"))
+    assert info == 1 and args["state"][0] == -1 and args["state"][2] > 1
+
+
+@pytest.mark.parametrize("shape,alpha", [("disk", 1.0), ("dimer", 1.5), ("ellipse", 1.5)])
+def test_far_coordinates_give_the_hessian_of_their_image(shape, alpha):
+    """Centres 2^33 box lengths away, given to the model directly (Packing.coordinates() would wrap
+    them first): the core wraps them into the box (exact remainders) before the pair list, the gradient
+    and the Hessian see them, so the Hessian is that of the wrapped image, bit for bit."""
+    p = relaxed(shape, alpha, 0.9, 3)
+    assert p.strain == 0.0
+    q = p.coordinates()
+    far = q.copy()
+    far[:, 0] += 2.0**33 * p.box
+    far[:, 1] -= 2.0**33 * p.box
+    assert np.max(np.abs(far[:, :2])) > 2.0**20 * p.box          # the core's far path
+    image = far.copy()
+    image[:, :2] = np.mod(far[:, :2], p.box)                      # exact remainders, as the core's wrap
+    model = p.model()
+    hf = model.hessian_coo(far)
+    hw = model.hessian_coo(image)
+    assert hf[0].size > 0
+    for x, y in zip(hf, hw):
+        np.testing.assert_array_equal(x, y)
+    # the gradient sees the same image
+    rl = np.ones(p.n)
+    np.testing.assert_array_equal(model.energy_gradient(far, rl)[1], model.energy_gradient(image, rl)[1])
+    # and the image is the state itself, up to the rounding of the far coordinates (ulp 1e-5)
+    m = p.n * p.dof_per_particle
+    H_image = sp.coo_array((hw[2], (hw[0], hw[1])), shape=(m, m)).toarray()
+    assert rel_max(H_image, coo_dense(p)[0]) < 1e-3

@@ -26,7 +26,6 @@ import numpy as np
 import pytest
 
 import pyjam
-from pyjam.newton import NewtonParams
 from pyjam.testing import find_seed, jammed_packing
 
 
