@@ -382,7 +382,7 @@ def _relaxation_solve(h, on_failure):
 
 def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, strain_step=1e-6, n_steps=4,
                   ftol=1e-14, return_details=False, rattler_threshold=3, on_failure="warn",
-                  dense_limit=DENSE_LIMIT):
+                  dense_limit=DENSE_LIMIT, relax_method="newton"):
     """Linear shear modulus G (units eps / b^2) of a relaxed packing.
 
     Parameters
@@ -390,8 +390,8 @@ def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, 
     method : {"hessian", "strain"}
         "hessian": ``G = (E_gg - Xi^T H^+ Xi) / L^2`` (module docstring), by a sparse
         LU solve with the zero modes pinned. "strain": apply ``n_steps`` affine shear
-        steps of ``strain_step`` in each direction with full relaxation (FIRE, ``ftol``)
-        after each, and take the slope of Sigma_xy against gamma at gamma = 0 (a
+        steps of ``strain_step`` in each direction with full relaxation (``relax_method``,
+        ``ftol``) after each, and take the slope of Sigma_xy against gamma at gamma = 0 (a
         quadratic fit, i.e. the derivative extrapolated to zero strain).
     hessian_method : {"analytic", "fd"}, optional
         How the Hessian is obtained (default "analytic"; giving a finite-difference
@@ -408,6 +408,10 @@ def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, 
         spectrum of H if it has at most ``dense_limit`` coordinates, else the lowest
         ``n_zero_modes + 6`` by shift-invert), "step" (the fd step, None if analytic).
         "strain": the stress-strain points and the fit.
+    relax_method : str
+        Relaxation of the strain route (any :func:`pyjam.minimize` method; default
+        "newton": at N = 480, dphi = 1e-2 it gives the same G as FIRE, 16x faster
+        for ellipses and 6.5x for dimers, ``benchmarks/bench_newton.py`` part (c)).
     """
     if method == "hessian":
         check_on_failure(on_failure)
@@ -442,7 +446,8 @@ def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, 
         from .shear import quasistatic_shear
         gam, sig = [0.0], [float(packing.stress()[0, 1])]
         for sgn in (1.0, -1.0):
-            for rec in list(quasistatic_shear(packing, sgn * strain_step, n_steps * strain_step, ftol=ftol))[1:]:
+            for rec in list(quasistatic_shear(packing, sgn * strain_step, n_steps * strain_step, ftol=ftol,
+                                              method=relax_method))[1:]:
                 if not rec.converged:
                     raise RuntimeError(f"relaxation at strain {rec.gamma:g} failed to converge")
                 gam.append(rec.gamma)

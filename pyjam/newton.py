@@ -79,13 +79,28 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["NewtonParams", "NewtonOutcome", "relax", "MATRICES"]
+__all__ = ["NewtonParams", "NewtonOutcome", "relax", "MATRICES", "QUASISTATIC_METHODS", "quasistatic_method"]
 
 #: Accepted ``NewtonParams.matrix`` values.
 MATRICES = ("full", "gauss-newton")
 #: Accepted ``NewtonParams.indefinite`` values.
 INDEFINITE = ("gauss-newton", "shift")
 _U = float(np.finfo(float).eps)
+
+#: Default relaxation of one quasistatic shear step (``pyjam.shear_run``, ``pyjam.quasistatic_shear``), by
+#: shape, chosen by measurement (``benchmarks/bench_newton.py`` part (c): N = 480, alpha 1.5, dphi = 1e-2,
+#: dgamma = 1e-3, ftol 1e-13; median step, both methods in one run): ellipses Newton 5.0x faster than FIRE,
+#: dimers Newton 4x SLOWER (FIRE relaxes a dimer step in ~100 ms; Newton's steps keep closing contacts);
+#: disks not measured (FIRE kept). Both give the same stress to 2e-9 relative over the first 15 steps.
+QUASISTATIC_METHODS = {"ellipse": "newton", "dimer": "fire", "disk": "fire"}
+
+
+def quasistatic_method(shape) -> str:
+    """The default relaxation method of a quasistatic shear step for ``shape`` (see ``QUASISTATIC_METHODS``)."""
+    try:
+        return QUASISTATIC_METHODS[shape]
+    except (KeyError, TypeError):
+        raise ValueError(f"shape must be one of {tuple(QUASISTATIC_METHODS)}, got {shape!r}") from None
 
 
 @dataclasses.dataclass(frozen=True)

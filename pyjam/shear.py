@@ -17,6 +17,7 @@ import numpy as np
 from ._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
 from .errors import check_on_failure, report_failure
 from .minimize import METHODS, minimize
+from .newton import quasistatic_method
 
 __all__ = ["quasistatic_shear", "ShearRecord"]
 
@@ -68,7 +69,7 @@ def _record(p, gamma, keys0, stress, converged, evals):
                        float(p.contact_number()[0]), float(f_r), p.nematic_order(), bool(converged), int(evals))
 
 
-def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", ftol=1e-13, stress="virial",
+def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method=None, ftol=1e-13, stress="virial",
                       max_steps=None, progress=None, keep_packings=False, on_failure="warn"):
     """Shear a packing quasistatically and yield one :class:`ShearRecord` per step.
 
@@ -84,6 +85,9 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     method, ftol, max_steps
         Relaxation after each step (:func:`pyjam.minimize`; "newton" is the
         exact-Hessian Newton iteration, with FIRE bursts where it stalls).
+        ``method=None`` (default): :func:`pyjam.newton.quasistatic_method` of the
+        packing's shape ("newton" for ellipses, "fire" for dimers and disks, by
+        measurement).
     stress : {"virial", "love"}
         Stress definition recorded.
     progress : callable, optional
@@ -103,6 +107,8 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     if dgamma == 0:
         raise ValueError("dgamma must be finite and nonzero, got 0")
     gamma_max = check_positive_scalar("gamma_max", gamma_max)
+    if method is None:
+        method = quasistatic_method(packing.shape)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     ftol = check_positive_scalar("ftol", ftol)

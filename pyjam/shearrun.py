@@ -421,8 +421,11 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     gamma_max : float
         Total strain (default 1.0, the paper's); ``round(gamma_max / |dgamma|)`` steps.
     method : str
-        Relaxation method of :func:`pyjam.minimize` (default ``"fire"``); any
-        method ``minimize`` accepts.
+        Relaxation method of :func:`pyjam.minimize`; any method ``minimize``
+        accepts. Default: :func:`pyjam.newton.quasistatic_method` of the
+        packing's shape ("newton" for ellipses, 5x faster than FIRE per step at
+        N = 480 with the same stresses; "fire" for dimers, where Newton is
+        slower, and disks). ``run.params["method"]`` records the one used.
     ftol : float
         Force rule of every relaxation: largest generalized force below ``ftol``
         (eps / b; default 1e-13).
@@ -495,6 +498,9 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     else:
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
+        if given["method"] is _UNSET and isinstance(getattr(packing, "shape", None), str):
+            from .newton import quasistatic_method
+            given = dict(given, method=quasistatic_method(packing.shape))
         params = _new_params(given)
         run = _start_run(packing, params, modulus, phi_j, on_failure)
     return _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress)
