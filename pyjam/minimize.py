@@ -31,6 +31,38 @@ early on slow descents; the result says which rule fired.
 
 A minimization that ends otherwise (step cap, line-search failure) returns
 ``converged=False`` with the reason in ``message``; it never returns quietly.
+
+scipy's CG and L-BFGS
+---------------------
+Near jamming each overlap carries an absolute round-off of ~1e-16, so V has a
+noise of ~``u sqrt(2 V m)`` (``pyjam.newton``); a step that lowers the force
+from 1e-10 to 1e-12 lowers V by far less, and scipy's line searches, which
+compare function values, stop there ("ABNORMAL" / "precision loss").
+``objective="trapezoid"`` (default) hands scipy instead the energy integrated
+from the gradient along the path, ``f(x) = f_a + (x - x_a).(g_a + g(x)) / 2``
+from the last accepted iterate ``x_a`` (exact for a quadratic; its round-off is
+``u |f|``, not V's), measured from 0 at the start. When a line search still
+fails (``f`` has grown to where ``u |f|`` hides the decrease), scipy is
+restarted from there with ``f = 0`` again, as long as each restart halves the
+force (at most 30 restarts; the message counts them). Floors (largest
+generalized force reached with ``ftol = 1e-16``, 2e4 iterations; N = 120,
+seed 1, jammed at vtol 1e-12, compressed by dphi and pre-relaxed by FIRE to
+1e-6; ``benchmarks/bench_newton.py`` part (f)):
+
+=====================  ==============  ==============  ==============
+dphi = 1e-6 / 1e-3     ellipse 1.5     dimer 1.5       disk
+=====================  ==============  ==============  ==============
+CG, V itself           2.8e-11/6.7e-10 2.6e-10/4.3e-9  1.6e-11/8.1e-10
+CG, trapezoid          1.7e-12*/7.2e-15 1.3e-14/1.2e-14 5.5e-15/5.6e-15
+L-BFGS-B, V itself     2.2e-11/1.2e-9  1.0e-10/2.3e-9  2.2e-11/2.3e-10
+L-BFGS-B, trapezoid    2.6e-15/4.0e-15 5.2e-15/7.6e-15 2.7e-15/2.8e-15
+newton                 3.8e-15/2.6e-15 6.1e-15/4.7e-15 3.1e-15/3.8e-15
+=====================  ==============  ==============  ==============
+
+(* CG hit the 2e4-iteration cap, still descending: the quartic modes of
+hypostatic ellipses.) With the trapezoid objective L-BFGS-B reaches the same
+floor as Newton (the gradient's own round-off); ``objective="energy"`` keeps
+the plain behaviour. The energy rule (``rule="energy"``) tests V itself.
 """
 from __future__ import annotations
 
@@ -152,6 +184,7 @@ class _Run:
     e_min: float
     fire: FireParams
     newton: _newton.NewtonParams | None = None
+    objective: str = "trapezoid"
 
 
 def _measure(model, q, rl):
@@ -167,7 +200,7 @@ def _measure(model, q, rl):
 
 def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max_steps=None,
              rot_len="auto", de_tol=1e-12, e_min=1e-12, dt_start=None, dt_max=None, fire_params=None,
-             newton_params=None, copy=True):
+             newton_params=None, objective="trapezoid", copy=True):
     """Minimize the energy of a packing at fixed box and strain.
 
     Parameters
@@ -197,6 +230,11 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
         those of the FIRE fallback of ``method="newton"``.
     newton_params : pyjam.newton.NewtonParams or mapping, optional
         Knobs of ``method="newton"`` (defaults: :class:`pyjam.newton.NewtonParams`).
+    objective : {"trapezoid", "energy"}
+        What ``method="cg"`` / ``"lbfgs"`` hand to scipy as the function value:
+        the energy integrated from the gradient along the path (default; see
+        the module docstring) or V itself (scipy's line searches then stop at
+        V's round-off, forces ~1e-11 ... 1e-9 near jamming).
     copy : bool
         Work on a copy (default) or update ``packing`` in place.
 
@@ -218,6 +256,8 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
         raise ValueError(f"ftol must be positive, got {ftol!r}")
     if etol is not None and not (np.isfinite(etol) and etol > 0):
         raise ValueError(f"etol must be positive, got {etol!r}")
+    if objective not in ("trapezoid", "energy"):
+        raise ValueError(f"objective must be 'trapezoid' or 'energy', got {objective!r}")
     for name, val in (("de_tol", de_tol), ("e_min", e_min)):
         if not (np.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be positive and finite, got {val!r}")
@@ -231,7 +271,7 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     n = p.n
     run = _Run(method, float(ftol), None if etol is None else float(etol), rule,
                _check_max_steps(max_steps, method, n), float(de_tol), float(e_min), fp,
-               _newton.NewtonParams.coerce(newton_params))
+               _newton.NewtonParams.coerce(newton_params), objective)
     rl = rotation_lengths(p, rot_len) if p.rotational else np.ones(n)
     model = p.model()
     q = np.ascontiguousarray(p.coordinates(rl), dtype=np.float64)
@@ -286,13 +326,24 @@ def _run_newton(model, q, rl, run):
 def _run_scipy(model, q, rl, run):
     n, nd = q.shape
     method, ftol, etol, rule, max_steps = run.method, run.ftol, run.etol, run.rule, run.max_steps
-    state = {"evals": 0, "iters": 0, "stop": None, "x": None, "e": None, "g": None, "prev": None}
+    state = {"evals": 0, "iters": 0, "stop": None, "x": None, "e": None, "g": None, "f": None, "prev": None}
+    # The objective handed to scipy (module docstring, "scipy's CG and L-BFGS"): with
+    # run.objective == "trapezoid" the energy integrated from the gradient along the path,
+    # f(x) = f_a + (x - x_a).(g_a + g(x)) / 2 from the last accepted iterate x_a, which scipy's
+    # line searches can resolve where V's own round-off (~ u sqrt(2 V m)) hides the decrease.
+    anchor = {"x": None, "f": None, "g": None}
+    trapezoid = run.objective == "trapezoid"
 
     def fun(x):
         e, g = model.energy_gradient(x.reshape(n, nd), rl)
         state["evals"] += 1
-        state["x"], state["e"], state["g"] = x.copy(), e, g
-        return e, np.ravel(g).copy()
+        gf = np.ravel(g).copy()
+        if not trapezoid:
+            f = e
+        else:
+            f = anchor["f"] + 0.5 * float((x - anchor["x"]) @ (anchor["g"] + gf))
+        state["x"], state["e"], state["g"], state["f"] = x.copy(), e, g, f
+        return f, gf
 
     def callback(intermediate_result):
         state["iters"] += 1
@@ -300,7 +351,10 @@ def _run_scipy(model, q, rl, run):
         if state["x"] is not None and np.array_equal(x, state["x"]):
             e, g = state["e"], state["g"]
         else:
-            e, g = fun(x)
+            fun(x)
+            e, g = state["e"], state["g"]
+        if trapezoid:
+            anchor["x"], anchor["f"], anchor["g"] = x.copy(), state["f"], np.ravel(g).copy()
         state["best"] = x.copy()
         if etol is not None and e / n < etol:
             state["stop"] = "energy_below"
@@ -319,33 +373,56 @@ def _run_scipy(model, q, rl, run):
                 state["stop"] = "energy_change"
                 raise StopIteration
 
-    x0 = q.ravel().copy()
+    def gmax(g):
+        fm = float(np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2).max())
+        return max(fm, float(np.abs(g[:, 2]).max())) if nd == 3 else fm
+
     # scipy's own gradient tests use the max component; ours (per particle
     # magnitude) is stricter, so scipy's is set just below and ours decides.
-    if method == "cg":
-        opts = {"gtol": ftol / np.sqrt(2.0), "norm": np.inf, "maxiter": max_steps}
-        sm = "CG"
-    else:
-        opts = {"gtol": ftol / np.sqrt(2.0), "ftol": 0.0, "maxiter": max_steps, "maxfun": 10 * max_steps,
-                "maxls": 40}
-        sm = "L-BFGS-B"
-    r = scipy.optimize.minimize(fun, x0, jac=True, method=sm, callback=callback, options=opts)
-    x = r.x if state["stop"] is None else state.get("best", r.x)
+    sm = "CG" if method == "cg" else "L-BFGS-B"
+    x = q.ravel().copy()
+    restarts, nit, r = 0, 0, None
+    f_best = gmax(model.energy_gradient(q, rl)[1])
+    while True:
+        left = max_steps - nit
+        if method == "cg":
+            opts = {"gtol": ftol / np.sqrt(2.0), "norm": np.inf, "maxiter": left}
+        else:
+            opts = {"gtol": ftol / np.sqrt(2.0), "ftol": 0.0, "maxiter": left, "maxfun": 10 * left, "maxls": 40}
+        if trapezoid:        # each (re)start measures the energy from 0 at its starting point
+            anchor["x"], anchor["f"] = x.copy(), 0.0
+            anchor["g"] = np.ravel(model.energy_gradient(x.reshape(n, nd), rl)[1]).copy()
+            state["evals"] += 1
+        r = scipy.optimize.minimize(fun, x, jac=True, method=sm, callback=callback, options=opts)
+        nit += int(r.nit)
+        x = r.x if state["stop"] is None else state.get("best", r.x)
+        if state["stop"] is not None or not trapezoid or nit >= max_steps:
+            break
+        # a line search that failed at the objective's round-off (u |f|, f measured from the
+        # restart point) restarts from here with f = 0, as long as each restart gains 2x in force
+        fm = gmax(model.energy_gradient(x.reshape(n, nd), rl)[1])
+        if not fm < 0.5 * f_best or restarts >= _SCIPY_RESTARTS or fm < ftol:
+            break
+        f_best = fm
+        restarts += 1
     q[...] = x.reshape(n, nd)
+    note = f" ({restarts} restart(s) of the trapezoid objective)" if restarts else ""
     if state["stop"] is not None:
-        return state["stop"], state["iters"], state["evals"], f"stopped by rule {state['stop']}"
+        return state["stop"], state["iters"], state["evals"], f"stopped by rule {state['stop']}{note}"
     # scipy finished by itself: trust only our force criterion
     e, g = model.energy_gradient(q, rl)
-    fm = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2).max()
-    if nd == 3:
-        fm = max(fm, np.abs(g[:, 2]).max())
+    fm = gmax(g)
     if etol is not None and e / n < etol:
-        return "energy_below", int(r.nit), state["evals"], f"V/N below etol; scipy: {r.message}"
+        return "energy_below", nit, state["evals"], f"V/N below etol; scipy: {r.message}{note}"
     if rule == "force" and fm < ftol:
-        return "force", int(r.nit), state["evals"], f"max generalized force {fm:.3e} < ftol; scipy: {r.message}"
-    why = "max_steps" if int(r.nit) >= max_steps else "line_search"
-    return why, int(r.nit), state["evals"], (
-        f"scipy {sm} stopped without meeting the rule ({r.message}); max generalized force {fm:.3e}")
+        return "force", nit, state["evals"], f"max generalized force {fm:.3e} < ftol; scipy: {r.message}{note}"
+    why = "max_steps" if nit >= max_steps else "line_search"
+    return why, nit, state["evals"], (
+        f"scipy {sm} stopped without meeting the rule ({r.message}); max generalized force {fm:.3e}{note}")
+
+
+#: Restarts of scipy's CG / L-BFGS-B with the trapezoid objective re-zeroed (each must halve the force).
+_SCIPY_RESTARTS = 30
 
 
 #: One runner per method: runner(model, q, rot_len, run) -> (stop, iterations,
