@@ -14,11 +14,12 @@ compression), cached in ``--cache`` (default /tmp/pyjam-bench-newton).
     dphi = 1e-6 ... 1e-1; both to ftol = 1e-14 (FIRE's cap 100 N + 1e5 steps).
 (b) Which matrix: exact Hessian, Gauss-Newton, shifted Hessian where indefinite,
     exact Hessian on the rattlers, on jammed and unjammed starts.
-(c) One quasistatic shear step (dgamma 1e-3) at dphi = 1e-2, N = 480 ellipses and dimers.
+(c) Quasistatic shear steps (dgamma 1e-3, shear_run) at dphi = 1e-2, N = 480 ellipses and dimers,
+    FIRE and Newton interleaved; the strain route of G relaxed by each.
 (d) ``jam``: disks N = 480, vtol = 1e-16, FIRE-only against method="newton" (phi_J, z_J,
     wall time per seed); ellipses alpha 1.5, N = 480, vtol = 1e-12.
 (e) Knobs against run time: Newton ftol, stall_window, the ladder's resolution.
-(f) scipy's CG and L-BFGS-B: the force floor each reaches near jamming.
+(f) Force floors of scipy CG / L-BFGS-B (V itself and the trapezoid objective) and Newton, N = 120.
 """
 from __future__ import annotations
 
@@ -109,21 +110,30 @@ def part_b(p, repeats):
     return out
 
 
-def part_c(states, repeats):
+def part_c(states, repeats, steps=15):
+    """Quasistatic shear steps through shear_run (dgamma 1e-3, ftol 1e-13), FIRE and Newton interleaved."""
     out = []
     for label, q in states:
-        def step(method):
-            x = q.copy()
-            x.affine_shear(1e-3)
-            return pyjam.minimize(x, method, ftol=1e-13)
-        (xn, rn), tn = median_time(lambda: step("newton"), repeats)
-        (xf, rf), tf = median_time(lambda: step("fire"), max(1, repeats // 2))
-        out.append({"state": label, "t_newton": tn, "t_fire": tf, "ratio": tf / tn,
-                    "newton_iterations": rn.newton_iterations,
-                    "fallback": rn.fallback, "fire_steps": rf.iterations, "newton_force": xn.max_generalized_force(),
-                    "fire_force": xf.max_generalized_force(), "sigma_xy_rel_diff":
-                    abs(xn.stress()[0, 1] / xf.stress()[0, 1] - 1)})
-        print(f"  (c) {label}: newton {tn:.3f}s fire {tf:.3f}s ratio {tf / tn:.1f}", flush=True)
+        times = {"fire": [], "newton": []}
+        runs = {}
+        for _ in range(max(1, repeats // 2)):
+            for m in ("fire", "newton"):
+                run = pyjam.shear_run(q, 1e-3, steps * 1e-3, method=m, modulus=False)
+                times[m] += list(run.wall_time[1:])
+                runs[m] = run
+        tn, tf = float(np.median(times["newton"])), float(np.median(times["fire"]))
+        sf, sn = runs["fire"].sigma_xy, runs["newton"].sigma_xy
+        g = {}
+        for m in ("fire", "newton"):
+            t0 = time.perf_counter()
+            g[m] = (pyjam.shear_modulus(q, "strain", relax_method=m), time.perf_counter() - t0)
+        g_h = pyjam.shear_modulus(q)
+        out.append({"state": label, "steps": steps, "t_newton": tn, "t_fire": tf, "ratio": tf / tn,
+                    "sigma_xy_max_rel_diff": float(np.max(np.abs(sf - sn)) / np.max(np.abs(sf))),
+                    "g_hessian": g_h, "g_strain_fire": g["fire"][0], "t_strain_fire": g["fire"][1],
+                    "g_strain_newton": g["newton"][0], "t_strain_newton": g["newton"][1]})
+        print(f"  (c) {label}: step newton {tn * 1e3:.0f} ms fire {tf * 1e3:.0f} ms ratio {tf / tn:.2f}; "
+              f"strain-route G fire {g['fire'][1]:.2f}s newton {g['newton'][1]:.2f}s", flush=True)
     return out
 
 
@@ -132,16 +142,38 @@ def part_d(seeds):
     for shape, alpha, vtol, ss in (("disk", 1.0, 1e-16, seeds), ("ellipse", 1.5, 1e-12, seeds[:1])):
         for seed in ss:
             row = {"shape": shape, "alpha": alpha, "vtol": vtol, "seed": seed}
+            p_hist = {}
             for method in ("fire", "newton"):
                 t0 = time.perf_counter()
                 p = pyjam.jam(shape, alpha, 480, seed, vtol, method=method)
+                p_hist[method] = p.jam_result.history
                 row[method] = {"t": time.perf_counter() - t0, "phi_J": p.jam_result.phi_J, "z_J": p.jam_result.z_J,
                                "converged": p.jam_result.converged, "evaluations": p.jam_result.evaluations}
             row["ratio"] = row["fire"]["t"] / row["newton"]["t"]
+            for method in ("fire", "newton"):
+                h = p_hist[method]
+                row[method]["t_unjammed_steps"] = sum(x["wall_time"] for x in h if x["v_per_n"] < vtol)
+                row[method]["t_jammed_steps"] = sum(x["wall_time"] for x in h if x["v_per_n"] >= vtol)
             out.append(row)
             print(f"  (d) {shape} seed {seed}: fire {row['fire']['t']:.2f}s newton {row['newton']['t']:.2f}s "
                   f"ratio {row['ratio']:.2f}; phi_J {row['fire']['phi_J']:.6f} / {row['newton']['phi_J']:.6f}",
                   flush=True)
+    return out
+
+
+def jam_statistics(rows):
+    """Mean and standard error of phi_J, z_J and wall time per shape and method (part d)."""
+    out = {}
+    for shape in sorted({r["shape"] for r in rows}):
+        rs = [r for r in rows if r["shape"] == shape]
+        d = {"seeds": len(rs)}
+        for m in ("fire", "newton"):
+            for k in ("phi_J", "z_J", "t", "t_unjammed_steps", "t_jammed_steps"):
+                v = np.array([r[m][k] for r in rs], dtype=float)
+                d[f"{m}_{k}_mean"] = float(v.mean())
+                d[f"{m}_{k}_sem"] = float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
+        d["ratio_of_total_times"] = d["fire_t_mean"] / d["newton_t_mean"]
+        out[shape] = d
     return out
 
 
@@ -174,17 +206,23 @@ def part_e(p, repeats):
     return out
 
 
-def part_f(p):
+def part_f(cache):
+    """Force floors of CG / L-BFGS-B (V itself and the trapezoid objective) and Newton, N = 120."""
     out = []
-    start = compressed(p, 1e-3)
-    for method in ("cg", "lbfgs"):
-        for ftol in (1e-8, 1e-10, 1e-12, 1e-14):
-            t0 = time.perf_counter()
-            q, r = pyjam.minimize(start, method, ftol=ftol)
-            out.append({"method": method, "ftol": ftol, "converged": r.converged, "stop": r.stop,
-                        "force": q.max_generalized_force(), "t": time.perf_counter() - t0,
-                        "evaluations": r.evaluations})
-            print(f"  (f) {method} ftol {ftol:g}: {r.stop} force {out[-1]['force']:.2e}", flush=True)
+    for shape, alpha in (("ellipse", 1.5), ("dimer", 1.5), ("disk", 1.0)):
+        j = jammed(cache, shape, alpha, 120, 1)
+        for dphi in (1e-6, 1e-3):
+            p, _ = pyjam.minimize(compressed(j, dphi), "fire", ftol=1e-6)
+            for method, objective in (("cg", "energy"), ("cg", "trapezoid"), ("lbfgs", "energy"),
+                                      ("lbfgs", "trapezoid"), ("newton", None)):
+                kw = {"objective": objective} if objective else {}
+                t0 = time.perf_counter()
+                q, r = pyjam.minimize(p, method, ftol=1e-16, max_steps=20000, **kw)
+                out.append({"shape": shape, "dphi": dphi, "method": method, "objective": objective,
+                            "force": r.max_generalized_force, "stop": r.stop, "iterations": r.iterations,
+                            "t": time.perf_counter() - t0})
+                print(f"  (f) {shape} dphi {dphi:g} {method} {objective}: floor {r.max_generalized_force:.1e} "
+                      f"({r.stop}, {r.iterations} it)", flush=True)
     return out
 
 
@@ -206,12 +244,14 @@ def fmt_md(res):
     for r in res["b"]:
         L.append(f"| {r['dphi']:g} | {r['variant']} | {r['t']:.3f} | {r['stop']} | {r['newton_iterations']} | "
                  f"{r['iterations']} | {r['fallback']} | {r['force']:.1e} | {r['v_per_n']:.2e} |")
-    L += ["", "## (c) one quasistatic shear step (dgamma = 1e-3, ftol 1e-13) at dphi = 1e-2, N = 480", "",
-          "| state | Newton (s) | iterations | FIRE (s) | FIRE steps | FIRE / Newton | Sigma_xy rel. diff |",
-          "|---|---|---|---|---|---|---|"]
+    L += ["", "## (c) quasistatic shear at dphi = 1e-2, N = 480 (dgamma = 1e-3, ftol 1e-13, shear_run, "
+          "median step; methods interleaved) and the strain route of G", "",
+          "| state | Newton step (s) | FIRE step (s) | FIRE / Newton | Sigma_xy max rel. diff | G strain FIRE (s) | "
+          "G strain Newton (s) | G: Hessian / strain FIRE / strain Newton |", "|---|---|---|---|---|---|---|---|"]
     for r in res["c"]:
-        L.append(f"| {r['state']} | {r['t_newton']:.3f} | {r['newton_iterations']} | {r['t_fire']:.3f} | "
-                 f"{r['fire_steps']} | **{r['ratio']:.1f}** | {r['sigma_xy_rel_diff']:.1e} |")
+        L.append(f"| {r['state']} | {r['t_newton']:.3f} | {r['t_fire']:.3f} | **{r['ratio']:.2f}** | "
+                 f"{r['sigma_xy_max_rel_diff']:.1e} | {r['t_strain_fire']:.2f} | {r['t_strain_newton']:.2f} | "
+                 f"{r['g_hessian']:.6e} / {r['g_strain_fire']:.6e} / {r['g_strain_newton']:.6e} |")
     L += ["", "## (d) jam, N = 480: FIRE-only vs method='newton' (same seeds, same protocol)", "",
           "| shape | vtol | seed | FIRE (s) | Newton (s) | FIRE / Newton | phi_J FIRE | phi_J Newton | z_J FIRE | "
           "z_J Newton |", "|---|---|---|---|---|---|---|---|---|---|"]
@@ -219,6 +259,17 @@ def fmt_md(res):
         L.append(f"| {r['shape']} | {r['vtol']:g} | {r['seed']} | {r['fire']['t']:.2f} | {r['newton']['t']:.2f} | "
                  f"{r['ratio']:.2f} | {r['fire']['phi_J']:.6f} | {r['newton']['phi_J']:.6f} | {r['fire']['z_J']:.4f} | "
                  f"{r['newton']['z_J']:.4f} |")
+    if res["d"]:
+        L += ["", "Means +- standard errors over the seeds; time split into the relaxations that ended unjammed "
+              "(V/N < vtol) and jammed:", "",
+              "| shape | seeds | method | phi_J | z_J | total (s) | unjammed steps (s) | jammed steps (s) |",
+              "|---|---|---|---|---|---|---|---|"]
+        for shape, d in jam_statistics(res["d"]).items():
+            for m in ("fire", "newton"):
+                L.append(f"| {shape} | {d['seeds']} | {m} | {d[m + '_phi_J_mean']:.5f} +- {d[m + '_phi_J_sem']:.5f} | "
+                         f"{d[m + '_z_J_mean']:.3f} +- {d[m + '_z_J_sem']:.3f} | {d[m + '_t_mean']:.2f} | "
+                         f"{d[m + '_t_unjammed_steps_mean']:.2f} | {d[m + '_t_jammed_steps_mean']:.2f} |")
+            L.append(f"| {shape} | | FIRE / Newton | | | **{d['ratio_of_total_times']:.2f}** | | |")
     e = res["e"]
     L += ["", "## (e) knobs against run time", "", "Newton ftol (start: dphi = 1e-5; error against ftol = 1e-14):", "",
           "| ftol | time (s) | iterations | max dx |", "|---|---|---|---|"]
@@ -234,10 +285,12 @@ def fmt_md(res):
         b = r["branch_end"]
         be = "none" if b is None else f"{b['reason']} in ({b['dphi_lo']:.4g}, {b['dphi_hi']:.4g}]"
         L.append(f"| {r['resolution']:g} | {r['t']:.2f} | {r['substeps']} | {be} |")
-    L += ["", "## (f) scipy CG / L-BFGS-B near jamming (N = 480 ellipses, dphi = 1e-3 affine start)", "",
-          "| method | ftol | stop | reached force | time (s) | evaluations |", "|---|---|---|---|---|---|"]
-    L += [f"| {r['method']} | {r['ftol']:g} | {r['stop']} | {r['force']:.1e} | {r['t']:.2f} | {r['evaluations']} |"
-          for r in res["f"]]
+    L += ["", "## (f) force floors (ftol = 1e-16, 2e4 iterations; N = 120 seed 1 jammed at vtol 1e-12, compressed "
+          "by dphi, pre-relaxed by FIRE to 1e-6)", "",
+          "| shape | dphi | method | objective | floor | stop | iterations | time (s) |",
+          "|---|---|---|---|---|---|---|---|"]
+    L += [f"| {r['shape']} | {r['dphi']:g} | {r['method']} | {r['objective'] or ''} | {r['force']:.1e} | {r['stop']} | "
+          f"{r['iterations']} | {r['t']:.2f} |" for r in res["f"]]
     L.append("")
     return "\n".join(L)
 
@@ -253,6 +306,12 @@ def main():
     res = {"date": time.strftime("%Y-%m-%d %H:%M"), "platform": platform.platform(), "repeats": args.repeats,
            "load_start": os.getloadavg()[0],
            "command": "python -P benchmarks/bench_newton.py " + " ".join(sys.argv[1:])}
+    old = os.path.join(args.out, "newton.json")
+    if os.path.exists(old):            # parts not run now keep their earlier numbers
+        with open(old) as f:
+            prev = json.load(f)
+        res.update({k: v for k, v in prev.items() if k in "abcdef" and k not in args.parts})
+        res["earlier_parts"] = {k: prev.get("date") for k in "abcdef" if k not in args.parts and k in prev}
     ell = jammed(args.cache, "ellipse", 1.5, 480, 1)
     for k in "abcdef":
         res.setdefault(k, [] if k != "e" else {"ftol": [], "stall_window": [], "resolution": []})
@@ -273,7 +332,7 @@ def main():
     if "e" in args.parts:
         res["e"] = part_e(ell, args.repeats)
     if "f" in args.parts:
-        res["f"] = part_f(ell)
+        res["f"] = part_f(args.cache)
     res["load_end"] = os.getloadavg()[0]
     os.makedirs(args.out, exist_ok=True)
     md = fmt_md(res)

@@ -279,3 +279,77 @@ def test_ladder_refuses_a_bad_resolution():
     for bad in (0.0, 1.0, -0.1, float("nan")):
         with pytest.raises(ValueError, match="resolution"):
             pyjam.compression_ladder(p, [1e-3], method="newton", resolution=bad)
+
+
+# -- scipy's CG / L-BFGS-B with the trapezoid objective ------------------------------------------------------------
+
+@pytest.mark.parametrize("method", ["cg", "lbfgs"])
+def test_trapezoid_objective_reaches_forces_the_energy_objective_cannot(method):
+    """Near jamming V's round-off stops scipy's line searches at forces ~1e-11; the energy integrated from the
+    gradient (re-zeroed at each restart) goes on to 1e-13 and below."""
+    j = jammed_packing("disk", 1.0, 48, 1)
+    p = j.copy()
+    p.rescale_to(j.jam_result.phi_J + 1e-6)
+    p, r0 = pyjam.minimize(p, "fire", ftol=1e-6)
+    q_e, r_e = pyjam.minimize(p, method, ftol=1e-13, objective="energy")
+    q_t, r_t = pyjam.minimize(p, method, ftol=1e-13)
+    assert r_t.converged and r_t.stop == "force"
+    assert q_t.max_generalized_force() < 1e-13
+    assert not r_e.converged and r_e.stop == "line_search"
+    assert q_e.max_generalized_force() > 1e-13
+    # the same minimum (one basin): positions agree once the global translation is removed
+    dx = q_t.positions - q_e.positions
+    dx -= dx.mean(axis=0)
+    assert np.abs(dx).max() < 1e-5
+
+
+def test_trapezoid_objective_keeps_the_energy_rule_on_v():
+    p = relaxed_start("ellipse", 1.5, n=24, phi=0.88)
+    p = displaced(p, 1e-3)
+    for objective in ("trapezoid", "energy"):
+        q, r = pyjam.minimize(p, "lbfgs", rule="energy", objective=objective)
+        assert r.converged and r.stop == "energy_change"
+
+
+def test_objective_is_validated():
+    p = pyjam.random_packing("disk", 1.0, 12, 0.5, 1)
+    with pytest.raises(ValueError, match="objective"):
+        pyjam.minimize(p, "cg", objective="surrogate")
+
+
+# -- where Newton is the default --------------------------------------------------------------------------------------
+
+def test_quasistatic_method_by_shape():
+    from pyjam.newton import QUASISTATIC_METHODS, quasistatic_method
+    assert quasistatic_method("ellipse") == "newton"
+    assert quasistatic_method("dimer") == "fire" and quasistatic_method("disk") == "fire"
+    assert set(QUASISTATIC_METHODS) == {"ellipse", "dimer", "disk"}
+    with pytest.raises(ValueError, match="shape"):
+        quasistatic_method("square")
+
+
+@pytest.mark.parametrize("shape, expected", [("ellipse", "newton"), ("dimer", "fire")])
+def test_shear_run_relaxes_by_the_shape_default_and_records_it(shape, expected):
+    p = relaxed_start(shape, 1.5, n=24, phi=0.9)
+    run = pyjam.shear_run(p, 1e-3, 3e-3, modulus=False)
+    assert run.params["method"] == expected
+    assert bool(np.all(run.converged))
+    # the explicit method gives the same stresses (one basin per small step)
+    other = pyjam.shear_run(p, 1e-3, 3e-3, modulus=False, method="fire" if expected == "newton" else "newton")
+    np.testing.assert_allclose(run.sigma_xy, other.sigma_xy, rtol=1e-6, atol=1e-12)
+
+
+def test_quasistatic_shear_default_method_follows_the_shape():
+    p = relaxed_start("ellipse", 1.5, n=24, phi=0.9)
+    recs = list(pyjam.quasistatic_shear(p, 1e-3, 2e-3))
+    ref = list(pyjam.quasistatic_shear(p, 1e-3, 2e-3, method="newton"))
+    assert [r.sigma_xy for r in recs] == [r.sigma_xy for r in ref]
+
+
+def test_strain_route_relaxes_by_newton_and_agrees_with_the_hessian():
+    p = relaxed_start("ellipse", 1.5, n=24, phi=0.9, method="newton")
+    g_h = pyjam.shear_modulus(p)
+    g_n = pyjam.shear_modulus(p, "strain")
+    g_f = pyjam.shear_modulus(p, "strain", relax_method="fire")
+    assert abs(g_n / g_h - 1) < 1e-4
+    assert abs(g_n / g_f - 1) < 1e-4
