@@ -54,8 +54,10 @@ class JamOptions:
     dphi : float
         First packing-fraction increment, in (0, 1) (1e-3); halved at every
         change between compression and decompression.
-    method : {"fire", "cg", "lbfgs"}
-        Minimizer used after every step (:func:`pyjam.minimize`).
+    method : {"fire", "cg", "lbfgs", "newton"}
+        Minimizer used after every step (:func:`pyjam.minimize`). "newton"
+        relaxes by FIRE until the onset is near, then by Newton; measured
+        slower than FIRE near onset (docs/newton.md), so FIRE is the default.
     ftol : float or None
         Force-rule threshold of each minimization (largest generalized force,
         eps / b). None: ``max(ftol_factor * sqrt(vtol), 1e-14)``
