@@ -230,6 +230,9 @@ def run_shear(params, source, report):
     values = {k: np.asarray(v) for k, v in cols.items()}
     values["phi"] = float(p.packing_fraction())
     values["options"] = resolved_options(quasistatic_shear, opts)
+    if values["options"].get("method") is None:      # the shape's default (pyjam.newton.quasistatic_method)
+        from ..newton import quasistatic_method
+        values["options"]["method"] = quasistatic_method(p.shape)
     if dphi > 0:
         values["options"]["compress"] = resolved_options(compression_ladder, compress_opts)   # compress() calls it
     bad = np.flatnonzero(~values["converged"])
