@@ -89,9 +89,9 @@ _U = float(np.finfo(float).eps)
 
 #: Default relaxation of one quasistatic shear step (``pyjam.shear_run``, ``pyjam.quasistatic_shear``), by
 #: shape, chosen by measurement (``benchmarks/bench_newton.py`` part (c): N = 480, alpha 1.5, dphi = 1e-2,
-#: dgamma = 1e-3, ftol 1e-13; median step, both methods in one run): ellipses Newton 5.0x faster than FIRE,
-#: dimers Newton 4x SLOWER (FIRE relaxes a dimer step in ~100 ms; Newton's steps keep closing contacts);
-#: disks not measured (FIRE kept). Both give the same stress to 2e-9 relative over the first 15 steps.
+#: dgamma = 1e-3, ftol 1e-13; median step, both methods interleaved in one run; two runs): ellipses Newton
+#: 4.1-5.0x faster than FIRE, dimers Newton 2.4-4x SLOWER (FIRE relaxes a dimer step in ~100 ms; Newton's
+#: steps keep closing contacts); disks not measured (FIRE kept). Same stresses to 2e-9 relative (15 steps).
 QUASISTATIC_METHODS = {"ellipse": "newton", "dimer": "fire", "disk": "fire"}
 
 
