@@ -56,8 +56,9 @@ class JamOptions:
         change between compression and decompression.
     method : {"fire", "cg", "lbfgs", "newton"}
         Minimizer used after every step (:func:`pyjam.minimize`). "newton"
-        relaxes by FIRE until the onset is near, then by Newton; measured
-        slower than FIRE near onset (docs/newton.md), so FIRE is the default.
+        relaxes by FIRE until the onset is near, then by Newton: measured 7.8x
+        faster for ellipses (N = 480, vtol 1e-12, one seed) but 2-15x slower
+        for disks (docs/newton.md), so FIRE is the default.
     ftol : float or None
         Force-rule threshold of each minimization (largest generalized force,
         eps / b). None: ``max(ftol_factor * sqrt(vtol), 1e-14)``

@@ -47,7 +47,8 @@ ONSET_PROBE_DPHI = 1e-6
 #: jammed state has been seen or a FIRE relaxation needed this many evaluations; from then on by
 #: Newton (``benchmarks/bench_newton.py``: far below onset one FIRE relaxation costs ~80 evaluations,
 #: 2 ms at N = 480, less than one Newton iteration). Near onset Newton measured slower than FIRE too
-#: (disks N = 480, vtol 1e-16, seeds 1-3: 2-15x; every Newton step changes the contact network there), so
+#: (disks N = 480, vtol 1e-16, seeds 1-3: 2-15x; every Newton step changes the contact network there; ellipses
+#: N = 480, vtol 1e-12: 7.8x faster, one seed), so
 #: ``method="newton"`` is an opt-in, not the default (docs/newton.md).
 NEWTON_SWITCH_EVALUATIONS = 2000
 
