@@ -75,6 +75,7 @@ py.install_sources([
     'pyjam/fire.py',
     'pyjam/cli.py',
     'pyjam/minimize.py',
+    'pyjam/newton.py',
     'pyjam/protocol.py',
     'pyjam/io.py',
     'pyjam/interop.py',
