@@ -118,7 +118,8 @@ def main(argv=None):
              "", "| shape | N | Fortran energy+gradient (us) | FIRE us/eval (overhead) | CG us/eval (overhead) | "
              "L-BFGS-B us/eval (overhead) | evals/iteration CG, L-BFGS-B |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['shape']} | {r['n']} | {r['bare_us']:.1f} | {r['fire_us']:.1f} ({r['fire_overhead_us']:+.1f}) "
+        lines.append(f"| {r['shape']} | {r['n']} | {r['bare_us']:.1f} | "
+                     f"{r['fire_us']:.1f} ({r['fire_overhead_us']:+.1f}) "
                      f"| {r['cg_us']:.1f} ({r['cg_overhead_us']:+.1f}) | {r['lbfgs_us']:.1f} "
                      f"({r['lbfgs_overhead_us']:+.1f}) | {r['cg_evals_per_iteration']:.2f}, "
                      f"{r['lbfgs_evals_per_iteration']:.2f} |")

@@ -22,7 +22,7 @@ from .hessian import (  # noqa: F401  (re-exported: this module keeps its names)
     moments_of_inertia,
     shear_modulus,
 )
-from .minimize import METHODS, minimize
+from .minimize import METHODS, _check_max_steps, minimize
 from .packing import affine_shear, rescale_to  # noqa: F401  (kept importable from here)
 from .results import CompressionResult
 
@@ -135,6 +135,23 @@ def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1
     return _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure)
 
 
+def _relax(p, method, ftol, max_steps):
+    """Relax in place; one retry from where it stopped with 10x the step cap (as the jam protocol does).
+
+    Near an instability of the branch (a rearrangement under compression) the relaxation
+    can need far more than the default cap: 571,596 FIRE steps for 240 dimers at
+    alpha = 1.01 going from dphi = 5.6e-4 to 1e-3 (cap 124,000), where one retry converges.
+    Returns ``(packing, result, evaluations)`` with the evaluations of both attempts.
+    """
+    p, res = minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False)
+    evals = res.evaluations
+    if res.converged:
+        return p, res, evals
+    cap = 10 * _check_max_steps(max_steps, method, p.n)
+    p, res = minimize(p, method, ftol=ftol, max_steps=cap, copy=False)
+    return p, res, evals + res.evaluations
+
+
 def _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure):
     p = packing.copy()
     p.compression_result = None
@@ -146,13 +163,13 @@ def _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure
             if current <= 0 and target > 1e-7:
                 nxt = min(target, 1e-7)
             p.rescale_to(phi0 + nxt)
-            p, res = minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False)
-            evals += res.evaluations
+            p, res, n_evals = _relax(p, method, ftol, max_steps)
+            evals += n_evals
             current = nxt
             if not res.converged:
                 converged = False
-                message = (f"the minimization after compressing to dphi = {nxt:g} did not converge "
-                           f"({res.message}); the ladder stops here")
+                message = (f"the minimization after compressing to dphi = {nxt:g} did not converge, also "
+                           f"after a retry with 10x the step cap ({res.message}); the ladder stops here")
                 break
         q = p.copy()
         jammed = converged and q.contact_statistics().n_contacts > 0 and q.pressure() > 0
@@ -220,12 +237,12 @@ def _branch_step(p, phi0, a, b, ftol, max_steps, resolution, tally, keys0):
     trial = p.copy()
     dq = _predict(trial, phi0 + b)
     pred = trial.coordinates()
-    trial, res = minimize(trial, "newton", ftol=ftol, max_steps=max_steps, copy=False)
+    trial, res, n_evals = _relax(trial, "newton", ftol, max_steps)
     tally.substeps += 1
-    tally.evaluations += res.evaluations
+    tally.evaluations += n_evals
     if not res.converged:
-        tally.failure = (f"the Newton corrector after compressing to dphi = {b:g} did not converge "
-                         f"({res.message}); the ladder stops here")
+        tally.failure = (f"the Newton corrector after compressing to dphi = {b:g} did not converge, also "
+                         f"after a retry with 10x the step cap ({res.message}); the ladder stops here")
         return trial, keys0
     keys1 = _contact_keys(trial)
     unstable = res.negative_curvature_steps > 0 or res.stable is False

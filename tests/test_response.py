@@ -461,6 +461,33 @@ def test_ladder_stops_at_an_unconverged_minimization():
         list(R.compression_ladder(p, [1e-3, 1e-2], max_steps=1, on_failure="raise"))
 
 
+@pytest.mark.parametrize("method", ["fire", "newton"])
+def test_ladder_retries_a_relaxation_that_hits_its_step_cap(method):
+    """A relaxation that stops at its cap is continued once with 10x the cap before the ladder gives up
+    (rearrangements under compression can need several times the default cap); the rung then
+    equals a relaxation with the larger cap from the start, and its evaluations count both attempts."""
+    p = jammed("ellipse", 1.5, 1)
+    phi_j = p.jam_result.phi_J
+    (_, start), = R.compression_ladder(p, [1e-7], method=method)
+    one_step = dict(phi_j=phi_j, method=method, max_ratio=1e6)   # 1e-7 -> 1e-2 in one relaxation
+    q0 = start.copy()
+    q0.rescale_to(phi_j + 1e-2)
+    _, single = pyjam.minimize(q0, method, ftol=1e-13)
+    cap = max(single.iterations // 4, 1)                   # one attempt is not enough, ten times it is
+    _, short = pyjam.minimize(q0, method, ftol=1e-13, max_steps=cap)
+    assert single.converged and not short.converged
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pyjam.ConvergenceWarning)
+        (dphi, q), = R.compression_ladder(start, [1e-2], max_steps=cap, **one_step)
+    rec = q.compression_result
+    assert rec.converged and rec.jammed
+    assert q.packing_fraction() == pytest.approx(phi_j + 1e-2, abs=1e-12)
+    assert rec.evaluations > short.evaluations
+    # and a cap too small even for ten times is still reported, naming the retry
+    with pytest.warns(pyjam.ConvergenceWarning, match="retry with 10x the step cap"):
+        (_, q1), = R.compression_ladder(start, [1e-2], max_steps=1, **one_step)
+    assert not q1.compression_result.converged
+
 def test_ladder_never_returns_an_unjammed_packing_silently():
     """Small disk packings can unjam under compression (V = 0, all rattlers) and jam again further up
     (measured at N = 48: seed 3 between dphi 1e-3 and 3.2e-3; the same with FIRE dt_max 0.02, CG,
