@@ -304,9 +304,12 @@ def _frame(gsd_hoomd, packing, record, step, forces):
                 a = np.array([v], dtype=np.int64)
             elif isinstance(v, (float, np.floating)):
                 a = np.array([v], dtype=np.float64)
+            elif isinstance(v, str):
+                log[f"pyjam/record_text/{fld.name}"] = _bytes(v + "\0")    # never empty; NUL-terminated
+                continue
             else:
                 raise ValueError(f"record field {fld.name!r} of {type(record).__name__} is a "
-                                 f"{type(v).__name__}: only bool, int and float fields can be stored")
+                                 f"{type(v).__name__}: only bool, int, float and str fields can be stored")
             log[f"pyjam/record/{fld.name}"] = a
     if forces:
         g = p.gradient()
@@ -387,15 +390,24 @@ def _record_from_log(log):
         return None
     name = _text(log["pyjam/record_type"])
     prefix = "pyjam/record/"
+    tprefix = "pyjam/record_text/"
     values = {k[len(prefix):]: np.asarray(v)[0] for k, v in log.items() if k.startswith(prefix)}
+    values.update({k[len(tprefix):]: _text(v).rstrip("\0") for k, v in log.items() if k.startswith(tprefix)})
     if name == "ShearRecord":
         kw = {}
         for fld in dataclasses.fields(ShearRecord):
+            if fld.name not in values:
+                if fld.default is dataclasses.MISSING:
+                    raise ValueError(f"the GSD log lacks the ShearRecord field {fld.name!r}")
+                continue                     # a file written before the field existed
             v = values[fld.name]
-            kw[fld.name] = bool(v) if fld.type in ("bool", bool) else (int(v) if fld.type in ("int", int)
-                                                                       else float(v))
+            if fld.type in ("str", str):
+                kw[fld.name] = str(v)
+            else:
+                kw[fld.name] = bool(v) if fld.type in ("bool", bool) else (int(v) if fld.type in ("int", int)
+                                                                           else float(v))
         return ShearRecord(**kw)
-    return {k: v.item() for k, v in values.items()}
+    return {k: v if isinstance(v, str) else v.item() for k, v in values.items()}
 
 
 def _packing_from_pyjam_log(log):

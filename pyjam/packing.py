@@ -402,7 +402,18 @@ class Packing:
         :math:`\frac{1}{2L^2}\sum_{i,j}(F_{ij,\alpha} p_{ij,\beta} + F_{ij,\beta} p_{ij,\alpha})`.
         Because both particles of a contact use the same point, p_ij - p_ji = -r_ij,
         and the two forms agree to rounding for every shape (tests check it).
+        ``kind="monomer_virial"`` (dimers only): the virial summed over monomer
+        pairs with the monomer-centre separations as branch vectors
+        (:func:`pyjam.measure.monomer_virial_stress`). It leaves out the stress
+        carried by the rigid bond inside each dimer, so it is not the stress of
+        the packing; it is most likely what the paper plotted as "virial" in
+        its Fig. 13 (docs/shear.md).
         """
+        if kind == "monomer_virial":
+            if self.shape != "dimer":
+                raise ValueError(f"kind='monomer_virial' is defined for dimers only, got shape={self.shape!r}")
+            from .measure import monomer_virial_stress
+            return monomer_virial_stress(self)
         if kind == "virial":
             c = self.contacts(points=False)
             t = -np.einsum("ka,kb->ab", c.force, c.rij)
@@ -410,7 +421,7 @@ class Packing:
             c = self.contacts(points=True)
             t = np.einsum("ka,kb->ab", c.force, c.p_i) - np.einsum("ka,kb->ab", c.force, c.p_j)
         else:
-            raise ValueError(f"kind must be 'virial' or 'love', got {kind!r}")
+            raise ValueError(f"kind must be 'virial', 'love' or 'monomer_virial', got {kind!r}")
         t /= self._box**2
         return 0.5 * (t + t.T)
 

@@ -18,7 +18,7 @@ from ._validate import check_bool, check_callable, check_finite_scalar, check_in
 from .errors import check_on_failure, report_failure
 from .minimize import METHODS, minimize
 
-__all__ = ["quasistatic_shear", "ShearRecord"]
+__all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options"]
 
 
 @dataclasses.dataclass
@@ -41,8 +41,13 @@ class ShearRecord:
     nematic : float
         S = |<exp(2 i theta)>|.
     converged : bool
-        The relaxation met its force rule.
+        The relaxation met its stopping rule.
     evaluations : int
+    stop : str
+        Which rule ended the relaxation (:attr:`pyjam.MinimizeResult.stop`: ``"force"``,
+        ``"energy_change"``, ``"max_steps"``, ...); ``""`` for the unsheared start.
+    message : str
+        The minimizer's message (``""`` for the start).
     """
     gamma: float
     sigma_xy: float
@@ -53,6 +58,8 @@ class ShearRecord:
     nematic: float
     converged: bool
     evaluations: int
+    stop: str = ""
+    message: str = ""
 
 
 def _contact_keys(p):
@@ -60,16 +67,71 @@ def _contact_keys(p):
     return set(zip(c.i.tolist(), c.j.tolist(), c.k_i.tolist(), c.k_j.tolist()))
 
 
-def _record(p, gamma, keys0, stress, converged, evals):
+def _record(p, gamma, keys0, stress, converged, evals, stop="", message=""):
     keys = _contact_keys(p)
     f_r = len(keys - keys0) / len(keys) if keys else 0.0
     sig = p.stress(stress)
     return ShearRecord(float(gamma), float(sig[0, 1]), float(-0.5 * np.trace(sig)), p.energy_per_particle(),
-                       float(p.contact_number()[0]), float(f_r), p.nematic_order(), bool(converged), int(evals))
+                       float(p.contact_number()[0]), float(f_r), p.nematic_order(), bool(converged), int(evals),
+                       str(stop), str(message))
+
+
+#: Keyword arguments of :func:`pyjam.minimize` that the shear functions set themselves.
+_OWN_MINIMIZE_ARGS = ("packing", "method", "ftol", "max_steps", "copy")
+
+
+def check_minimize_options(options) -> dict:
+    """``options`` as a dict of :func:`pyjam.minimize` keywords (ValueError naming an unknown one).
+
+    ``method``, ``ftol``, ``max_steps`` and ``copy`` are the shear functions' own
+    parameters and cannot be given here.
+    """
+    import inspect
+    options = dict(options or {})
+    known = set(inspect.signature(minimize).parameters) - set(_OWN_MINIMIZE_ARGS)
+    for k in options:
+        if k in _OWN_MINIMIZE_ARGS:
+            raise ValueError(f"minimize option {k!r} is a parameter of the shear function itself")
+        if k not in known:
+            raise ValueError(f"unknown minimize option {k!r}; known: {sorted(known)}")
+    return options
+
+
+def shear_step(packing, dgamma, *, method="fire", ftol=1e-13, max_steps=None, copy=True, **minimize_options):
+    """One quasistatic shear step: the affine map by ``dgamma``, then a relaxation at fixed box and strain.
+
+    Parameters
+    ----------
+    packing : Packing
+        The relaxed state to step from.
+    dgamma : float
+        Strain increment (nonzero, finite).
+    method, ftol, max_steps, **minimize_options
+        The relaxation (:func:`pyjam.minimize`), e.g. ``method="cg", rule="energy"``
+        for the paper's Appendix C rule.
+    copy : bool
+        Step a copy (default; the copy starts with a fresh energy model and so a
+        fresh pair list, which makes the step a function of ``packing`` alone) or
+        ``packing`` itself, in place, keeping its model.
+
+    Returns
+    -------
+    (Packing, MinimizeResult)
+        The relaxed packing and the relaxation's record (``converged``, ``stop``,
+        ``message``, ``evaluations``, ...). Nothing is measured: callers measure
+        what they need.
+    """
+    dgamma = check_finite_scalar("dgamma", dgamma)
+    if dgamma == 0:
+        raise ValueError("dgamma must be finite and nonzero, got 0")
+    p = packing.copy() if copy else packing
+    p.affine_shear(dgamma)
+    return minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False, **minimize_options)
 
 
 def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", ftol=1e-13, stress="virial",
-                      max_steps=None, progress=None, keep_packings=False, on_failure="warn"):
+                      max_steps=None, progress=None, keep_packings=False, on_failure="warn", include_start=True,
+                      **minimize_options):
     """Shear a packing quasistatically and yield one :class:`ShearRecord` per step.
 
     Parameters
@@ -93,10 +155,21 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
         A relaxation that does not converge: a :class:`pyjam.ConvergenceWarning`
         and a record with ``converged = False`` (the run goes on, so that a long
         run is not lost), or :class:`pyjam.ConvergenceError`.
+    include_start : bool
+        Yield the record of the unsheared state first (default). ``False``
+        yields only the sheared states (and measures nothing on the start but
+        its contact set, which f_r needs).
+    **minimize_options
+        Further keywords of :func:`pyjam.minimize` for every relaxation, e.g.
+        ``rule="energy"`` (with ``method="cg"``: the paper's Appendix C rule).
+        Each record says which rule stopped its relaxation (``stop``) and the
+        minimizer's ``message``.
 
     Yields
     ------
-    ShearRecord (or (ShearRecord, Packing)), starting with the unsheared state.
+    ShearRecord (or (ShearRecord, Packing)), starting with the unsheared state
+    (unless ``include_start=False``). See also :func:`shear_step`, one step
+    without any measurement.
     """
     dgamma = check_finite_scalar("dgamma", dgamma)
     if dgamma == 0:
@@ -112,21 +185,27 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     check_callable("progress", progress)
     keep_packings = check_bool("keep_packings", keep_packings)
     on_failure = check_on_failure(on_failure)
+    include_start = check_bool("include_start", include_start)
+    minimize_options = check_minimize_options(minimize_options)
+    if minimize_options.get("rule") == "energy" and method == "fire":
+        raise ValueError("rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), got method='fire'")
     return _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings,
-                  on_failure)
+                  on_failure, include_start, minimize_options)
 
 
-def _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings, on_failure):
+def _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings, on_failure,
+           include_start, minimize_options):
     p = packing.copy()
     g0 = p.strain
     keys0 = _contact_keys(p)
-    rec = _record(p, 0.0, keys0, stress, True, 0)
-    yield (rec, p.copy()) if keep_packings else rec
+    if include_start:
+        rec = _record(p, 0.0, keys0, stress, True, 0)
+        yield (rec, p.copy()) if keep_packings else rec
     n_steps = int(round(gamma_max / abs(dgamma)))
     for k in range(1, n_steps + 1):
-        p.affine_shear(dgamma)
-        p, res = minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False)
-        rec = _record(p, p.strain - g0, keys0, stress, res.converged, res.evaluations)
+        p, res = shear_step(p, dgamma, method=method, ftol=ftol, max_steps=max_steps, copy=False,
+                            **minimize_options)
+        rec = _record(p, p.strain - g0, keys0, stress, res.converged, res.evaluations, res.stop, res.message)
         if not res.converged:
             report_failure(f"quasistatic_shear: the relaxation at gamma = {rec.gamma:g} (step {k} of {n_steps}) "
                            f"did not converge: {res.message}", on_failure)

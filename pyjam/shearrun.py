@@ -1,8 +1,8 @@
 r"""A whole quasistatic shear run as one object: :func:`shear_run` -> :class:`ShearRun`.
 
-:func:`shear_run` drives :func:`pyjam.quasistatic_shear` (the Lees-Edwards
-step with the Eq. 3 rotation rule and a full relaxation) one strain step at a
-time and measures every relaxed state (:mod:`pyjam.measure`): the shear stress
+:func:`shear_run` takes one :func:`pyjam.shear.shear_step` at a time (the
+Lees-Edwards step with the Eq. 3 rotation rule and a full relaxation, the step
+underneath :func:`pyjam.quasistatic_shear`) and measures every relaxed state (:mod:`pyjam.measure`): the shear stress
 three ways, pressure, energy, contact number, contact changes, nematic order,
 whether the state is jammed and whether the relaxation converged.
 
@@ -29,11 +29,10 @@ import math
 import os
 import tempfile
 import time
-import warnings
 
 import numpy as np
 
-from .errors import ConvergenceError, ConvergenceWarning, check_on_failure, report_failure
+from .errors import ConvergenceError, check_on_failure, report_failure
 from .measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
                       nematic_order, virial_stress, yield_stress)
 
@@ -66,7 +65,8 @@ STEP_FIELDS = {
 }
 
 _UNSET = object()
-_CHECKED = ("dgamma", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min", "snapshot_every")
+_CHECKED = ("dgamma", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min", "snapshot_every",
+            "minimize_options")
 
 
 def _fields_for(shape, love):
@@ -139,7 +139,8 @@ class ShearRun:
     ----------
     params : dict
         ``dgamma``, ``gamma_max``, ``n_planned``, ``method``, ``ftol``, ``max_steps``, ``love``,
-        ``rattler_threshold``, ``p_min``.
+        ``rattler_threshold``, ``p_min``, ``snapshot_every``, ``minimize_options`` (the further
+        :func:`pyjam.minimize` keywords of every relaxation, e.g. ``{"rule": "energy"}``).
     start, final : Packing
         The start state and the last relaxed state (the checkpoint).
     snapshots : dict or None
@@ -160,6 +161,7 @@ class ShearRun:
         from . import __version__
         self.params = dict(params)
         self.params.setdefault("snapshot_every", None)
+        self.params.setdefault("minimize_options", {})
         self.snapshots = None if snapshots is None else {k: np.asarray(v) for k, v in snapshots.items()}
         self.start = start
         self.final = final
@@ -251,7 +253,7 @@ class ShearRun:
             d[f"snapshots/{k}"] = np.array(v)
         d["params/json"] = json.dumps(self.params)
         for k, v in self.params.items():
-            d[f"params/{k}"] = "none" if v is None else v
+            d[f"params/{k}"] = "none" if v is None else (json.dumps(v, sort_keys=True) if isinstance(v, dict) else v)
         d.update(_packing_dict(self.start, "start"))
         d.update(_packing_dict(self.final, "final"))
         d.update({"summary/modulus": self.modulus, "summary/phi": self.phi, "summary/phi_j": self.phi_j,
@@ -405,7 +407,8 @@ def _phi_j_of(packing, phi_j):
 def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, ftol=_UNSET, max_steps=_UNSET,
               love=_UNSET, rattler_threshold=_UNSET, p_min=_UNSET, snapshot_every=_UNSET, modulus=True, phi_j=None,
               n_steps=None,
-              checkpoint=None, checkpoint_every=100, resume=None, on_failure="warn", progress=None) -> ShearRun:
+              checkpoint=None, checkpoint_every=100, resume=None, on_failure="warn", progress=None,
+              **minimize_options) -> ShearRun:
     r"""Shear a packing quasistatically and measure every relaxed state; see :class:`ShearRun`.
 
     Parameters
@@ -467,6 +470,11 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         saving the checkpoint (``"raise"``).
     progress : callable, optional
         ``progress(k, n_planned, row)`` after step k, ``row`` the dict of that step's values.
+    **minimize_options
+        Further keywords of :func:`pyjam.minimize` for every relaxation (the start's
+        included), e.g. ``method="cg", rule="energy"`` for the paper's Appendix C rule.
+        Values must be numbers, strings, bools or None (they are stored in
+        ``run.params["minimize_options"]`` and checked when resuming).
 
     Returns
     -------
@@ -474,7 +482,8 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     """
     check_on_failure(on_failure)
     given = {"dgamma": dgamma, "gamma_max": gamma_max, "method": method, "ftol": ftol, "max_steps": max_steps,
-             "love": love, "rattler_threshold": rattler_threshold, "p_min": p_min, "snapshot_every": snapshot_every}
+             "love": love, "rattler_threshold": rattler_threshold, "p_min": p_min, "snapshot_every": snapshot_every,
+             "minimize_options": _check_minimize_options(minimize_options) if minimize_options else _UNSET}
     run = _resume_source(resume, checkpoint)
     if run is not None:
         params = dict(run.params)
@@ -518,6 +527,8 @@ def _normalized(k, v, params):
         return bool(v)
     if k in ("max_steps", "snapshot_every"):
         return None if v is None else int(v)
+    if k == "minimize_options":
+        return dict(sorted(v.items()))
     if k == "rattler_threshold":
         return int(v)
     return v
@@ -530,6 +541,18 @@ def _check_dgamma(dgamma):
     if not math.isfinite(dgamma) or dgamma == 0:
         raise ValueError(f"dgamma must be finite and nonzero, got {dgamma!r}")
     return dgamma
+
+
+def _check_minimize_options(options):
+    from .shear import check_minimize_options
+    options = check_minimize_options(options)
+    for k, v in options.items():
+        if not (v is None or isinstance(v, (bool, int, float, str, np.integer, np.floating))):
+            raise ValueError(f"minimize option {k}={v!r}: shear_run stores its options, so they must be numbers, "
+                             "strings, bools or None")
+        if isinstance(v, (np.integer, np.floating)):
+            options[k] = v.item()
+    return dict(sorted(options.items()))
 
 
 def _check_gamma_max(gamma_max):
@@ -573,9 +596,12 @@ def _new_params(given):
         if isinstance(every, bool) or int(every) != every or every < 1:
             raise ValueError(f"snapshot_every must be a positive integer or None, got {every!r}")
         every = int(every)
+    mopts = g.get("minimize_options", {})
+    if mopts.get("rule") == "energy" and method == "fire":
+        raise ValueError("rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), got method='fire'")
     return {"dgamma": dgamma, "gamma_max": gamma_max, "n_planned": n_planned, "method": method, "ftol": ftol,
             "max_steps": max_steps, "love": bool(g.get("love", False)), "rattler_threshold": int(thr),
-            "p_min": p_min, "snapshot_every": every}
+            "p_min": p_min, "snapshot_every": every, "minimize_options": mopts}
 
 
 def _resume_source(resume, checkpoint):
@@ -606,7 +632,8 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
     if np.sqrt(np.sum(grad[:, :2] ** 2, axis=1)).max() >= params["ftol"] or (
             grad.shape[1] == 3 and np.abs(grad[:, 2]).max() >= params["ftol"]):
         # hold the start state to the run's own force rule (it moves only by the residual)
-        start, res = minimize(start, params["method"], ftol=params["ftol"], max_steps=params["max_steps"])
+        start, res = minimize(start, params["method"], ftol=params["ftol"], max_steps=params["max_steps"],
+                              **params["minimize_options"])
         evals, converged = int(res.evaluations), bool(res.converged)
         start = start.copy()
     row = _measure(start.copy(), _codes0(start), params["love"], params["rattler_threshold"], params["p_min"], rl)
@@ -628,8 +655,9 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
 
 def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
     from .minimize import rotation_lengths
-    from .shear import quasistatic_shear
+    from .shear import shear_step
     prm = run.params
+    mopts = prm.get("minimize_options") or {}
     if n_steps is not None and (isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0):
         raise ValueError(f"n_steps must be a non-negative integer or None, got {n_steps!r}")
     every = int(checkpoint_every)
@@ -646,7 +674,7 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
     last = prm["n_planned"] if n_steps is None else min(prm["n_planned"], run.n_done + int(n_steps))
     failures = []
     if run.n_done == 0 and not run.steps["converged"][0]:
-        failures.append((0, 0.0, float(run.steps["max_force"][0]), int(run.steps["evaluations"][0])))
+        failures.append((0, 0.0, float(run.steps["max_force"][0]), int(run.steps["evaluations"][0]), ""))
 
     def snapshot():
         steps = {k: np.array(cols[k], dtype=STEP_FIELDS[k][0]) for k in names}
@@ -660,20 +688,11 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
         while k < last:
             k += 1
             t0 = time.perf_counter()
-            # one step of the generator from the last relaxed packing: a fresh model and pair list
-            gen = quasistatic_shear(p, prm["dgamma"], abs(prm["dgamma"]), method=prm["method"], ftol=prm["ftol"],
-                                    max_steps=prm["max_steps"], keep_packings=True)
-            with warnings.catch_warnings(record=True) as caught:
-                # the generator reports a failed relaxation itself; shear_run reports the run's once
-                warnings.simplefilter("always", ConvergenceWarning)
-                next(gen)
-                rec, q = next(gen)
-                gen.close()
-            for w in caught:
-                if not issubclass(w.category, ConvergenceWarning):
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            # one step from (a copy of) the last relaxed packing: a fresh model and pair list
+            q, res = shear_step(p, prm["dgamma"], method=prm["method"], ftol=prm["ftol"], max_steps=prm["max_steps"],
+                                **mopts)
             row = _measure(q, codes0, prm["love"], prm["rattler_threshold"], prm["p_min"], rl)
-            row.update(gamma=q.strain - g0, converged=bool(rec.converged), evaluations=int(rec.evaluations),
+            row.update(gamma=q.strain - g0, converged=bool(res.converged), evaluations=int(res.evaluations),
                        wall_time=time.perf_counter() - t0)
             for name in names:
                 cols[name].append(row[name])
@@ -684,7 +703,7 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
                                ("angles", q.angles.copy())):
                     snaps[key].append(v)
             if not row["converged"]:
-                failures.append((k, row["gamma"], row["max_force"], row["evaluations"]))
+                failures.append((k, row["gamma"], row["max_force"], row["evaluations"], f"{res.stop}: {res.message}"))
                 if on_failure == "raise":
                     if checkpoint is not None:
                         snapshot().save(checkpoint)
@@ -718,9 +737,10 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
 
 
 def _failure_message(run, failures):
-    k, g, f, ev = failures[0]
+    k, g, f, ev, why = failures[0]
     prm = run.params
+    extra = "".join(f", {k}={v!r}" for k, v in (prm.get("minimize_options") or {}).items())
     return (f"shear_run(shape={run.shape!r}, alpha={run.alpha}, n={run.n}, dgamma={prm['dgamma']!r}, "
-            f"method={prm['method']!r}, ftol={prm['ftol']!r}): {len(failures)} relaxation(s) did not converge, "
-            f"first at step {k} (gamma = {g:.6g}: max generalized force {f:.3e} after {ev} evaluations); "
-            f"see run.converged")
+            f"method={prm['method']!r}, ftol={prm['ftol']!r}{extra}): {len(failures)} relaxation(s) did not converge, "
+            f"first at step {k} (gamma = {g:.6g}: max generalized force {f:.3e} after {ev} evaluations"
+            + (f"; {why}" if why else "") + "); see run.converged")

@@ -282,7 +282,12 @@ def test_shear_run_is_a_multi_frame_trajectory(tmp_path, shear_run):
             assert fr.log["pyjam/strain"][0] == p.strain
             assert bytes(fr.log["pyjam/record_type"]).decode() == "ShearRecord"
             for fld in dataclasses.fields(rec):
-                assert fr.log[f"pyjam/record/{fld.name}"][0] == getattr(rec, fld.name)
+                v = getattr(rec, fld.name)
+                if isinstance(v, str):            # stop, message: NUL-terminated UTF-8 bytes
+                    assert bytes(fr.log[f"pyjam/record_text/{fld.name}"]).decode() == v + "\0"
+                else:
+                    assert fr.log[f"pyjam/record/{fld.name}"][0] == v
+            assert (rec.stop == "") if k == 0 else (rec.stop == "force" and rec.message)
     strains = [p.strain for _, p in shear_run]
     assert strains[0] == 0.0 and strains[-1] == pytest.approx(0.06)
     back = load_gsd(path, records=True)
@@ -312,9 +317,9 @@ def test_records_alone_are_refused_with_a_hint(tmp_path, shear_run):
         save_gsd(tmp_path / "x.gsd", 3.0)
     @dataclasses.dataclass
     class Note:
-        text: str
-    with pytest.raises(ValueError, match="'text' of Note is a str"):
-        save_gsd(tmp_path / "x.gsd", [(Note("hi"), shear_run[0][1])])
+        words: list
+    with pytest.raises(ValueError, match="'words' of Note is a list"):
+        save_gsd(tmp_path / "x.gsd", [(Note(["hi"]), shear_run[0][1])])
     bad = shear_run[0][1].copy()
     bad.positions[2, 1] = np.nan
     with pytest.raises(ValueError, match=r"packings_or_run\[1\] has NaN"):

@@ -140,3 +140,43 @@ def test_unconverged_relaxation_follows_the_failure_policy(compressed_ellipses):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert all(r.converged for r in pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3))
+
+
+def test_shear_step_is_one_step_of_the_generator(compressed_ellipses):
+    """shear_step = the affine map and one relaxation; the generator is made of it (bit for bit)."""
+    p = compressed_ellipses
+    q, res = pyjam.shear.shear_step(p, 2e-3)
+    assert res.converged and res.stop == "force" and q.strain == p.strain + 2e-3
+    assert p.strain == compressed_ellipses.strain                      # copy=True leaves the start alone
+    (rec0, _), (rec1, q1) = list(pyjam.quasistatic_shear(p, 2e-3, 2e-3, keep_packings=True))
+    assert np.array_equal(q1.positions, q.positions) and np.array_equal(q1.angles, q.angles)
+    assert (rec0.stop, rec0.message) == ("", "") and rec1.stop == "force" and rec1.message == res.message
+    assert rec1.evaluations == res.evaluations
+    with pytest.raises(ValueError, match="dgamma"):
+        pyjam.shear.shear_step(p, 0.0)
+
+
+def test_the_start_record_can_be_left_out(compressed_ellipses):
+    """include_start=False yields the sheared states only, the same ones."""
+    a = list(pyjam.quasistatic_shear(compressed_ellipses, 3e-3, 9e-3))
+    b = list(pyjam.quasistatic_shear(compressed_ellipses, 3e-3, 9e-3, include_start=False))
+    assert len(a) == 4 and b == a[1:]
+
+
+def test_minimize_options_reach_every_relaxation(compressed_ellipses):
+    """rule="energy" (the paper's CG rule) passes through; the record says which rule stopped each step."""
+    p = compressed_ellipses
+    recs = list(pyjam.quasistatic_shear(p, 1e-3, 3e-3, method="cg", rule="energy", include_start=False))
+    assert all(r.converged and r.stop in ("energy_change", "energy_below") for r in recs)
+    q = p.copy()                                       # the same by hand
+    for r in recs:
+        pyjam.affine_shear(q, 1e-3)
+        q, m = pyjam.minimize(q, "cg", ftol=1e-13, rule="energy", copy=False)
+        assert (m.stop, m.evaluations) == (r.stop, r.evaluations)
+        assert q.stress()[0, 1] == r.sigma_xy
+    with pytest.raises(ValueError, match="rule='energy' needs method='cg'"):
+        pyjam.quasistatic_shear(p, 1e-3, 3e-3, rule="energy")
+    with pytest.raises(ValueError, match="unknown minimize option 'tolerance'"):
+        pyjam.quasistatic_shear(p, 1e-3, 3e-3, tolerance=1)
+    with pytest.raises(ValueError, match="'copy' is a parameter of the shear function"):
+        pyjam.quasistatic_shear(p, 1e-3, 3e-3, copy=False)

@@ -181,6 +181,19 @@ def test_monomer_virial_of_a_compressed_diagonal_chain():
     assert sm[0, 1] - sv[0, 1] == pytest.approx(n * f * d / L ** 2, rel=1e-12)
     assert sm[0, 0] - sv[0, 0] == pytest.approx(n * f * d / L ** 2, rel=1e-12)
     assert np.allclose(measure.bond_tension_stress(p), sm - sv, rtol=1e-12, atol=0)
+    # the packing's own hook gives the same tensor
+    assert np.array_equal(p.stress("monomer_virial"), sm)
+    assert p.stress("monomer_virial")[0, 1] == pytest.approx(-n * f * R / (2 * L ** 2) + n * f * d / L ** 2,
+                                                             rel=1e-12)
+
+
+@pytest.mark.parametrize("shape, alpha", [("ellipse", 1.5), ("disk", 1.0)])
+def test_monomer_virial_stress_is_refused_for_other_shapes(shape, alpha):
+    p = pyjam.random_packing(shape, alpha, 12, 0.8, 0)
+    with pytest.raises(ValueError, match="dimers only.*" + shape):
+        p.stress("monomer_virial")
+    with pytest.raises(ValueError, match="monomer_virial"):
+        p.stress("centres")
 
 
 def test_monomer_virial_excess_is_the_bond_stress_on_sheared_dimers(sheared):
@@ -424,3 +437,52 @@ def test_missing_packing_and_field_errors(sheared):
     with pytest.raises(AttributeError, match="dimer"):
         _ = sheared["ellipse"].f_r_monomer
     assert set(STEP_FIELDS) >= set(sheared["dimer"].steps)
+
+
+# -- the relaxation's options, and no work twice ----------------------------------------------------
+
+def test_paper_rule_run_equals_the_loop_by_hand(states, tmp_path):
+    """shear_run(method="cg", rule="energy") is the plain loop affine_shear + minimize(cg, rule="energy")."""
+    p = states["dimer"]
+    run = pyjam.shear_run(p, 1e-3, 4e-3, method="cg", rule="energy")
+    assert run.params["minimize_options"] == {"rule": "energy"} and run.converged.all()
+    q = run.start.copy()
+    for k in range(1, 5):
+        q = q.copy()
+        pyjam.affine_shear(q, 1e-3)
+        q, m = pyjam.minimize(q, "cg", ftol=1e-13, rule="energy", copy=False)
+        assert run.sigma_xy[k] == q.stress()[0, 1] and run.evaluations[k] == m.evaluations
+    # kept in files and checked on resume
+    run.save(tmp_path / "r.h5")
+    back = pyjam.ShearRun.load(tmp_path / "r.h5")
+    assert back.params["minimize_options"] == {"rule": "energy"}
+    more = pyjam.shear_run(resume=back, gamma_max=6e-3)
+    _assert_same_run(pyjam.shear_run(p, 1e-3, 6e-3, method="cg", rule="energy"), more)
+    with pytest.raises(ValueError, match="minimize_options"):
+        pyjam.shear_run(resume=back, rule="force")
+    with pytest.raises(ValueError, match="unknown minimize option"):
+        pyjam.shear_run(p, 1e-3, 4e-3, rules="energy")
+    with pytest.raises(ValueError, match="must be numbers"):
+        pyjam.shear_run(p, 1e-3, 4e-3, fire_params=pyjam.FireParams())
+    with pytest.raises(ValueError, match="method='cg'"):
+        pyjam.shear_run(p, 1e-3, 4e-3, rule="energy")
+
+
+def test_a_step_evaluates_the_contacts_once(states, monkeypatch):
+    """Each step measures its relaxed state once (no second record of the step's start)."""
+    calls = []
+    orig = pyjam.Packing.contacts
+
+    def spy(self, points=False):
+        calls.append(points)
+        return orig(self, points)
+    monkeypatch.setattr(pyjam.Packing, "contacts", spy)
+    pyjam.shear_run(states["dimer"], 1e-3, 1e-3, modulus=False)
+    start = len(calls)
+    pyjam.shear_run(states["dimer"], 1e-3, 4e-3, modulus=False)
+    assert len(calls) - 2 * start == 3                 # three more steps, one contact evaluation each
+
+
+def test_the_failure_report_names_the_minimizer_stop(states):
+    with pytest.warns(pyjam.ConvergenceWarning, match="max_steps"):
+        pyjam.shear_run(states["ellipse"], 1e-2, 0.01, max_steps=3, modulus=False)
