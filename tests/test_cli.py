@@ -9,7 +9,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -190,14 +189,15 @@ def test_count_zero_is_an_error(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("where, match", [("missing-dir/x.h5", "does not exist"), (".", "is a directory")])
-def test_bad_output_path_refused_before_computing(where, match, tmp_path):
+def test_bad_output_path_refused_before_computing(where, match, tmp_path, monkeypatch):
     target = tmp_path / where
-    t0 = time.perf_counter()
+    started = []
+    monkeypatch.setattr(pyjam.protocol, "jam", lambda *a, **k: started.append(a))     # what a jam task calls
     rc, out, err = run_main(["jam", "-n", "480", "--seeds", "0-9", "-o", str(target), "--serial"])
     assert rc == 2
     assert match in err and str(target) in err
     assert ".part" not in err and "Traceback" not in err and "IsADirectoryError" not in err
-    assert time.perf_counter() - t0 < 5           # before any computing (one N = 480 jam takes far longer)
+    assert started == []                          # before any computing
 
 
 def test_existing_non_store_file_is_not_overwritten(tmp_path):

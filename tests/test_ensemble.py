@@ -321,12 +321,13 @@ def test_fresh_starts_over(tmp_path):
     assert s.done == 1 and len(content(path)) == 1
 
 
-def test_output_path_checked_before_computing(tmp_path):
+def test_output_path_checked_before_computing(tmp_path, monkeypatch):
+    started = []
+    monkeypatch.setattr(pyjam.protocol, "jam", lambda *a, **k: started.append(a))     # what a jam task calls
     for bad, match in ((tmp_path, "is a directory"), (tmp_path / "missing" / "s.h5", "does not exist")):
-        t0 = time.perf_counter()
         with pytest.raises(ValueError, match=match):
             ens.run(ens.jam_tasks("ellipse", [1.5], 480, "0-99"), bad, executor="serial")
-        assert time.perf_counter() - t0 < 5       # refused at once, long before one N = 480 jam finished
+    assert started == []                          # refused before any task ran
 
 
 _HOLDER = """
@@ -402,22 +403,58 @@ def _check_readable(path):
     return len(recs)
 
 
+def _stored(path):
+    """How many tasks a reader sees in the store now."""
+    if not os.path.exists(path) and not os.path.isdir(str(path) + JOURNAL_SUFFIX):
+        return 0
+    with ens.Store(path) as s:
+        return len(s.status())
+
+
+def _kill_after_progress(p, path, target, rng):
+    """``kill -9`` the runner at a random moment after the store holds ``target`` tasks.
+
+    The moment is chosen relative to the run's observed pace, not to the clock: wait (polling the
+    store) until ``target`` tasks are stored, then a random fraction of the time one task took so
+    far, so that the kill lands anywhere inside the next task (or its write) on a fast or a loaded
+    machine alike. Returns whether the runner was still running when killed.
+    """
+    t_start = time.monotonic()
+    arrivals = []                                   # (time, count) whenever the count grew
+    count = _stored(path)
+    while p.poll() is None and count < target:
+        time.sleep(0.005)
+        c = _stored(path)
+        if c > count:
+            arrivals.append((time.monotonic(), c))
+        count = c
+    if len(arrivals) >= 2:                          # the pace of this run, start-up excluded
+        per_task = (arrivals[-1][0] - arrivals[0][0]) / (arrivals[-1][1] - arrivals[0][1])
+    else:                                           # one task so far: its time, start-up included (an overestimate)
+        per_task = (arrivals[-1][0] if arrivals else time.monotonic()) - t_start
+        per_task /= max(count, 1)
+    time.sleep(rng.uniform(0.0, 1.0) * per_task)
+    alive = p.poll() is None
+    p.kill()
+    p.wait()
+    return alive
+
+
 def test_kill_9_at_random_moments_then_resume_gives_the_uninterrupted_result(tmp_path):
-    seeds = "0-11"
+    seeds = "0-11"                                   # 12 jams and 4 ladders
     ref = tmp_path / "ref.h5"
     p = _runner(ref, seeds)
     assert p.communicate(timeout=300)[0].split()[-3:] == ["16", "0", "0"]
     path = tmp_path / "killed.h5"
     rng = np.random.default_rng(20261216)
-    seen = []
+    seen, alive = [0], []
     for _ in range(4):
         p = _runner(path, seeds)
         assert p.stdout.readline().strip() == "start"
-        time.sleep(rng.uniform(0.0, 0.5))
-        p.kill()
-        p.wait()
-        seen.append(_check_readable(path))
-    assert seen[-1] > seen[0], seen                  # the kills landed while work was being stored
+        alive.append(_kill_after_progress(p, path, seen[-1] + int(rng.integers(2, 4)), rng))
+        seen.append(_check_readable(path))            # never a damaged or partial task
+    assert seen == sorted(seen) and seen[-1] < 16, seen     # progress between kills, work left at the end
+    assert any(alive), "no kill landed while the runner was working: the test exercised nothing"
     p = _runner(path, seeds)
     out, err = p.communicate(timeout=300)
     assert p.returncode == 0, err

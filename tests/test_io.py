@@ -338,6 +338,7 @@ p = pyjam.random_packing("ellipse", 1.5, 3000, 0.85, 1)
 print("ready", flush=True)
 while True:
     pyjam.save(sys.argv[1], [p] * 8, history=False)
+    print("saved", flush=True)
 """
 
 
@@ -350,7 +351,11 @@ def test_kill_during_save_leaves_no_stale_temporary(tmp_path):
         proc = subprocess.Popen([sys.executable, "-c", _SAVER, str(path)], stdout=subprocess.PIPE, text=True,
                                 cwd=tmp_path)
         assert proc.stdout.readline().strip() == "ready"
-        time.sleep(rng.uniform(0.05, 0.3))
+        assert proc.stdout.readline().strip() == "saved"     # one save done: timing the next one
+        t0 = time.monotonic()
+        assert proc.stdout.readline().strip() == "saved"
+        one_save = time.monotonic() - t0
+        time.sleep(rng.uniform(0.0, 1.0) * one_save)       # a random moment of the save after (pace, not clock)
         proc.kill()
         proc.wait()
         temps = [n for n in os.listdir(tmp_path) if n.endswith(".part")]
