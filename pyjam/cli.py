@@ -193,16 +193,33 @@ def _cmd_shear(args):
     from .ensemble import parse_floats, shear_tasks
     dphis = parse_floats(args.dphi, "--dphi")
     labels = _sources(args)
-    tasks = []
-    for d in dphis:
-        tasks += shear_tasks(list(labels), dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=d, ftol=args.ftol)
+    opts = {"ftol": args.ftol, "method": args.method}
+    if args.love:
+        opts["love"] = True
+    if args.snapshot_every:
+        opts["snapshot_every"] = args.snapshot_every
+    tasks = shear_tasks(list(labels), dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=dphis,
+                        chunk_steps=args.chunk_steps, **opts)
+    where = {}                                       # task key -> (jam label, dphi)
+    for t in tasks:
+        if t.kind == "ladder":
+            where[t.key] = (labels[t.source], t.params["dphis"][0])
+    for t in tasks:
+        if t.kind == "shear":
+            src = t.source.split("/")[0]
+            where[t.key] = where.get(src, (labels.get(src, src), 0.0))
 
     def fmt(task, result):
+        label, dphi = where[task.key]
         v = result.outcome.values
-        if "sigma_xy" not in v:
-            return f"shear of {labels[task.source]} at dphi {task.params['dphi']:g}: FAILED: {result.outcome.message}"
-        return (f"shear of {labels[task.source]} at dphi {task.params['dphi']:g}: {len(v['gamma']) - 1} steps, "
-                f"final sigma_xy = {v['sigma_xy'][-1]:.4e}, f_r = {v['f_r'][-1]:.3f}"
+        if task.kind == "ladder":
+            return None if result.ok else f"compression of {label} to dphi {dphi:g}: FAILED: {result.outcome.message}"
+        head = f"shear of {label} at dphi {dphi:g}"
+        if "steps" not in v:
+            return f"{head}: FAILED: {result.outcome.message}"
+        st = v["steps"]
+        return (f"{head}: {v['n_done']} steps, G = {v['modulus']:.4e}, final sigma_xy = {st['sigma_xy'][-1]:.4e}, "
+                f"f_r = {st['f_r'][-1]:.3f}, unjammed fraction {v['unjammed_fraction']:.2f}"
                 + ("" if result.ok else f"  ({result.outcome.message})"))
     return _finish(_run(tasks, args.store, args, "shear", fmt), args.store)
 
@@ -233,10 +250,12 @@ def _info_store(path, list_tasks=False):
     kinds = {}
     for r in recs:
         kinds.setdefault(r.kind, []).append(r)
-    n_failed = sum(not r.ok for r in recs)
+    n_failed = sum(r.status == "failed" for r in recs)
+    n_partial = sum(r.partial for r in recs)
     print(f"{path}: result store, {len(recs)} task(s)" + ", ".join([""] + [f"{k} {len(v)}" for k, v in
                                                                          sorted(kinds.items())])
-          + f"; {n_failed} failed" + (f"; {len(damaged)} damaged" if damaged else ""))
+          + f"; {n_failed} failed" + (f"; {n_partial} unfinished (checkpointed)" if n_partial else "")
+          + (f"; {len(damaged)} damaged" if damaged else ""))
     jams = {}
     for r in kinds.get("jam", []):
         jams.setdefault((r.params["shape"], r.params["alpha"], r.params["n"]), []).append(r)
@@ -251,8 +270,12 @@ def _info_store(path, list_tasks=False):
               f"{z:7.4f} {z_e:7.4f}")
     for kind in sorted(k for k in kinds if k != "jam"):
         rs = kinds[kind]
-        print(f"  {kind}: {sum(r.ok for r in rs)} ok, {sum(not r.ok for r in rs)} failed")
-    failed = [r for r in recs if not r.ok]
+        part = [r for r in rs if r.partial]
+        print(f"  {kind}: {sum(r.ok for r in rs)} ok, {sum(r.status == 'failed' for r in rs)} failed"
+              + (f", {len(part)} unfinished" + (f" ({sum(r.values.get('n_done', 0) for r in part)} of "
+                                                f"{sum(r.values.get('n_planned', 0) for r in part)} steps done)"
+                                                if kind == "shear" else "") if part else ""))
+    failed = [r for r in recs if r.status == "failed"]
     if failed:
         print(f"  failures ({len(failed)}):")
         for r in failed[:20]:
@@ -357,12 +380,19 @@ def build_parser():
     la.add_argument("--keep-packings", action="store_true", help="store every rung's packing (for shearing)")
     _add_executor_options(la)
     la.set_defaults(func=_cmd_ladder)
-    sh = sub.add_parser("shear", help="quasistatic shear of the jam packings of a store (at compressions dphi)")
+    sh = sub.add_parser("shear", help="quasistatic shear runs (pyjam.shear_run) of the jam packings of a store, "
+                                      "first compressed to phi_J + dphi; resumable chunk by chunk")
     _add_source_filters(sh)
     sh.add_argument("--dphi", default="0", help="compression(s) phi - phi_J before shearing, comma-separated")
     sh.add_argument("--dgamma", type=float, default=1e-3, help="strain step (default 1e-3)")
     sh.add_argument("--gamma-max", type=float, default=1.0, help="total strain (default 1)")
     sh.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
+    sh.add_argument("--method", default="fire", help="relaxation method of pyjam.minimize (default fire)")
+    sh.add_argument("--love", action="store_true", help="also record the Love stress")
+    sh.add_argument("--snapshot-every", type=_positive_int("--snapshot-every"), default=None,
+                    help="keep every k-th relaxed configuration (for `pyjam export --task KEY`)")
+    sh.add_argument("--chunk-steps", type=_positive_int("--chunk-steps"), default=100,
+                    help="strain steps between two stored checkpoints of a run (default 100; part of the task key)")
     _add_executor_options(sh)
     sh.set_defaults(func=_cmd_shear)
     i = sub.add_parser("info", help="summarize a pyjam file or result store")

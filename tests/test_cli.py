@@ -260,21 +260,26 @@ def test_ladder_and_shear_commands(disk_file, tmp_path, capsys):
     assert rc == 0, err
     assert out.count("ladder of disk alpha=1 N=24 seed=") == 2 and "2 task(s) run" in out
     rc, out, err = run_main(["shear", str(path), "--dphi", "1e-3", "--gamma-max", "0.004", "--dgamma", "1e-3",
-                             "--serial", "-q"])
+                             "--chunk-steps", "3", "--serial", "-q"])
     assert rc == 0, err
-    assert out.count("4 steps") == 2
+    assert out.count("at dphi 0.001: 4 steps") == 2 and "4 task(s) run" in out     # 2 compressions, 2 runs
     from pyjam import ensemble as ens
     with ens.Store(path) as s:
-        lad = list(s.records(kind="ladder"))
+        lad = [r for r in s.records(kind="ladder") if len(r.params["dphis"]) == 2]
+        comp = [r for r in s.records(kind="ladder") if r.params["dphis"] == [1e-3]]
         sh = list(s.records(kind="shear"))
-    assert len(lad) == 2 and len(sh) == 2
+        runs = [r.shear_run() for r in sh]
+        starts = {r.key: r.packing("rung_000") for r in comp}
+    assert len(lad) == 2 and len(comp) == 2 and len(sh) == 2
     assert all(list(r.values["dphi"]) == [1e-4, 1e-2] and r.values["G"].shape == (2,) for r in lad)
     assert all(r.values["stress"].shape == (2, 2, 2) for r in lad)
     # every option the computation used is recorded, defaults included
     assert all(r.values["options"]["ftol"] == 1e-13 and r.values["options"]["max_ratio"] == 2.0 for r in lad)
-    assert all(r.values["options"]["dgamma"] == 1e-3 and r.values["options"]["method"] == "fire" and
-               r.values["options"]["compress"]["max_ratio"] == 2.0 for r in sh)
-    assert all(r.values["gamma"].shape == (5,) and r.params["dphi"] == 1e-3 for r in sh)
+    for r, run in zip(sh, runs):                 # each run starts from its compressed state, the whole run stored
+        assert run.complete and run.gamma.shape == (5,) and run.params["dgamma"] == 1e-3
+        assert run.params["method"] == "fire" and run.params["ftol"] == 1e-13 and run.params["p_min"] == 100 * 1e-13
+        assert run.dphi == pytest.approx(1e-3, rel=1e-6)
+        assert np.array_equal(run.start.positions, starts[r.source.split("/")[0]].positions)
     rc, out, err = run_main(["ladder", str(path), "--dphis", "1e-4,1e-2", "--serial", "-q"])
     assert rc == 0 and "0 task(s) run, 2 already stored" in out
     rc, out, err = run_main(["ladder", str(tmp_path / "nope.h5")])

@@ -44,9 +44,14 @@ def _strip_times(obj):
 
 
 def _bytes(values):
-    """Values as comparable bytes: arrays bit for bit (with dtype), nested dicts recursively, the rest as JSON."""
+    """Values as comparable bytes: arrays bit for bit (with dtype), nested dicts recursively, the rest as JSON.
+
+    Timings (``wall_time``: a shear run's per-step seconds and their sum) are left out.
+    """
     out = {}
     for k, v in sorted(values.items()):
+        if k == "wall_time":
+            continue
         if isinstance(v, dict):
             out[k] = _bytes(v)
         elif isinstance(v, np.ndarray):
@@ -166,21 +171,22 @@ def test_schema_round_trip(tmp_path):
 # --------------------------------------------------------------------------------------------------
 def _grid_with_ladder():
     jam = ens.jam_tasks(["disk", "dimer"], [1.0], 24, "0") + ens.jam_tasks("ellipse", [1.5], 24, "0")
-    return jam + ens.ladder_tasks(jam, [1e-4, 1e-2])
+    return (jam + ens.ladder_tasks(jam, [1e-4, 1e-2])
+            + ens.shear_tasks(jam[2:], dgamma=2e-3, gamma_max=0.02, dphi=1e-2, chunk_steps=4, love=True))
 
 
 @pytest.fixture(scope="module")
 def serial_store(tmp_path_factory):
     path = tmp_path_factory.mktemp("serial") / "serial.h5"
     s = ens.run(_grid_with_ladder(), path, executor="serial")
-    assert s.done == 6 and s.failed == 0
+    assert s.done == 8 and s.failed == 0 and s.chunks == 2
     return path
 
 
 def test_pool_equals_serial(serial_store, tmp_path):
     path = tmp_path / "pool.h5"
     s = ens.run(_grid_with_ladder(), path, workers=2)
-    assert s.done == 6 and s.failed == 0
+    assert s.done == 8 and s.failed == 0 and s.chunks == 2
     a, b = content(serial_store), content(path)
     assert a == b
     with ens.Store(path) as st:
@@ -192,7 +198,7 @@ def test_dask_local_cluster_equals_serial(serial_store, tmp_path):
     pytest.importorskip("dask.distributed")
     path = tmp_path / "dask.h5"
     s = ens.run(_grid_with_ladder(), path, executor="local", workers=2)
-    assert s.done == 6 and s.failed == 0
+    assert s.done == 8 and s.failed == 0 and s.chunks == 2
     assert content(path) == content(serial_store)
 
 
@@ -512,3 +518,158 @@ def test_progress_on_a_terminal_uses_a_bar(tmp_path):
     prog = ens.Progress("jam", stream=err, out=out, tty=True)
     ens.run(small_grid("0-1"), tmp_path / "p.h5", executor="serial", progress=prog)
     assert "\r" in err.getvalue() and "2/2" in err.getvalue()
+
+
+# --------------------------------------------------------------------------------------------------
+# Shear tasks: the whole ShearRun, chunk by chunk, resumable
+# --------------------------------------------------------------------------------------------------
+def _same_run(a, b):
+    """Two ShearRuns equal bit for bit, apart from the per-step wall times."""
+    assert set(a.steps) == set(b.steps)
+    for k in a.steps:
+        if k != "wall_time":
+            assert a.steps[k].dtype == b.steps[k].dtype and a.steps[k].tobytes() == b.steps[k].tobytes(), k
+    for which in ("start", "final"):
+        pa, pb = getattr(a, which), getattr(b, which)
+        assert pa.positions.tobytes() == pb.positions.tobytes() and pa.angles.tobytes() == pb.angles.tobytes()
+        assert (pa.strain, pa.box) == (pb.strain, pb.box)
+    assert a.params == b.params and a.modulus == b.modulus and a.phi_j == b.phi_j
+    assert (a.snapshots is None) == (b.snapshots is None)
+    for k in (a.snapshots or {}):
+        assert a.snapshots[k].tobytes() == b.snapshots[k].tobytes()
+
+
+def test_shear_task_stores_the_whole_shear_run(tmp_path):
+    """jam -> compress -> shear_run as three tasks; the stored run is shear_run's own, chunk by chunk."""
+    path = tmp_path / "sh.h5"
+    jam = ens.jam_tasks("dimer", [1.5], 24, "1")
+    tasks = jam + ens.shear_tasks(jam, dgamma=1e-3, gamma_max=0.014, dphi=1e-2, chunk_steps=4, love=True,
+                                  snapshot_every=5)
+    assert [t.kind for t in tasks] == ["jam", "ladder", "shear"]
+    assert tasks[1].params == {"dphis": [1e-2], "keep_packings": True} and tasks[2].source == tasks[1].key + "/rung_000"
+    s = ens.run(tasks, path, executor="serial")
+    assert (s.done, s.failed, s.chunks) == (3, 0, 3)           # 14 steps: chunks of 4, 4, 4 stored, then the end
+    with ens.Store(path) as st:
+        rec = st.record(tasks[2].key)
+        start = st.record(tasks[1].key).packing("rung_000")
+        assert rec.ok and rec.packing_names == ["final", "start"]
+        assert rec.values["n_done"] == 14 and rec.values["complete"] is True and rec.values["modulus"] > 0
+        assert sorted(rec.values["steps"]) == sorted(["gamma", "sigma_xy", "sigma_xy_love", "sigma_xy_monomer",
+                                                      "pressure", "energy", "z", "n_contacts", "n_rattlers", "f_r",
+                                                      "f_r_monomer", "nematic", "director", "max_force", "converged",
+                                                      "jammed", "evaluations", "wall_time"])
+        run = rec.shear_run()
+    direct = pyjam.shear_run(start, 1e-3, 0.014, love=True, snapshot_every=5)
+    _same_run(run, direct)
+    assert list(run.snapshots["step"]) == [0, 5, 10]
+    with h5py.File(path, "r") as f:                            # browsable without pyjam
+        g = f["tasks"][tasks[2].key]
+        assert g["values/steps/sigma_xy"].shape == (15,) and g.attrs["status"] == "ok"
+        assert json.loads(json.loads(g["values"].attrs["json"])["params_json"])["dgamma"] == 1e-3
+
+
+def test_shear_run_with_unconverged_relaxations_is_a_stored_failure(tmp_path):
+    path = tmp_path / "f.h5"
+    jam = ens.jam_tasks("ellipse", [1.5], 24, "1")
+    tasks = jam + ens.shear_tasks(jam, dgamma=1e-2, gamma_max=0.03, dphi=1e-2, max_steps=3, modulus=False)
+    s = ens.run(tasks, path, executor="serial")
+    assert (s.done, s.failed) == (2, 1)
+    with ens.Store(path) as st:
+        rec = st.record(tasks[-1].key)
+        assert rec.status == "failed" and "3 of 3 relaxations did not converge" in rec.message
+        run = rec.shear_run()                                  # kept for diagnosis
+        assert run.complete and not run.converged[1:].any()
+
+
+def test_shear_options_are_checked_before_running():
+    jam = ens.jam_tasks("disk", [1.0], 24, "1")
+    with pytest.raises(ValueError, match="unknown shear option"):
+        ens.shear_tasks(jam, stress="love")
+    with pytest.raises(ValueError, match="unknown minimize option"):
+        ens.shear_tasks(jam, minimize={"rules": "energy"})
+    with pytest.raises(ValueError, match="chunk_steps"):
+        ens.shear_tasks(jam, chunk_steps=0)
+    with pytest.raises(ValueError, match="dgamma"):
+        ens.shear_tasks(jam, dgamma=0.0)
+    with pytest.raises(ValueError, match="keep_packings"):
+        ens.shear_tasks(ens.ladder_tasks(jam, [1e-3]))
+
+
+def test_shear_study_grid():
+    tasks = ens.shear_study_tasks(["ellipse", "dimer"], [1.0, 1.5], {"ellipse": 48, "dimer": 24}, "1-2",
+                                  [1e-1, 1e-3], gamma_max=0.5)
+    kinds = [t.kind for t in tasks]
+    assert kinds.count("jam") == 6 and kinds.count("ladder") == 12 and kinds.count("shear") == 12   # disks once
+    jams = {t.key: t for t in tasks if t.kind == "jam"}
+    assert sorted({(t.params["shape"], t.params["n"]) for t in jams.values()}) == \
+        [("dimer", 24), ("disk", 48), ("ellipse", 48)]
+    ladders = {t.key: t for t in tasks if t.kind == "ladder"}
+    for t in tasks:
+        if t.kind == "shear":
+            lad = ladders[t.source.split("/")[0]]
+            assert t.params["love"] == (jams[lad.source].params["shape"] == "dimer")
+    assert len({t.key for t in tasks}) == len(tasks)
+
+
+_SHEAR_RUNNER = """
+import sys
+from pyjam import ensemble as ens
+jam = ens.jam_tasks("dimer", [1.5], 12, "1")
+tasks = jam + ens.shear_tasks(jam, dgamma=1e-3, gamma_max=1.0, dphi=1e-2, chunk_steps=100, snapshot_every=250)
+print("start", tasks[-1].key, flush=True)
+s = ens.run(tasks, sys.argv[1], executor="serial")
+print("done", s.done, s.chunks, s.failed, flush=True)
+"""
+
+
+def _shear_progress(path, key):
+    """Steps done by the stored shear task ``key`` (0 if none is stored)."""
+    if not os.path.exists(path) and not os.path.isdir(str(path) + JOURNAL_SUFFIX):
+        return 0
+    with ens.Store(path) as s:
+        return s.record(key).values["n_done"] if key in s else 0
+
+
+def test_a_1000_step_shear_run_killed_half_way_resumes_from_its_last_chunk(tmp_path):
+    """kill -9 after half of a 1000-step run is stored, then the same command: the run goes on from its
+    last stored chunk and ends bit-identical to an uninterrupted run (and to shear_run in one call)."""
+    ref = tmp_path / "ref.h5"
+    p = subprocess.Popen([sys.executable, "-c", _SHEAR_RUNNER, str(ref)], stdout=subprocess.PIPE, text=True,
+                         cwd=tmp_path)
+    out = p.communicate(timeout=600)[0].split()
+    key = out[1]
+    assert out[-4:] == ["done", "3", "9", "0"]                   # jam, compress, shear; 9 checkpoints on the way
+    path = tmp_path / "killed.h5"
+    rng = np.random.default_rng(1000)
+    p = subprocess.Popen([sys.executable, "-c", _SHEAR_RUNNER, str(path)], stdout=subprocess.PIPE, text=True,
+                         cwd=tmp_path)
+    assert p.stdout.readline().split() == ["start", key]
+    seen = []                                                   # (time, steps stored) as the checkpoints arrive
+    while p.poll() is None and (not seen or seen[-1][1] < 500):
+        time.sleep(0.005)
+        k = _shear_progress(path, key)
+        if not seen or k > seen[-1][1]:
+            seen.append((time.monotonic(), k))
+    per_chunk = (seen[-1][0] - seen[1][0]) / max((seen[-1][1] - seen[1][1]) / 100, 1)
+    time.sleep(rng.uniform(0.0, 1.0) * per_chunk)              # a random moment of the next chunk
+    p.kill()
+    p.wait()
+    with ens.Store(path) as s:
+        rec = s.record(key)
+        assert rec.partial and 500 <= rec.values["n_done"] < 1000 and rec.values["n_done"] % 100 == 0
+        assert s.status()[key] == "partial" and list(s.records(kind="shear", status="ok")) == []
+        half = rec.shear_run()
+    assert not half.complete and len(half) == half.n_done + 1
+    p = subprocess.Popen([sys.executable, "-c", _SHEAR_RUNNER, str(path)], stdout=subprocess.PIPE, text=True,
+                         cwd=tmp_path)
+    out = p.communicate(timeout=600)[0].split()
+    assert p.returncode == 0 and out[-4:-2] == ["done", "1"]     # only the shear task was left
+    assert content(path) == content(ref)
+    with ens.Store(path) as s:
+        run = s.record(key).shear_run()
+        start = s.record(s.record(key).source.split("/")[0]).packing("rung_000")
+    assert run.complete and run.n_done == 1000
+    _same_run(run, pyjam.shear_run(start, 1e-3, 1.0, snapshot_every=250))
+    for k in half.steps:                                        # the stored half is the head of the whole run
+        if k != "wall_time":
+            assert half.steps[k].tobytes() == run.steps[k][:len(half)].tobytes()

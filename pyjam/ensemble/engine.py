@@ -6,6 +6,14 @@ flight, so memory stays bounded), and writes each result to the store as it
 arrives. A task whose ``source`` is another task of the same run waits for
 it. A worker that raises or dies produces a stored failure, not a lost task.
 
+Chunked tasks: a resumable kind (e.g. ``shear``) returns a *partial* outcome
+after each chunk of its work; the engine stores it at once as the task's
+checkpoint (status ``"partial"``, superseding the previous one) and submits
+the task again with that checkpoint, until the kind returns a final outcome.
+A run that is killed resumes each such task from its last stored chunk, and
+since a chunk is a deterministic function of the checkpoint it starts from,
+the final result equals that of an uninterrupted run.
+
 :func:`execute` is what runs on a worker: the task's kind function wrapped
 with timing, captured warnings, exception capture and provenance.
 """
@@ -30,8 +38,12 @@ _DETAIL_QUEUE = None           # set in worker processes by the executor: progre
 _DETAIL_INTERVAL = 1.0         # seconds between two progress lines of one task
 
 
-def execute(run_fn, spec, source, report=None, history=True):
+def execute(run_fn, spec, source, report=None, history=True, checkpoint=None, resumable=False):
     """Run one task (on a worker) and return its :class:`~pyjam.ensemble.store.TaskResult`.
+
+    ``resumable``: call ``run_fn(params, source, report, checkpoint)`` (a
+    resumable kind; ``checkpoint`` is None or the task's last partial outcome
+    as ``{"values", "packings"}``).
 
     The packings of the outcome are encoded here (:func:`pyjam.io.encode_packing`,
     with or without the protocol ``history``), so that the JSON encoding of
@@ -59,7 +71,8 @@ def execute(run_fn, spec, source, report=None, history=True):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            out = run_fn(spec["params"], source, detail)
+            out = (run_fn(spec["params"], source, detail, checkpoint) if resumable
+                   else run_fn(spec["params"], source, detail))
             if not isinstance(out, Outcome):
                 raise TypeError(f"task kind {spec['kind']!r} returned {type(out).__name__}, not an Outcome")
         except Exception as e:  # noqa: BLE001 - a failed task is recorded, never lost
@@ -102,6 +115,8 @@ class RunSummary:
         Already in the store (not run again).
     done, failed : int
         Run now: stored as ok / as failures.
+    chunks : int
+        Partial results (checkpoints of chunked tasks) stored on the way.
     blocked : list of str
         Keys not run because their source is missing from the store or failed.
     wall_time : float
@@ -112,6 +127,7 @@ class RunSummary:
     skipped: int = 0
     done: int = 0
     failed: int = 0
+    chunks: int = 0
     blocked: list = dataclasses.field(default_factory=list)
     wall_time: float = 0.0
     interrupted: bool = False
@@ -173,7 +189,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
     try:
         todo = []
         for t in tasks:
-            st = writer.status(t.key)
+            st = writer.status(t.key)             # "partial": a chunked task continues from its checkpoint
             if st == "ok" or (st == "failed" and not retry_failed):
                 summary.skipped += 1
             else:
@@ -205,16 +221,18 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
                 t = ready.pop()
                 kind = get_kind(t.kind)
                 src = writer.packing(*_split_source(t.source)) if t.source is not None else None
+                ckpt = writer.checkpoint(t.key) if kind.resumable and writer.status(t.key) == "partial" else None
                 report = (lambda key, text, t=t: progress.detail(t, text)) if ex.name == "serial" else None
+                args = (execute, kind.run, t.spec(), src, report, history, ckpt, kind.resumable)
                 try:
-                    fut = ex.submit(execute, kind.run, t.spec(), src, report, history)
+                    fut = ex.submit(*args)
                 except concurrent.futures.BrokenExecutor:
                     # a worker died (its tasks in flight are stored as failures): start a fresh pool
                     ex.close(cancel=True)
                     ex = make_executor(executor, workers=workers)
                     details = getattr(ex, "details", None)
                     results_from_pool = 0
-                    fut = ex.submit(execute, kind.run, t.spec(), src, report, history)
+                    fut = ex.submit(*args)
                 in_flight[fut] = t
             fut = ex.next_done(timeout=0.5)
             if details is not None:
@@ -238,6 +256,11 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             except Exception as e:  # noqa: BLE001 - an unpicklable result, a lost Dask worker: a stored failure
                 res = _worker_failure(t.spec(), e)
             writer.write(res)
+            if res.partial:                 # a chunk of a resumable task: stored; continue it next
+                summary.chunks += 1
+                progress.detail(t, f"checkpoint stored: {res.outcome.message}")
+                ready.append(t)
+                continue
             if res.ok:
                 summary.done += 1
                 for dep in reversed(waiting.pop(t.key, [])):

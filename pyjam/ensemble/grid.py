@@ -19,8 +19,8 @@ from .._validate import check_alpha, check_n, check_positive_scalar, check_shape
 from .kinds import function_name, get_kind
 from .task import Task
 
-__all__ = ["parse_seeds", "parse_floats", "jam_tasks", "ladder_tasks", "shear_tasks", "call_tasks",
-           "source_keys"]
+__all__ = ["parse_seeds", "parse_floats", "jam_tasks", "ladder_tasks", "compress_tasks", "shear_tasks",
+           "shear_study_tasks", "call_tasks", "source_keys"]
 
 _RANGE = re.compile(r"^\s*(\d+)\s*-\s*(\d+)\s*$")
 _INT = re.compile(r"^\s*(\d+)\s*$")
@@ -160,17 +160,135 @@ def ladder_tasks(sources, dphis, **options) -> list:
     return [Task("ladder", {"dphis": dphis, **options}, key) for key in source_keys(sources)]
 
 
-def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, **options) -> list:
-    """One quasistatic-shear task per source (first compressed to phi_J + ``dphi`` when ``dphi > 0``).
+def compress_tasks(sources, dphis, **options) -> list:
+    """One task per source and ``dphi``: the source compressed to phi_J + dphi (:func:`pyjam.compress`).
 
-    ``options``: ``method``, ``ftol``, ``stress``, ``max_steps`` (of
-    :func:`pyjam.quasistatic_shear`), ``keep_final`` (store the last
-    packing), ``compress`` (a dict of :func:`pyjam.compress` options).
+    This is a one-rung ladder task (``ladder_tasks(source, [dphi],
+    keep_packings=True)``), so each compressed state comes straight from the
+    onset, independent of which other dphis were asked for, and its G, z and
+    pressure are stored with it; its packing is ``KEY/rung_000``. ``options``
+    as :func:`ladder_tasks`.
     """
-    if float(dphi) < 0:
+    dphis = [float(d) for d in ([dphis] if isinstance(dphis, (int, float)) else dphis)]
+    if not dphis or min(dphis) <= 0:
+        raise ValueError(f"dphis must be positive, got {dphis}")
+    options = dict(options, keep_packings=True)
+    return [Task("ladder", {"dphis": [d], **options}, key) for d in dphis for key in source_keys(sources)]
+
+
+def _shear_source(s):
+    """A shear task's source: a Task (a ladder task: its last rung), a key, or ``KEY/NAME``."""
+    if isinstance(s, Task):
+        if s.kind == "ladder":
+            if not s.params.get("keep_packings"):
+                raise ValueError("a ladder task shears from its rung packings: make it with keep_packings=True "
+                                 "(or use compress_tasks)")
+            return f"{s.key}/rung_{len(s.params['dphis']) - 1:03d}"
+        return s.key
+    return str(s)
+
+
+def _check_shear_options(options):
+    from ..shear import check_minimize_options
+    from .kinds import SHEAR_TASK_PARAMS
+    unknown = sorted(set(options) - set(SHEAR_TASK_PARAMS))
+    if unknown:
+        raise ValueError(f"unknown shear option(s) {unknown}; known: {sorted(SHEAR_TASK_PARAMS)}")
+    check_minimize_options(options.get("minimize") or {})
+    chunk = options.get("chunk_steps")
+    if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
+        raise ValueError(f"chunk_steps must be a positive integer or None, got {chunk!r}")
+
+
+def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, chunk_steps=100, **options) -> list:
+    """One :func:`pyjam.shear_run` task per source (the whole :class:`pyjam.ShearRun` is stored).
+
+    Parameters
+    ----------
+    sources : Tasks, keys (``"KEY"`` or ``"KEY/NAME"``) or a Store
+        What to shear: a jam task's onset packing, a ladder / compress task's
+        (last) rung, any stored packing.
+    dgamma, gamma_max : float
+        Strain step and total strain.
+    dphi : float or list of float
+        0: shear the sources as stored. > 0: compress each source to
+        phi_J + dphi first; the returned list then holds those
+        :func:`compress_tasks` too (before the shear tasks that wait for them).
+    chunk_steps : int or None
+        Strain steps per chunk: after each chunk the run so far is stored as
+        the task's checkpoint, from which an interrupted run continues (bit
+        for bit). Part of the task's key. None: one chunk.
+    **options
+        :func:`pyjam.shear_run` keywords (``method``, ``ftol``, ``max_steps``,
+        ``love``, ``rattler_threshold``, ``p_min``, ``snapshot_every``,
+        ``modulus``) and ``minimize`` (a dict of further :func:`pyjam.minimize`
+        keywords, e.g. ``{"rule": "energy"}``).
+    """
+    dphis = [float(d) for d in ([dphi] if isinstance(dphi, (int, float)) else dphi)]
+    if any(d < 0 for d in dphis):
         raise ValueError(f"dphi must be >= 0, got {dphi}")
-    params = {"dgamma": float(dgamma), "gamma_max": float(gamma_max), "dphi": float(dphi), **options}
-    return [Task("shear", params, key) for key in source_keys(sources)]
+    params = {"dgamma": float(dgamma), "gamma_max": float(gamma_max), "chunk_steps": chunk_steps, **options}
+    _check_shear_options(params)
+    from ..shearrun import _check_dgamma, _check_gamma_max
+    _check_dgamma(params["dgamma"])
+    _check_gamma_max(params["gamma_max"])
+    if isinstance(sources, Task) or isinstance(sources, str):
+        sources = [sources]
+    if not isinstance(sources, (list, tuple)):
+        sources = source_keys(sources)
+    out, compress = [], []
+    for d in dphis:
+        starts = list(sources)
+        if d > 0:
+            c = compress_tasks(starts, [d])
+            compress += c
+            starts = c
+        out += [Task("shear", params, _shear_source(s)) for s in starts]
+    return compress + out
+
+
+def shear_study_tasks(shapes, alphas, n, seeds, dphis, *, dgamma=1e-3, gamma_max=1.0, love="dimer",
+                      compress=None, jam=None, **options) -> list:
+    """The paper's shear study as one grid: jam -> compress to each phi_J + dphi -> shear.
+
+    Parameters
+    ----------
+    shapes : str or list
+        ``"ellipse"``, ``"dimer"``; ``alpha = 1`` is run once, as disks.
+    alphas : list of float
+    n : int or dict
+        Particles; a dict ``{"ellipse": 480, "dimer": 240}`` per shape (disks take
+        the ellipses' N, or ``n["disk"]``).
+    seeds : seed spec (:func:`parse_seeds`)
+    dphis : list of float
+        Compressions phi - phi_J; each from the onset (:func:`compress_tasks`).
+    dgamma, gamma_max, **options
+        The shear runs (:func:`shear_tasks`).
+    love : "dimer", bool
+        Record the Love stress: for dimers only (default, Fig. 13), always or never.
+    compress, jam : dict, optional
+        Options of the compress (ladder) and jam tasks.
+
+    Returns
+    -------
+    list of Task: the jam, compress and shear tasks (the engine runs each after its source).
+    """
+    from .._validate import check_shape
+    shapes = [shapes] if isinstance(shapes, str) else list(shapes)
+    alphas = [alphas] if isinstance(alphas, (int, float)) else list(alphas)
+    out, seen = [], set()
+    for shape in shapes:
+        for alpha in alphas:
+            s = "disk" if float(alpha) == 1.0 else check_shape(shape)
+            if (s, float(alpha)) in seen:
+                continue
+            seen.add((s, float(alpha)))
+            size = n.get(s, n.get("ellipse")) if isinstance(n, dict) else n
+            jams = jam_tasks(s, [alpha], size, seeds, **(jam or {}))
+            with_love = (s == "dimer") if love == "dimer" else bool(love)
+            comp = compress_tasks(jams, dphis, **(compress or {}))
+            out += jams + comp + shear_tasks(comp, dgamma=dgamma, gamma_max=gamma_max, love=with_love, **options)
+    return out
 
 
 def call_tasks(function, sources, kind="call", **kwargs) -> list:

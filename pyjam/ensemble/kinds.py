@@ -19,13 +19,18 @@ result. Built in:
 ``ladder``  compress the source through ``dphis`` (:func:`pyjam.compression_ladder`); per rung G
             (:func:`pyjam.shear_modulus`, options ``shear_modulus={...}``), z, pressure, stress, energy,
             rattlers, the jammed and converged flags (optionally the packings).
-``shear``   quasistatic shear of the source (optionally first compressed by ``dphi``); per step
-            the :class:`pyjam.ShearRecord` fields.
+``shear``   :func:`pyjam.shear_run` of the source: the whole :class:`pyjam.ShearRun` (per-step
+            arrays, G, phi - phi_J, start and final packings), in chunks of ``chunk_steps``
+            steps, each stored as the task's checkpoint (resumable).
 ``call``    any importable function ``f(packing, **kwargs) -> dict`` of scalars, arrays, strings,
             nested dicts or packings.
 
 Register more with :func:`register_kind` (the function must be importable by
-the workers: a module-level function, not a lambda).
+the workers: a module-level function, not a lambda). A *resumable* kind
+(``register_kind(..., resumable=True)``) takes a fourth argument,
+``checkpoint``: None, or ``{"values", "packings"}`` of the partial outcome it
+returned last (``Outcome(partial=True)``), which the engine stores and hands
+back until the kind returns a final outcome.
 """
 from __future__ import annotations
 
@@ -36,7 +41,8 @@ import math
 import numpy as np
 
 __all__ = ["Outcome", "Kind", "register_kind", "get_kind", "KINDS", "jam_outcome", "JAM_VALUES",
-           "resolve_function", "function_name"]
+           "resolve_function", "function_name", "shear_values", "shear_run_of", "SHEAR_RUN_PARAMS",
+           "SHEAR_TASK_PARAMS", "SHEAR_SCALARS"]
 
 
 @dataclasses.dataclass
@@ -56,34 +62,44 @@ class Outcome:
     message : str
     evaluations : int or None
         Energy/gradient evaluations spent (provenance).
+    partial : bool
+        Not finished (a resumable kind's checkpoint): stored with status
+        ``"partial"`` and handed back to the kind, which continues from it.
     """
     values: dict = dataclasses.field(default_factory=dict)
     packings: dict = dataclasses.field(default_factory=dict)
     ok: bool = True
     message: str = ""
     evaluations: int | None = None
+    partial: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
 class Kind:
-    """A registered task kind: its function and whether it needs a source packing."""
+    """A registered task kind: its function, whether it needs a source packing, whether it resumes."""
     name: str
     run: object
     needs_source: bool
+    resumable: bool = False
 
 
 KINDS: dict = {}
 
 
-def register_kind(name: str, run, *, needs_source: bool = True, replace: bool = False) -> Kind:
-    """Register ``run(params, source, report) -> Outcome`` as task kind ``name``."""
+def register_kind(name: str, run, *, needs_source: bool = True, resumable: bool = False,
+                  replace: bool = False) -> Kind:
+    """Register ``run(params, source, report) -> Outcome`` as task kind ``name``.
+
+    ``resumable=True``: ``run(params, source, report, checkpoint)`` may return
+    partial outcomes (see the module docstring).
+    """
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"kind name must be an identifier, got {name!r}")
     if not callable(run):
         raise ValueError(f"run must be callable, got {run!r}")
     if name in KINDS and not replace:
         raise ValueError(f"task kind {name!r} is already registered (pass replace=True to replace it)")
-    KINDS[name] = Kind(name, run, bool(needs_source))
+    KINDS[name] = Kind(name, run, bool(needs_source), bool(resumable))
     return KINDS[name]
 
 
@@ -198,46 +214,92 @@ def run_ladder(params, source, report):
 
 
 # --------------------------------------------------------------------------------------------------
-# shear
+# shear: pyjam.shear_run, chunked and resumable
 # --------------------------------------------------------------------------------------------------
-_SHEAR_FIELDS = ("gamma", "sigma_xy", "pressure", "energy_per_particle", "z", "f_r", "nematic", "converged",
-                 "evaluations")
+#: Parameters of a shear task that are :func:`pyjam.shear_run` keywords.
+SHEAR_RUN_PARAMS = ("dgamma", "gamma_max", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min",
+                    "snapshot_every", "modulus")
+#: Further parameters of a shear task: ``minimize`` (a dict of :func:`pyjam.minimize` keywords for every
+#: relaxation, e.g. ``{"rule": "energy"}``) and ``chunk_steps`` (strain steps per stored checkpoint).
+SHEAR_TASK_PARAMS = SHEAR_RUN_PARAMS + ("minimize", "chunk_steps")
+#: Scalars of a stored shear run (besides ``steps``, ``snapshots`` and ``params_json``).
+SHEAR_SCALARS = ("modulus", "phi", "phi_j", "dphi", "n_done", "n_planned", "complete", "unjammed_fraction",
+                 "n_unconverged", "pyjam_version", "wall_time")
 
 
-def run_shear(params, source, report):
-    """Quasistatic shear of ``source`` (first compressed to phi_J + ``dphi`` when ``dphi > 0``)."""
-    from ..response import compress, compression_ladder
-    from ..shear import quasistatic_shear
+def shear_values(run) -> tuple:
+    """``(values, packings)`` of a :class:`pyjam.ShearRun` as a shear task stores them.
+
+    ``values``: ``steps`` (a dict of the per-step arrays), ``snapshots`` (if
+    kept), ``params_json`` (the run's parameters as JSON text, authoritative),
+    and the scalars :data:`SHEAR_SCALARS`; ``packings``: ``start`` and ``final``.
+    :func:`shear_run_of` inverts it exactly.
+    """
+    import json
+    values = {"steps": {k: np.array(v) for k, v in run.steps.items()},
+              "params_json": json.dumps(run.params, sort_keys=True),
+              "modulus": run.modulus, "phi": run.phi, "phi_j": run.phi_j, "dphi": run.dphi, "n_done": run.n_done,
+              "n_planned": int(run.params["n_planned"]), "complete": bool(run.complete),
+              "unjammed_fraction": run.unjammed_fraction,
+              "n_unconverged": int(np.count_nonzero(~run.steps["converged"])),
+              "pyjam_version": run.pyjam_version, "wall_time": float(np.sum(run.steps["wall_time"]))}
+    if run.snapshots:
+        values["snapshots"] = {k: np.array(v) for k, v in run.snapshots.items()}
+    return values, {"start": run.start, "final": run.final}
+
+
+def shear_run_of(values, packings):
+    """The :class:`pyjam.ShearRun` of a stored shear task (its ``values`` and ``packings``: start, final)."""
+    import json
+
+    from ..shearrun import STEP_FIELDS, ShearRun
+    try:
+        params = json.loads(values["params_json"])
+        steps = {k: np.asarray(v).astype(STEP_FIELDS[k][0], copy=False) for k, v in values["steps"].items()}
+        snaps = values.get("snapshots")
+        return ShearRun(params, packings["start"], packings["final"], steps, modulus=values["modulus"],
+                        phi_j=values["phi_j"], pyjam_version=values["pyjam_version"],
+                        snapshots={k: np.asarray(v) for k, v in snaps.items()} if snaps else None)
+    except KeyError as e:
+        raise ValueError(f"not a stored shear run: no {e.args[0]!r}") from None
+
+
+def run_shear(params, source, report, checkpoint=None):
+    """:func:`pyjam.shear_run` of ``source``, ``chunk_steps`` strain steps per call.
+
+    Without ``checkpoint`` the run starts from ``source``; with one (the values
+    and packings of this task's last stored chunk) it continues that run
+    (``shear_run(resume=...)``), which gives the uninterrupted run bit for bit.
+    An incomplete run comes back as a *partial* outcome (the engine stores it
+    as the task's checkpoint and calls again); the complete run is ``ok``, or
+    ``failed`` if any relaxation did not meet its rule (the run is stored
+    either way).
+    """
+    from ..shearrun import shear_run
     opts = dict(params)
-    dphi = float(opts.pop("dphi", 0.0))
-    keep_final = bool(opts.pop("keep_final", False))
-    compress_opts = opts.pop("compress", {}) or {}
-    p = source
-    if dphi > 0:
-        p = compress(source, dphi, **compress_opts)
-        _, converged, message, _ = _rung_record(p)
-        if not converged:
-            return Outcome(ok=False, message=f"the compression to dphi = {dphi:g} before shearing failed: {message}")
-    cols = {k: [] for k in _SHEAR_FIELDS}
-    last = None
-    n_steps = int(round(float(opts.get("gamma_max", 1.0)) / abs(float(opts.get("dgamma", 1e-3)))))
-    for k, item in enumerate(quasistatic_shear(p, keep_packings=keep_final, **opts)):
-        rec, last = item if keep_final else (item, None)
-        for f in _SHEAR_FIELDS:
-            cols[f].append(getattr(rec, f))
-        if k % 50 == 0:
-            report(f"step {k}/{n_steps} gamma {rec.gamma:.4f} sigma_xy {rec.sigma_xy:.3e}")
-    values = {k: np.asarray(v) for k, v in cols.items()}
-    values["phi"] = float(p.packing_fraction())
-    values["options"] = resolved_options(quasistatic_shear, opts)
-    if dphi > 0:
-        values["options"]["compress"] = resolved_options(compression_ladder, compress_opts)   # compress() calls it
-    bad = np.flatnonzero(~values["converged"])
-    ok = bad.size == 0
-    msg = "" if ok else (f"{bad.size} of {values['converged'].size - 1} relaxations did not converge "
-                         f"(first at gamma = {values['gamma'][bad[0]]:g})")
-    return Outcome(values=values, packings={"final": last} if keep_final else {}, ok=ok, message=msg,
-                   evaluations=int(values["evaluations"].sum()))
+    chunk = opts.pop("chunk_steps", None)
+    minimize_options = dict(opts.pop("minimize", None) or {})
+    unknown = sorted(set(opts) - set(SHEAR_RUN_PARAMS))
+    if unknown:
+        raise ValueError(f"unknown shear task parameter(s) {unknown}; known: {sorted(SHEAR_TASK_PARAMS)}")
+
+    def progress(k, n, row):
+        if k % 25 == 0:
+            report(f"step {k}/{n} gamma {row['gamma']:.4f} sigma_xy {row['sigma_xy']:.3e}")
+    if checkpoint is None:
+        run = shear_run(source, n_steps=chunk, progress=progress, **opts, **minimize_options)
+    else:
+        run = shear_run(resume=shear_run_of(checkpoint["values"], checkpoint["packings"]), n_steps=chunk,
+                        progress=progress)
+    values, packings = shear_values(run)
+    evals = int(np.sum(run.steps["evaluations"]))
+    if not run.complete:
+        return Outcome(values=values, packings=packings, partial=True, evaluations=evals,
+                       message=f"{run.n_done} of {run.params['n_planned']} steps")
+    bad = np.flatnonzero(~run.steps["converged"])
+    msg = "" if bad.size == 0 else (f"{bad.size} of {run.n_done} relaxations did not converge "
+                                    f"(first at gamma = {run.steps['gamma'][bad[0]]:g})")
+    return Outcome(values=values, packings=packings, ok=bad.size == 0, message=msg, evaluations=evals)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -290,5 +352,5 @@ def run_call(params, source, report):
 
 register_kind("jam", run_jam, needs_source=False)
 register_kind("ladder", run_ladder)
-register_kind("shear", run_shear)
+register_kind("shear", run_shear, resumable=True)
 register_kind("call", run_call)

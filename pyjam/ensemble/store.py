@@ -93,7 +93,11 @@ class TaskResult:
 
     @property
     def ok(self):
-        return bool(self.outcome.ok)
+        return bool(self.outcome.ok) and not self.partial
+
+    @property
+    def partial(self):
+        return bool(getattr(self.outcome, "partial", False))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -139,8 +143,9 @@ def _write_task_group(g, spec, result, history=True):
     pk = g.create_group("packings")
     for name, p in (out.packings or {}).items():
         write_packing(pk.create_group(name), p, history=history, scalars=False)
+    status = "partial" if getattr(out, "partial", False) else ("ok" if out.ok else "failed")
     attrs = {"spec_json": canonical_json(spec), "kind": spec["kind"], "source": spec["source"] or "",
-             "status": "ok" if out.ok else "failed", "message": str(out.message or "")}
+             "status": status, "message": str(out.message or "")}
     for k, v in spec["params"].items():
         if k not in _RESERVED and isinstance(v, (bool, int, float, str)):
             attrs[k] = v
@@ -176,6 +181,18 @@ class Record:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def partial(self) -> bool:
+        """A chunked task's checkpoint (not finished)."""
+        return self.status == "partial"
+
+    def shear_run(self):
+        """The :class:`pyjam.ShearRun` of a shear task (also of a partial one: the run so far)."""
+        from .kinds import shear_run_of
+        if self.kind != "shear":
+            raise ValueError(f"task {self.key} is a {self.kind!r} task, not a shear task")
+        return shear_run_of(self.values, {name: self.packing(name) for name in ("start", "final")})
 
     @property
     def task(self) -> Task:
@@ -305,7 +322,7 @@ class Store:
         return dict(self._bad)
 
     def status(self) -> dict:
-        """``{key: "ok" | "failed"}`` of every readable task group."""
+        """``{key: "ok" | "failed" | "partial"}`` of every readable task group."""
         out = {}
         for key, g in self._groups.items():
             try:
@@ -463,17 +480,17 @@ class StoreWriter:
 
     # ---- queries
     def status(self, key):
-        """"ok", "failed" or None (not stored)."""
+        """"ok", "failed", "partial" (a chunked task's checkpoint) or None (not stored)."""
         return self._status.get(key)
 
     def counts(self) -> dict:
-        out = {"ok": 0, "failed": 0}
+        out = {"ok": 0, "failed": 0, "partial": 0}
         for s in self._status.values():
             out[s] = out.get(s, 0) + 1
         return out
 
-    def packing(self, key, name="packing"):
-        """Read the packing ``name`` of the stored task ``key`` (its journal entry or the main file)."""
+    def _read(self, key, fn):
+        """``fn(Record)`` of the stored task ``key`` (its journal entry, else the main file)."""
         import h5py
         jpath = os.path.join(self.journal, key + ".h5")
         for path in (jpath, self.path):
@@ -483,11 +500,25 @@ class StoreWriter:
                 continue
             with f:
                 if key in f["tasks"]:
-                    rec = Record(key, f["tasks"][key])
-                    if rec.status != "ok":
-                        raise ValueError(f"{self.path}: source task {key} failed: {rec.message}")
-                    return rec.packing(name)
+                    return fn(Record(key, f["tasks"][key]))
         raise ValueError(f"{self.path}: no task {key!r} to start from")
+
+    def packing(self, key, name="packing"):
+        """Read the packing ``name`` of the stored task ``key`` (its journal entry or the main file)."""
+        def read(rec):
+            if rec.status != "ok":
+                raise ValueError(f"{self.path}: source task {key} " + ("failed" if rec.status == "failed" else
+                                                                       "is not finished") + f": {rec.message}")
+            return rec.packing(name)
+        return self._read(key, read)
+
+    def checkpoint(self, key) -> dict:
+        """``{"values", "packings"}`` of the stored partial result of task ``key`` (a chunked task's checkpoint)."""
+        def read(rec):
+            if rec.status != "partial":
+                raise ValueError(f"{self.path}: task {key} is {rec.status!r}, not a checkpoint")
+            return {"values": rec.values, "packings": {n: rec.packing(n) for n in rec.packing_names}}
+        return self._read(key, read)
 
     # ---- writing
     def write(self, result: TaskResult) -> str:
@@ -505,7 +536,7 @@ class StoreWriter:
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-        self._status[key] = "ok" if result.ok else "failed"
+        self._status[key] = "partial" if result.partial else ("ok" if result.ok else "failed")
         self._pending.append(key)
         if len(self._pending) >= self.merge_every:
             self.merge()
