@@ -83,7 +83,7 @@ py.install_sources([
     'pyjam/shear.py',
     'pyjam/shearrun.py',
     'pyjam/measure.py',
-    'pyjam/shearstudy.py',
+    'pyjam/figures.py',
     'pyjam/space.py',
     'pyjam/shapes.py',
     'pyjam/options.py',

@@ -1,4 +1,4 @@
-"""Fig. 11 of the seed: the yield stress Sigma^y against aspect ratio at phi - phi_J = 1e-1, 1e-2 and 1e-3.
+"""Fig. 11 of the paper: the yield stress Sigma^y against aspect ratio at phi - phi_J = 1e-1, 1e-2 and 1e-3.
 
 Sigma^y of one run is the mean shear stress (virial) over its plateau
 window: the end of the run, starting between the last half and the last
@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import os
 
-from pyjam import shearstudy as st
+from pyjam import figures as F
+from pyjam.ensemble import Store
 
 
 def fig11(runs, spec, out, dphis):
@@ -29,8 +30,8 @@ def fig11(runs, spec, out, dphis):
     for ax, dphi, tag in zip(axs, dphis, "abc"):
         for shape, marker in (("ellipse", "o"), ("dimer", "s")):
             pts = []
-            for alpha, rs in st.by_alpha(runs, shape, dphi):
-                y = st.ensemble_yield_stress(rs)
+            for alpha, rs in F.by_alpha(runs, shape, dphi):
+                y = F.ensemble_yield_stress(rs)
                 unj = sum(r.unjammed_fraction for r in rs) / len(rs)
                 pts.append((alpha, y["value"], y["stderr"]))
                 if shape == "ellipse" or alpha != 1.0:
@@ -45,25 +46,31 @@ def fig11(runs, spec, out, dphis):
         ax.set_ylim(bottom=0)
     axs[0].set_ylabel(r"$\Sigma^y$ ($\epsilon/b^2$)")
     axs[0].legend(fontsize=8)
-    fig.suptitle(st.label(spec), fontsize=9)
+    fig.suptitle(spec.label(), fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "fig11_yield_stress.png"), dpi=90)
-    st.write_csv(os.path.join(out, "fig11_yield_stress.csv"),
+    plt.close(fig)
+    F.write_csv(os.path.join(out, "fig11_yield_stress.csv"),
                  ["shape", "alpha", "dphi", "runs", "sigma_y", "sigma_y_sem", "within_run_err", "runs_with_plateau",
                   "runs_skipped", "unjammed_fraction"], rows)
     return rows
 
 
 def main(argv=None):
-    spec, a = st.parse_args(__doc__, argv)
-    tasks = st.tasks_for(spec)
-    st.compute(a.store, tasks, a.workers)
-    rows = fig11(st.load_runs(a.store, tasks), spec, a.out, spec.dphis)
+    ap = F.figure_parser(__doc__, "shear")
+    F.add_shear_args(ap)
+    args = F.finish_args(ap.parse_args(argv))
+    spec = F.shear_spec(args)
+
+    F.run_into(F.shear_study(spec), args, "fig11 shear runs")
+    with Store(args.store) as s:
+        runs, counts = F.shear_runs(s, spec)
+    rows = fig11(runs, spec, args.out, spec.dphis)
     print("shape    alpha  dphi    runs  Sigma^y              within-run  plateau  skipped  unjammed")
     for r in rows:
         print(f"{r[0]:7s} {r[1]:5g}  {r[2]:<6g}  {r[3]:3d}   {r[4]:.3e} +- {r[5]:.1e}  {r[6]:.1e}     {r[7]:3d}      "
               f"{r[8]:3d}    {r[9]:.2f}")
-    print(f"wrote {a.out}/fig11_yield_stress.png, .csv")
+    print(f"runs: {counts}; wrote {args.out}/fig11_yield_stress.png, .csv")
     return 0
 
 

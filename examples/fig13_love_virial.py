@@ -1,4 +1,4 @@
-"""Fig. 13 of the seed: Love against virial shear stress of dimers at phi - phi_J = 1e-3, alpha = 1.1 and 1.5,
+"""Fig. 13 of the paper: Love against virial shear stress of dimers at phi - phi_J = 1e-3, alpha = 1.1 and 1.5,
 with the third candidate, the virial summed over monomer pairs.
 
 Three definitions, all from the same relaxed states:
@@ -24,7 +24,8 @@ import os
 
 import numpy as np
 
-from pyjam import shearstudy as st
+from pyjam import figures as F
+from pyjam.ensemble import Store
 
 DPHI = 1e-3
 ALPHAS = (1.1, 1.5)
@@ -36,19 +37,19 @@ def fig13(runs, spec, out, dphi=DPHI):
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     rows, summary = [], []
-    for alpha, rs in st.by_alpha(runs, "dimer", dphi):
+    for alpha, rs in F.by_alpha(runs, "dimer", dphi):
         if alpha not in ALPHAS:
             continue
         c = "red" if alpha == 1.1 else "blue"
-        g, v, _, _ = st.mean_curve(rs, "sigma_xy", jammed_only=True)
-        _, lo, _, _ = st.mean_curve(rs, "sigma_xy_love", jammed_only=True)
-        _, m, _, _ = st.mean_curve(rs, "sigma_xy_monomer", jammed_only=True)
+        g, v, _, _ = F.mean_curve(rs, "sigma_xy", jammed_only=True)
+        _, lo, _, _ = F.mean_curve(rs, "sigma_xy_love", jammed_only=True)
+        _, m, _, _ = F.mean_curve(rs, "sigma_xy_monomer", jammed_only=True)
         ax.plot(g, v, color=c, lw=1.4, label=rf"V (centres), $\alpha$ = {alpha:g}")
         ax.plot(g, lo, color=c, lw=0.8, ls="--", label=rf"L (Love), $\alpha$ = {alpha:g}")
         ax.plot(g, m, color=c, lw=1.0, ls=":", label=rf"M (monomer pairs), $\alpha$ = {alpha:g}")
-        rows += [(alpha, len(rs), gi, a, b, cc) for gi, a, b, cc in zip(*st.thin(g, v, lo, m))]
-        yv = st.ensemble_yield_stress(rs, "sigma_xy")
-        ym = st.ensemble_yield_stress(rs, "sigma_xy_monomer")
+        rows += [(alpha, len(rs), gi, a, b, cc) for gi, a, b, cc in zip(*F.thin(g, v, lo, m))]
+        yv = F.ensemble_yield_stress(rs, "sigma_xy")
+        ym = F.ensemble_yield_stress(rs, "sigma_xy_monomer")
         small = (g > 0) & (g < 0.2) & np.isfinite(v)
         love_dev = max(float(np.nanmax(np.abs(np.stack([r.sigma_xy_love - r.sigma_xy for r in rs])))), 0.0)
         summary.append((alpha, len(rs), yv["value"], ym["value"], ym["value"] / yv["value"],
@@ -60,20 +61,26 @@ def fig13(runs, spec, out, dphi=DPHI):
                  "(jammed states)", fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "fig13_love_virial.png"), dpi=90)
-    st.write_csv(os.path.join(out, "fig13_love_virial.csv"),
+    plt.close(fig)
+    F.write_csv(os.path.join(out, "fig13_love_virial.csv"),
                  ["alpha", "runs", "gamma", "sigma_xy_virial", "sigma_xy_love", "sigma_xy_monomer_pairs"], rows)
     return summary
 
 
 def main(argv=None):
-    spec, a = st.parse_args(__doc__, argv)
-    tasks = st.tasks_for(spec, shapes=("dimer",), alphas=ALPHAS, dphis=(DPHI,))
-    st.compute(a.store, tasks, a.workers)
-    summary = fig13(st.load_runs(a.store, tasks), spec, a.out)
+    ap = F.figure_parser(__doc__, "shear")
+    F.add_shear_args(ap)
+    args = F.finish_args(ap.parse_args(argv))
+    spec = F.shear_spec(args)
+
+    F.run_into(F.shear_study(spec, shapes=("dimer",), alphas=ALPHAS, dphis=(DPHI,)), args, "fig13 shear runs")
+    with Store(args.store) as s:
+        runs, counts = F.shear_runs(s, spec, shape="dimer", dphi=DPHI)
+    summary = fig13(runs, spec, args.out)
     print("alpha  runs  Sigma^y (V)   Sigma^y (M)   M/V plateau  M/V gamma<0.2  max|L - V|")
     for s in summary:
         print(f"{s[0]:5g}  {s[1]:3d}   {s[2]:.3e}     {s[3]:.3e}     {s[4]:.3f}        {s[5]:.3f}          {s[6]:.1e}")
-    print(f"wrote {a.out}/fig13_love_virial.png, .csv")
+    print(f"runs: {counts}; wrote {args.out}/fig13_love_virial.png, .csv")
     return 0
 
 

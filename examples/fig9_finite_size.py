@@ -18,10 +18,12 @@ whatever N.
 
 ``--paper-rule`` reruns the same starts with the paper's own relaxation
 (Appendix C: conjugate gradient stopped when V/N changes by less than 1e-12
-per iteration or falls below 1e-12) in a plain loop of
-``pyjam.affine_shear`` + ``pyjam.minimize(method="cg", rule="energy")``, to
-see whether that rule leaves finite stress where the force rule finds the
-state unjammed.
+per iteration or falls below 1e-12): ``pyjam.shear_run(..., method="cg",
+rule="energy")`` tasks in the same store, to see whether that rule leaves
+finite stress where the force rule finds the state unjammed.
+
+All of it (jam, compress, shear runs, the onsets of the sheared states) runs
+through the ensemble engine into the shared shear store (resumable).
 
     python -P examples/fig9_finite_size.py                       # quick: N = 48, 96, 192; 3 seeds; gamma to 0.3
     python -P examples/fig9_finite_size.py --sizes 48,96,192,240,480 --seeds 10 --gamma-max 0.5
@@ -34,7 +36,8 @@ import os
 
 import numpy as np
 
-from pyjam import shearstudy as st
+from pyjam import figures as F
+from pyjam.ensemble import Store, call_tasks
 from pyjam.measure import plastic_plateau
 
 DPHI = 1e-3
@@ -48,13 +51,13 @@ def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15)):
     rows = []
     for k, (n, rs) in enumerate(sorted(runs_by_n.items())):
         c = f"C{k}"
-        g, m, _, _ = st.mean_curve(rs, "sigma_xy")
-        _, mj, _, _ = st.mean_curve(rs, "sigma_xy", jammed_only=True)
-        _, jam, _, _ = st.mean_curve(rs, "jammed")
+        g, m, _, _ = F.mean_curve(rs, "sigma_xy")
+        _, mj, _, _ = F.mean_curve(rs, "sigma_xy", jammed_only=True)
+        _, jam, _, _ = F.mean_curve(rs, "jammed")
         axs[0].plot(g, m, color=c, lw=1.2, label=f"N = {n}")
         axs[1].plot(g, mj, color=c, lw=1.2, label=f"N = {n}")
         axs[2].plot(g, 1 - jam, color=c, lw=1.2, label=f"N = {n}")
-        ys = st.ensemble_yield_stress(rs)
+        ys = F.ensemble_yield_stress(rs)
         ok = np.isfinite(mj)
         try:
             pp = plastic_plateau(g[ok], mj[ok], ys["value"] if np.isfinite(ys["value"]) else None)
@@ -77,76 +80,36 @@ def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15)):
     fig.suptitle(rf"dimers $\alpha$ = {alpha:g}, $\phi - \phi_J$ = {DPHI:g}", fontsize=10)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "fig9_finite_size.png"), dpi=90)
-    st.write_csv(os.path.join(out, "fig9_finite_size.csv"),
+    plt.close(fig)
+    F.write_csv(os.path.join(out, "fig9_finite_size.csv"),
                  ["n", "alpha", "runs", f"unjammed_fraction_gamma_{window[0]:g}_{window[1]:g}", "unjammed_fraction_all",
                   "runs_ever_unjammed", "sigma_y", "sigma_y_sem", "gamma_e", "gamma_p", "slope_elastic",
                   "slope_plateau", "slope_rise", "plateau"], rows)
     return rows
 
 
-def _seed(run):
-    jr = run.start.jam_result
-    return 0 if jr is None or jr.seed is None else int(jr.seed)
-
-
-def sheared_onsets(runs_by_n):
-    """phi_J of each run's last configuration minus the phi_J of its start (the isotropic onset)."""
-    import warnings
-
-    import pyjam
-    rows = []
-    for n, rs in sorted(runs_by_n.items()):
-        for r in rs:
-            f = r.final
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                q = pyjam.jam(f.shape, f.alpha, f.n, _seed(r), packing=f, phi0=f.packing_fraction())
-            ok = bool(q.jam_result.converged)
-            pj = q.jam_result.phi_J if ok else np.nan
-            rows.append((n, _seed(r), r.phi_j, float(r.final.strain), pj, pj - r.phi_j, bool(r.jammed[-1])))
-            print(f"  N={n} seed={rows[-1][1]}: phi_J(start) {r.phi_j:.5f}, phi_J(sheared to gamma "
-                  f"{rows[-1][3]:.2f}) {rows[-1][4]:.5f}, difference {rows[-1][5]:+.5f}", flush=True)
-    return rows
-
-
-def paper_rule_runs(runs_by_n, gamma_max, out):
-    """Shear the same starts with CG and the paper's energy-change rule; returns {n: [(gamma, sigma, p, v), ...]}."""
-    import warnings
-
-    import pyjam
-    res = {}
-    for n, rs in sorted(runs_by_n.items()):
-        for r in rs:
-            p = r.start.copy()
-            rows = [(0.0, float(p.stress()[0, 1]), p.pressure(), p.energy_per_particle(), True)]
-            for _ in range(int(round(gamma_max / 1e-3))):
-                pyjam.affine_shear(p, 1e-3)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    p, m = pyjam.minimize(p, "cg", rule="energy", copy=False)
-                sig = p.stress()
-                rows.append((p.strain - r.start.strain, float(sig[0, 1]), float(-0.5 * np.trace(sig)),
-                             m.energy_per_particle, bool(m.converged)))
-            res.setdefault(n, []).append(np.array(rows, dtype=float))
-            a = res[n][-1]
-            print(f"  paper rule N={n} seed={_seed(r)}: mean Sigma_xy {a[1:, 1].mean():.3e}, "
-                  f"steps with p < 100 ftol: {np.mean(a[1:, 2] < 1e-11):.2f}, median V/N {np.median(a[1:, 3]):.2e}",
-                  flush=True)
+def fig9_paper_rule(runs_by_n, paper_by_n, out):
+    """The same starts relaxed by CG with the paper's energy-change rule against FIRE with the force rule."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
     rows = []
-    for k, (n, arrs) in enumerate(sorted(res.items())):
-        m = min(len(x) for x in arrs)
-        a = np.stack([x[:m] for x in arrs]).mean(axis=0)
-        axs[0].plot(a[:, 0], a[:, 1], color=f"C{k}", label=f"N = {n} (CG, energy rule)")
-        g, mf, _, _ = st.mean_curve(runs_by_n[n], "sigma_xy")
-        axs[0].plot(g, mf, color=f"C{k}", lw=0.7, ls=":", label=f"N = {n} (FIRE, force rule)")
-        axs[1].semilogy(a[:, 0], np.maximum(a[:, 2], 1e-16), color=f"C{k}", label=f"N = {n} (CG, energy rule)")
-        _, pf, _, _ = st.mean_curve(runs_by_n[n], "pressure")
-        axs[1].semilogy(g, np.maximum(pf, 1e-16), color=f"C{k}", lw=0.7, ls=":")
-        rows += [(n, len(arrs)) + tuple(r) for r in a[::st.CSV_EVERY]]
+    for k, (n, rs) in enumerate(sorted(paper_by_n.items())):
+        g, s, _, _ = F.mean_curve(rs, "sigma_xy")
+        _, p, _, _ = F.mean_curve(rs, "pressure")
+        _, e, _, _ = F.mean_curve(rs, "energy")
+        _, c, _, _ = F.mean_curve(rs, "converged")
+        axs[0].plot(g, s, color=f"C{k}", label=f"N = {n} (CG, energy rule)")
+        axs[1].semilogy(g, np.maximum(p, 1e-16), color=f"C{k}", label=f"N = {n} (CG, energy rule)")
+        if n in runs_by_n:
+            gf, mf, _, _ = F.mean_curve(runs_by_n[n], "sigma_xy")
+            _, pf, _, _ = F.mean_curve(runs_by_n[n], "pressure")
+            axs[0].plot(gf, mf, color=f"C{k}", lw=0.7, ls=":", label=f"N = {n} (FIRE, force rule)")
+            axs[1].semilogy(gf, np.maximum(pf, 1e-16), color=f"C{k}", lw=0.7, ls=":")
+        rows += [(n, len(rs), *r) for r in zip(*F.thin(g, s, p, e / n, c))]
+        print(f"  paper rule N={n}: {len(rs)} runs, mean Sigma_xy {np.mean(s[1:]):.3e}, steps with p < 100 ftol: "
+              f"{np.mean(p[1:] < 1e-11):.2f}, median V/N {np.median(e[1:] / n):.2e}", flush=True)
     axs[0].set_ylabel(r"$\Sigma_{xy}$")
     axs[1].set_ylabel("pressure")
     for ax in axs:
@@ -156,44 +119,87 @@ def paper_rule_runs(runs_by_n, gamma_max, out):
                  fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "fig9_paper_rule.png"), dpi=90)
-    st.write_csv(os.path.join(out, "fig9_paper_rule.csv"),
-                 ["n", "runs", "gamma", "sigma_xy", "pressure", "v_per_n", "converged_fraction"], rows)
-    return res
+    plt.close(fig)
+    F.write_csv(os.path.join(out, "fig9_paper_rule.csv"),
+                ["n", "runs", "gamma", "sigma_xy", "pressure", "v_per_n", "converged_fraction"], rows)
+    return rows
+
+
+def onset_tasks(store, spec, sizes):
+    """One task per finished run of ``spec``: the jamming onset of its last state (pyjam.figures.sheared_onset)."""
+    recs = F.records_by_key(store)
+    tasks = []
+    for r in recs.values():
+        if r.kind == "shear" and r.ok:
+            lab = F.labels_of(recs, r)
+            if (all(lab.get(k) == v for k, v in spec.shear_params().items()) and lab.get("dphi") == DPHI
+                    and lab.get("n") in sizes):
+                tasks += call_tasks(F.sheared_onset, [f"{r.key}/final"], seed=lab["seed"])
+    return tasks
+
+
+def onset_rows(store):
+    """(n, seed, phi_J(start), gamma at the end, phi_J(sheared), difference, jammed at the end) per onset task."""
+    recs = F.records_by_key(store)
+    rows = []
+    for r in recs.values():
+        if r.kind != "call" or not r.params["function"].endswith(":sheared_onset"):
+            continue
+        shear = recs[r.source.split("/")[0]]
+        lab = F.labels_of(recs, shear)
+        if lab.get("dphi") != DPHI:
+            continue
+        run_v = shear.values
+        pj = r.values["phi_J"] if r.values["converged"] else np.nan
+        rows.append((lab["n"], lab["seed"], run_v["phi_j"], r.values["strain"] - shear.packing("start").strain, pj,
+                     pj - run_v["phi_j"], bool(run_v["steps"]["jammed"][-1])))
+    return sorted(rows)
 
 
 def main(argv=None):
-    def extra(ap):
-        ap.add_argument("--sizes", type=str, default="48,96,192")
-        ap.add_argument("--onset", action="store_true", help="jamming onset of the sheared states")
-        ap.add_argument("--paper-rule", action="store_true", help="also shear with CG and the paper's energy rule")
-    spec, a = st.parse_args(__doc__, argv, extra)
-    sizes = [int(x) for x in a.sizes.split(",")]
-    if a.gamma_max is None:
-        spec = spec.replace(gamma_max=0.3)
-    alpha = spec.alphas[-1] if a.alphas else 1.5
-    runs_by_n = {}
+    ap = F.figure_parser(__doc__, "shear")
+    F.add_shear_args(ap)
+    ap.add_argument("--sizes", type=str, default="48,96,192", help="comma-separated N of the dimers")
+    ap.add_argument("--onset", action="store_true", help="jamming onset of the sheared states")
+    ap.add_argument("--paper-rule", action="store_true", help="also shear with CG and the paper's energy rule")
+    args = F.finish_args(ap.parse_args(argv))
+    spec = F.shear_spec(args, gamma_max=0.3)
+    sizes = [int(x) for x in args.sizes.split(",")]
+    alpha = spec.alphas[-1] if args.alphas else 1.5
+    paper = spec.replace(method="cg")
+    tasks = []
     for n in sizes:
-        tasks = st.tasks_for(spec.replace(n_dimer=n), shapes=("dimer",), alphas=(alpha,), dphis=(DPHI,))
-        st.compute(a.store, tasks, a.workers)
-        for rs in st.load_runs(a.store, tasks).values():
-            runs_by_n[n] = rs
-    rows = fig9_finite_size(runs_by_n, a.out, alpha)
+        tasks += F.shear_study(spec.replace(n_dimer=n), shapes=("dimer",), alphas=(alpha,), dphis=(DPHI,))
+        if args.paper_rule:
+            tasks += F.shear_study(paper.replace(n_dimer=n), shapes=("dimer",), alphas=(alpha,), dphis=(DPHI,),
+                                   minimize={"rule": "energy"})
+    F.run_into(tasks, args, "fig9 finite size")
+    if args.onset and not args.plot_only:
+        with Store(args.store) as s:
+            onsets = onset_tasks(s, spec, sizes)
+        F.run_into(onsets, args, "fig9 sheared onsets")
+    with Store(args.store) as s:
+        runs, counts = F.shear_runs(s, spec, shape="dimer", alpha=alpha, dphi=DPHI)
+        runs_by_n = {n: rs for (_, _, n, _), rs in runs.items() if n in sizes}
+        prs, _ = F.shear_runs(s, paper, shape="dimer", alpha=alpha, dphi=DPHI)
+        paper_by_n = {n: rs for (_, _, n, _), rs in prs.items() if n in sizes}
+        orows = onset_rows(s) if args.onset else []
+    rows = fig9_finite_size(runs_by_n, args.out, alpha)
     print("N     runs  unjammed(0-0.15)  unjammed(all)  ever  Sigma^y      gamma_e  gamma_p  slopes (e, plateau, rise)")
     for r in rows:
         print(f"{r[0]:<5d} {r[2]:3d}   {r[3]:.3f}             {r[4]:.3f}          {r[5]:2d}    {r[6]:.3e}   "
               f"{r[8]:.4f}   {r[9]:.4f}   {r[10]:.2e} {r[11]:+.2e} {r[12]:.2e}  plateau={r[13]}")
-    if a.paper_rule:
-        paper_rule_runs(runs_by_n, spec.gamma_max, a.out)
-    if a.onset:
-        orows = sheared_onsets(runs_by_n)
-        st.write_csv(os.path.join(a.out, "fig9_sheared_onset.csv"),
-                     ["n", "seed", "phi_J_start", "gamma_end", "phi_J_sheared", "difference", "jammed_at_end"], orows)
+    if args.paper_rule and paper_by_n:
+        fig9_paper_rule(runs_by_n, paper_by_n, args.out)
+    if args.onset:
+        F.write_csv(os.path.join(args.out, "fig9_sheared_onset.csv"),
+                    ["n", "seed", "phi_J_start", "gamma_end", "phi_J_sheared", "difference", "jammed_at_end"], orows)
         for n in sizes:
             d = [r[5] for r in orows if r[0] == n and np.isfinite(r[5])]
             if d:
                 print(f"N={n}: phi_J(sheared) - phi_J(start) = {np.mean(d):+.5f} +- "
                       f"{np.std(d, ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float('nan'):.5f} ({len(d)} runs)")
-    print(f"wrote {a.out}/fig9_finite_size.png, .csv")
+    print(f"runs: {counts}; wrote {args.out}/fig9_finite_size.png, .csv")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Fig. 9 of the seed: shear stress against strain close to jamming, phi - phi_J = 1e-3, with the plastic
+"""Fig. 9 of the paper: shear stress against strain close to jamming, phi - phi_J = 1e-3, with the plastic
 plateau of dimers and its end gamma_p.
 
 Top: the mean over seeds of Sigma_xy (solid: all states, as the seed
@@ -21,7 +21,8 @@ import os
 
 import numpy as np
 
-from pyjam import shearstudy as st
+from pyjam import figures as F
+from pyjam.ensemble import Store
 from pyjam.measure import plastic_plateau
 
 DPHI = 1e-3
@@ -36,11 +37,11 @@ def fig9(runs, spec, out, dphi=DPHI, small=0.1):
     for col, shape, name in zip((0, 1), ("ellipse", "dimer"), ("(a) ellipses", "(b) dimers")):
         ax, axu = axs[0, col], axs[1, col]
         ins = ax.inset_axes([0.08, 0.55, 0.38, 0.4])
-        for alpha, rs in st.by_alpha(runs, shape, dphi):
-            c = st.color(alpha)
-            g, m, e, _ = st.mean_curve(rs, "sigma_xy")
-            _, mj, _, cnt = st.mean_curve(rs, "sigma_xy", jammed_only=True)
-            _, unj, _, _ = st.mean_curve(rs, "jammed")
+        for alpha, rs in F.by_alpha(runs, shape, dphi):
+            c = F.color(alpha)
+            g, m, e, _ = F.mean_curve(rs, "sigma_xy")
+            _, mj, _, cnt = F.mean_curve(rs, "sigma_xy", jammed_only=True)
+            _, unj, _, _ = F.mean_curve(rs, "jammed")
             unj = 1 - unj
             ax.plot(g, m, color=c, lw=1.2, label=f"{alpha:g}")
             ax.plot(g, mj, color=c, lw=0.8, ls=":")
@@ -48,9 +49,9 @@ def fig9(runs, spec, out, dphi=DPHI, small=0.1):
             ins.plot(g[k], m[k], color=c, lw=1)
             axu.plot(g, unj, color=c, lw=1)
             rows += [(shape if alpha != 1 else "disk", alpha, len(rs), gi, mi, ei, mji, ui)
-                     for gi, mi, ei, mji, ui in zip(*st.thin(g, m, e, mj, unj))]
+                     for gi, mi, ei, mji, ui in zip(*F.thin(g, m, e, mj, unj))]
             if alpha != 1.0:
-                ys = st.ensemble_yield_stress(rs)
+                ys = F.ensemble_yield_stress(rs)
                 sy, sy_err = ys["value"], ys["stderr"]
                 ok = np.isfinite(mj)
                 try:
@@ -69,28 +70,34 @@ def fig9(runs, spec, out, dphi=DPHI, small=0.1):
         axu.set_ylim(-0.02, 1.02)
     axs[0, 0].set_ylabel(r"$\Sigma_{xy}$ ($\epsilon/b^2$)")
     axs[1, 0].set_ylabel("unjammed\nfraction")
-    fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {st.label(spec)}; dotted: jammed states only", fontsize=9)
+    fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {spec.label()}; dotted: jammed states only", fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "fig9_stress_strain.png"), dpi=90)
-    st.write_csv(os.path.join(out, "fig9_stress_strain.csv"),
+    plt.close(fig)
+    F.write_csv(os.path.join(out, "fig9_stress_strain.csv"),
                  ["shape", "alpha", "runs", "gamma", "sigma_xy_mean", "sigma_xy_sem", "sigma_xy_mean_jammed",
                   "unjammed_fraction"], rows)
-    st.write_csv(os.path.join(out, "fig9_gamma_p.csv"),
+    F.write_csv(os.path.join(out, "fig9_gamma_p.csv"),
                  ["shape", "alpha", "runs", "sigma_y", "sigma_y_err", "gamma_p", "gamma_e", "plateau_slope",
                   "rise_slope", "unjammed_fraction"], prow)
     return prow
 
 
 def main(argv=None):
-    spec, a = st.parse_args(__doc__, argv)
-    tasks = st.tasks_for(spec, dphis=(DPHI,))
-    st.compute(a.store, tasks, a.workers)
-    prow = fig9(st.load_runs(a.store, tasks), spec, a.out)
+    ap = F.figure_parser(__doc__, "shear")
+    F.add_shear_args(ap)
+    args = F.finish_args(ap.parse_args(argv))
+    spec = F.shear_spec(args)
+
+    F.run_into(F.shear_study(spec, dphis=(DPHI,)), args, "fig9 shear runs")
+    with Store(args.store) as s:
+        runs, counts = F.shear_runs(s, spec, dphi=DPHI)
+    prow = fig9(runs, spec, args.out)
     print("shape    alpha  Sigma^y             gamma_p   gamma_e   plateau slope  unjammed")
     for r in prow:
         print(f"{r[0]:7s} {r[1]:5g}  {r[3]:.3e} +- {r[4]:.1e}  {r[5]:.4f}    {r[6]:.4f}    {r[7]:+.2e}      "
               f"{r[9]:.2f}")
-    print(f"wrote {a.out}/fig9_stress_strain.png, .csv, fig9_gamma_p.csv")
+    print(f"runs: {counts}; wrote {args.out}/fig9_stress_strain.png, .csv, fig9_gamma_p.csv")
     return 0
 
 

@@ -1,0 +1,706 @@
+"""What the figure scripts (``examples/fig*.py``) share: the study grids, reading a result store, the
+ensemble averages and fits, CSV output and the command line.
+
+Every figure script is three steps, each one call here:
+
+1. define its grid of tasks (:func:`shear_study`, :func:`response_grid`, or
+   :func:`pyjam.ensemble.jam_tasks` directly);
+2. run it into a store through the ensemble engine (:func:`run_into`:
+   resumable, ``--workers``, ``--dask``; skipped with ``--plot-only``);
+3. read the store (:func:`jam_table`, :func:`ladder_rows`, :func:`shear_runs`,
+   which never write to it and are safe while another process writes) and
+   plot with the averages below.
+
+Averages over seeds are plain means with standard errors ``std(ddof=1) /
+sqrt(count)`` (NaN for fewer than two values). The functions take plain
+arrays or objects with ShearRun's attributes, so that they are tested on
+synthetic data (``tests/test_figures.py``).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import math
+import os
+import warnings
+
+import numpy as np
+
+__all__ = ["ShearSpec", "SHEAR_QUICK", "SHEAR_FULL", "shear_study", "ResponseSpec", "RESPONSE_QUICK",
+           "RESPONSE_FULL", "response_grid", "series", "figure_parser", "run_into", "records_by_key", "labels_of",
+           "jam_table", "ladder_rows", "shear_runs", "by_alpha", "mean_sem", "mean_curve", "ensemble_yield_stress",
+           "seed_matrix", "column_stats", "weighted_line", "power_fit", "thin", "write_csv", "ALPHA_COLORS", "color",
+           "sheared_onset", "CSV_EVERY", "finish_args", "PAPER_RESPONSE", "response_fit_table", "amplitude_law",
+           "print_fit_table", "plot_response", "slope_guides", "add_response_args", "response_spec", "add_shear_args",
+           "shear_spec", "MARKERS"]
+
+
+# ==================================================================================================
+# Grids
+# ==================================================================================================
+@dataclasses.dataclass(frozen=True)
+class ShearSpec:
+    """Sizes and ranges of the shear study (Figs. 7-11, 13).
+
+    ``n_ellipse`` is used for ellipses and disks, ``n_dimer`` for dimers (the
+    paper: 480 and 240, equal numbers of disk sites). ``chunk_steps`` steps
+    of a run are stored at a time (resumable).
+    """
+    n_ellipse: int
+    n_dimer: int
+    seeds: tuple
+    alphas: tuple
+    dphis: tuple
+    gamma_max: float
+    dgamma: float = 1e-3
+    method: str = "fire"
+    ftol: float = 1e-13
+    chunk_steps: int = 100
+
+    def replace(self, **kw):
+        """A copy with the given fields replaced (None: kept)."""
+        return dataclasses.replace(self, **{k: v for k, v in kw.items() if v is not None})
+
+    def shear_params(self) -> dict:
+        """The shear-task parameters that select this spec's runs in a store."""
+        return {"dgamma": self.dgamma, "gamma_max": self.gamma_max, "method": self.method, "ftol": self.ftol,
+                "chunk_steps": self.chunk_steps}
+
+    def label(self) -> str:
+        return (f"ellipses N = {self.n_ellipse}, dimers N = {self.n_dimer}, {len(self.seeds)} seeds, "
+                f"dgamma = {self.dgamma:g}")
+
+
+#: Quick mode: small packings, few seeds, gamma to 0.5 (minutes on 2 cores).
+SHEAR_QUICK = ShearSpec(n_ellipse=48, n_dimer=48, seeds=(1, 2, 3), alphas=(1.0, 1.1, 1.3, 1.5),
+                        dphis=(1e-1, 1e-2, 1e-3), gamma_max=0.5)
+#: The paper's study: N = 480 ellipses / 240 dimers, 7 aspect ratios, 3 compressions, gamma to 1, 10 seeds.
+SHEAR_FULL = ShearSpec(n_ellipse=480, n_dimer=240, seeds=tuple(range(1, 11)),
+                       alphas=(1.0, 1.05, 1.1, 1.2, 1.3, 1.4, 1.5), dphis=(1e-1, 1e-2, 1e-3), gamma_max=1.0)
+
+
+def shear_study(spec, shapes=("ellipse", "dimer"), alphas=None, dphis=None, **options) -> list:
+    """The tasks of (part of) a shear study: jam -> compress to phi_J + dphi -> shear_run.
+
+    Dimer runs record the Love stress too (Fig. 13). ``options``: further
+    :func:`pyjam.ensemble.shear_tasks` options (e.g. ``minimize={"rule": "energy"}``).
+    """
+    from .ensemble import shear_study_tasks
+    return shear_study_tasks(list(shapes), list(alphas or spec.alphas), {"ellipse": spec.n_ellipse,
+                                                                       "dimer": spec.n_dimer},
+                             list(spec.seeds), list(dphis or spec.dphis), dgamma=spec.dgamma,
+                             gamma_max=spec.gamma_max, method=spec.method, ftol=spec.ftol,
+                             chunk_steps=spec.chunk_steps, **options)
+
+
+@dataclasses.dataclass(frozen=True)
+class ResponseSpec:
+    """The linear-response study (Figs. 5 and 6): jam, then one compression ladder per packing."""
+    n_ellipse: int
+    n_dimer: int
+    seeds: int
+    alphas_ellipse: tuple
+    alphas_dimer: tuple
+    dphi: tuple = (1e-5, 1e-1, 2)          # lo, hi, points per decade
+    fit: tuple = (1e-4, 1e-2)              # fit window of G
+    fit_dz: tuple = (1e-3, 1e-1)           # fit window of z - z_J
+
+    def replace(self, **kw):
+        return dataclasses.replace(self, **{k: v for k, v in kw.items() if v is not None})
+
+    def dphis(self) -> list:
+        lo, hi, per = self.dphi
+        k = int(round(per * math.log10(hi / lo)))
+        return [float(x) for x in np.logspace(math.log10(lo), math.log10(hi), k + 1)]
+
+
+_ALPHAS = (1.0, 1.002, 1.01, 1.05, 1.1, 1.5, 2.0)
+#: Quick mode: N = 48, 8 seeds, 7 aspect ratios (about 2 min on 2 cores).
+RESPONSE_QUICK = ResponseSpec(48, 48, 8, _ALPHAS, _ALPHAS)
+#: The paper's sizes: ellipses N = 480, dimers N = 240, 100 seeds.
+RESPONSE_FULL = ResponseSpec(480, 240, 100, _ALPHAS, _ALPHAS, fit=(1e-5, 1e-3), fit_dz=(1e-4, 1e-2))
+
+
+def series(spec) -> list:
+    """``[(shape, alpha, N)]`` of a response spec; alpha = 1 of either family is one disk series (ellipse N)."""
+    out = []
+    if 1.0 in spec.alphas_ellipse or 1.0 in spec.alphas_dimer:
+        out.append(("disk", 1.0, spec.n_ellipse))
+    out += [("ellipse", a, spec.n_ellipse) for a in spec.alphas_ellipse if a != 1.0]
+    out += [("dimer", a, spec.n_dimer) for a in spec.alphas_dimer if a != 1.0]
+    return out
+
+
+def response_grid(spec) -> list:
+    """Jam tasks (seeds 1..k) and one ladder per packing through ``spec.dphis()``."""
+    from .ensemble import jam_tasks, ladder_tasks
+    jams = []
+    for shape, alpha, n in series(spec):
+        jams += jam_tasks(shape, [alpha], n, range(1, spec.seeds + 1))
+    return jams + ladder_tasks(jams, spec.dphis())
+
+
+# ==================================================================================================
+# Command line and running
+# ==================================================================================================
+def figure_parser(doc, default_store):
+    """The options every figure script takes; the script adds its own.
+
+    ``--full``, ``--store PATH`` (default ``examples/out/<default_store>_{quick,full}.h5``),
+    ``--plot-only`` (plot what the store holds; never writes to it), ``--workers K``,
+    ``--dask ADDRESS``, ``--serial``, ``--out DIR``, ``-q``.
+    """
+    ap = argparse.ArgumentParser(description=doc.strip().split("\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--full", action="store_true", help="the paper's sizes and ranges (hours to days on 2 cores)")
+    ap.add_argument("--store", default=None,
+                    help=f"result store (default examples/out/{default_store}_quick.h5, or _full.h5 with --full); "
+                         "rerunning resumes it")
+    ap.add_argument("--plot-only", action="store_true",
+                    help="compute nothing: plot what the store holds now (read-only, fine while another process "
+                         "writes it)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--dask", default=None, help="'local' or a scheduler address (see docs/ensembles.md)")
+    ap.add_argument("--serial", action="store_true", help="run in this process (debugging)")
+    ap.add_argument("--out", default=os.path.join("examples", "out"), help="directory of the PNG and CSV files")
+    ap.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    ap.set_defaults(default_store=default_store)
+    return ap
+
+
+def finish_args(args):
+    """Fill the defaults that depend on other options (the store path); make the output directory."""
+    if args.store is None:
+        args.store = os.path.join("examples", "out", f"{args.default_store}_{'full' if args.full else 'quick'}.h5")
+    os.makedirs(args.out, exist_ok=True)
+    if not args.plot_only:
+        d = os.path.dirname(os.path.abspath(args.store))
+        os.makedirs(d, exist_ok=True)
+    return args
+
+
+def run_into(tasks, args, label):
+    """Run ``tasks`` into ``args.store`` through the engine (nothing with ``--plot-only``); returns the summary."""
+    from .ensemble import Progress, run
+    if args.plot_only:
+        if not os.path.exists(args.store):
+            raise SystemExit(f"{args.store}: no such store (run without --plot-only to compute it)")
+        print(f"{label}: plotting what {args.store} holds (--plot-only: nothing computed)", flush=True)
+        return None
+    executor = "serial" if args.serial else (args.dask if args.dask else None)
+    summary = run(tasks, args.store, executor=executor, workers=None if args.serial else args.workers,
+                  progress=Progress(label, quiet=args.quiet))
+    print(f"{label}: {summary.done} task(s) run, {summary.skipped} already in {args.store}, {summary.failed} failed"
+          + (f", {len(summary.blocked)} not run (source failed)" if summary.blocked else "")
+          + f" ({summary.wall_time:.0f} s)", flush=True)
+    return summary
+
+
+# ==================================================================================================
+# Reading a store (read-only; never disturbs a writer)
+# ==================================================================================================
+def records_by_key(store) -> dict:
+    """``{key: Record}`` of every readable task of an open :class:`pyjam.ensemble.Store`."""
+    return {r.key: r for r in store.records()}
+
+
+def labels_of(recs, rec) -> dict:
+    """The parameters that say what a task is about, gathered along its chain of sources.
+
+    A jam task gives ``shape, alpha, n, seed``; a one-rung ladder (a
+    compression) gives ``dphi``; the task's own parameters come last.
+    """
+    chain = []
+    r = rec
+    while r is not None:
+        chain.append(r)
+        r = recs.get(r.source.split("/")[0]) if r.source else None
+    out = {}
+    for r in reversed(chain):
+        if r.kind == "jam":
+            out.update({k: r.params[k] for k in ("shape", "alpha", "n", "seed")})
+        elif r.kind == "ladder" and len(r.params["dphis"]) == 1 and r is not rec:
+            out["dphi"] = r.params["dphis"][0]
+        elif r is rec:
+            out.update({k: v for k, v in r.params.items() if isinstance(v, (int, float, str, bool))})
+    return out
+
+
+def _matches(labels, match):
+    return all(labels.get(k) == v for k, v in match.items() if v is not None)
+
+
+def mean_sem(x):
+    """``(mean, sem, std, count)`` of the finite values of ``x`` (NaN where undefined)."""
+    x = np.asarray([v for v in x if v is not None], dtype=float)
+    x = x[np.isfinite(x)]
+    n = int(x.size)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    m = float(x.mean())
+    if n == 1:
+        return m, math.nan, math.nan, 1
+    s = float(x.std(ddof=1))
+    return m, s / math.sqrt(n), s, n
+
+
+def jam_table(store, **match) -> list:
+    """One row per (shape, alpha, N) of the jam tasks: the ensemble at jamming onset (Fig. 1).
+
+    Columns: ``shape, alpha, n, count`` (converged packings), ``failed``,
+    ``phi_J_mean, phi_J_sem, phi_J_std``, ``z_J_mean, z_J_sem, z_J_std``,
+    ``Nc_over_Nc_iso_mean, Nc_over_Nc_iso_sem`` (contacts after rattler removal
+    over the isostatic count, per packing), ``rattlers_mean``, ``N_u_mean``
+    (rotational rattlers), ``seeds`` (sorted), ``wall_time_mean`` (s per jam).
+    Reads the task values only (no packing), so it is quick on a large store.
+    """
+    groups = {}
+    for r in store.records(kind="jam"):
+        if not _matches(r.params, match):
+            continue
+        groups.setdefault((r.params["shape"], float(r.params["alpha"]), int(r.params["n"])), []).append(r)
+    rows = []
+    for (shape, alpha, n), rs in sorted(groups.items()):
+        ok = [r for r in rs if r.ok]
+        v = [r.values for r in ok]
+        phi = mean_sem(x["phi_J"] for x in v)
+        z = mean_sem(x["z_J"] for x in v)
+        nc = mean_sem(x["n_contacts"] / x["n_contacts_iso"] for x in v if x.get("n_contacts_iso"))
+        rows.append({"shape": shape, "alpha": alpha, "n": n, "count": len(ok),
+                     "failed": sum(r.status == "failed" for r in rs),
+                     "phi_J_mean": phi[0], "phi_J_sem": phi[1], "phi_J_std": phi[2],
+                     "z_J_mean": z[0], "z_J_sem": z[1], "z_J_std": z[2],
+                     "z_iso": 4.0 if shape == "disk" else 6.0,
+                     "Nc_over_Nc_iso_mean": nc[0], "Nc_over_Nc_iso_sem": nc[1],
+                     "rattlers_mean": mean_sem(x["n_rattlers"] for x in v)[0],
+                     "N_u_mean": mean_sem(x.get("n_rotational_rattlers") for x in v)[0] if shape != "disk"
+                     else math.nan,
+                     "seeds": sorted(int(r.params["seed"]) for r in ok),
+                     "wall_time_mean": mean_sem(r.provenance.get("wall_time") for r in ok)[0]})
+    return rows
+
+
+def ladder_rows(store, dphis=None, **match) -> list:
+    """One row per rung of the (ok) ladder tasks of jam packings, with the packing's onset values.
+
+    ``dphis``: only ladders through exactly these compressions (so that the
+    one-rung compressions of a shear study are left out). Columns: ``shape,
+    alpha, n, seed, dphi, phi, phi_J, z_J, z, dz`` (``z - z_J``), ``G``,
+    ``pressure, energy_per_particle, n_rattlers, jammed, valid``. ``valid``:
+    this rung and every earlier one jammed and converged (a rung that unjammed
+    on compression and everything after it no longer belongs to phi_J).
+    """
+    recs = records_by_key(store)
+    want = None if dphis is None else [float(d) for d in dphis]
+    rows = []
+    for r in recs.values():
+        if r.kind != "ladder" or not r.ok or (want is not None and r.params["dphis"] != want):
+            continue
+        src = recs.get((r.source or "").split("/")[0])
+        if src is None or src.kind != "jam" or not _matches(src.params, match):
+            continue
+        v, onset = r.values, src.values
+        good = True
+        for k in range(len(v["dphi"])):
+            good = good and bool(v["jammed"][k]) and bool(v["converged"][k])
+            rows.append({"shape": src.params["shape"], "alpha": float(src.params["alpha"]), "n": src.params["n"],
+                         "seed": src.params["seed"], "dphi": float(v["dphi"][k]), "phi": float(v["phi"][k]),
+                         "phi_J": onset["phi_J"], "z_J": onset["z_J"], "z": float(v["z"][k]),
+                         "dz": float(v["z"][k]) - onset["z_J"], "G": float(v["G"][k]),
+                         "pressure": float(v["pressure"][k]), "energy_per_particle": float(v["energy_per_particle"][k]),
+                         "n_rattlers": int(v["n_rattlers"][k]), "jammed": bool(v["jammed"][k]), "valid": good})
+    rows.sort(key=lambda x: (x["shape"], x["alpha"], x["n"], x["seed"], x["dphi"]))
+    return rows
+
+
+def shear_runs(store, spec=None, **match):
+    """``({(shape, alpha, n, dphi): [ShearRun, ...]}, counts)`` of the finished shear runs of a store.
+
+    ``spec`` (a :class:`ShearSpec`) selects its runs (dgamma, gamma_max,
+    method, ftol, chunk_steps); ``match``: further labels (``shape``,
+    ``alpha``, ``n``, ``dphi``, ``seed``, ``method``, ...). Runs longer than
+    ``spec.gamma_max`` are not included (they are other tasks). ``counts``:
+    ``{"ok", "failed", "unfinished"}`` over the selected runs; runs whose
+    relaxations did not all converge are failed tasks and are left out.
+    """
+    recs = records_by_key(store)
+    want = dict(spec.shear_params() if spec is not None else {}, **match)
+    out, counts = {}, {"ok": 0, "failed": 0, "unfinished": 0}
+    for r in recs.values():
+        if r.kind != "shear":
+            continue
+        lab = labels_of(recs, r)
+        if not _matches(lab, want):
+            continue
+        if r.status != "ok":
+            counts["failed" if r.status == "failed" else "unfinished"] += 1
+            continue
+        counts["ok"] += 1
+        run = r.shear_run()
+        run.seed = lab.get("seed")
+        out.setdefault((lab.get("shape", run.shape), float(lab.get("alpha", run.alpha)), int(lab.get("n", run.n)),
+                        float(lab.get("dphi", math.nan))), []).append(run)
+    for v in out.values():
+        v.sort(key=lambda run: -1 if run.seed is None else run.seed)
+    return out, counts
+
+
+def by_alpha(runs, shape, dphi) -> list:
+    """``[(alpha, [ShearRun, ...]), ...]`` sorted by alpha, for one shape (disks count as alpha = 1 of both)."""
+    out = [(alpha, rs) for (s, alpha, _, d), rs in runs.items() if d == dphi and (s == shape or s == "disk")]
+    return sorted(out, key=lambda t: t[0])
+
+
+# ==================================================================================================
+# Averages and fits
+# ==================================================================================================
+def mean_curve(runs, field="sigma_xy", jammed_only=False):
+    """Mean and standard error over runs, step by step: ``(gamma, mean, sem, count)``.
+
+    Runs are cut to the shortest. With ``jammed_only`` the unjammed states are
+    left out of each step's average (``count`` says how many remain; NaN where none).
+    """
+    m = min(len(r.gamma) for r in runs)
+    gamma = np.asarray(runs[0].gamma[:m], dtype=float)
+    vals = np.stack([np.asarray(r.steps[field][:m], dtype=float) for r in runs])
+    if jammed_only:
+        vals = np.where(np.stack([np.asarray(r.jammed[:m], dtype=bool) for r in runs]), vals, np.nan)
+    count = np.sum(np.isfinite(vals), axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(vals, axis=0)
+        sd = np.nanstd(vals, axis=0, ddof=1)
+    sem = np.where(count > 1, sd / np.sqrt(np.maximum(count, 1)), np.nan)
+    return gamma, mean, sem, count
+
+
+def ensemble_yield_stress(runs, stress="sigma_xy", **kwargs) -> dict:
+    """Sigma^y over runs: mean and standard error of the per-run plateau means (:func:`pyjam.measure.yield_stress`).
+
+    Returns ``value``, ``stderr`` (over runs), ``runs`` used, ``plateau`` (how
+    many of them had no significant trend in their window), ``skipped`` (runs
+    with too few jammed states in the window), ``within`` (mean of the
+    per-run batch-means errors).
+    """
+    from .measure import combine_runs, yield_stress
+    ys, skipped = [], 0
+    for r in runs:
+        try:
+            ys.append(yield_stress(r.gamma, r.steps[stress], r.jammed, **kwargs))
+        except ValueError:
+            skipped += 1
+    value, err, n = combine_runs(ys)
+    return {"value": value, "stderr": err, "runs": n, "plateau": sum(bool(y.plateau) for y in ys),
+            "skipped": skipped, "within": float(np.mean([y.stderr for y in ys])) if ys else math.nan}
+
+
+def seed_matrix(rows, shape, alpha, quantity):
+    """``(dphis, seeds, M)`` with ``M[seed, dphi]`` = quantity of the valid rungs (NaN elsewhere)."""
+    rs = [r for r in rows if r["shape"] == shape and r["alpha"] == alpha]
+    dphis = sorted({r["dphi"] for r in rs})
+    seeds = sorted({int(r["seed"]) for r in rs})
+    M = np.full((len(seeds), len(dphis)), np.nan)
+    for r in rs:
+        if r["valid"]:
+            M[seeds.index(int(r["seed"])), dphis.index(r["dphi"])] = r[quantity]
+    return np.array(dphis), seeds, M
+
+
+def column_stats(M):
+    """Mean, standard error and count over the rows of ``M`` (seeds), column by column, ignoring NaN."""
+    M = np.asarray(M, dtype=float)
+    cnt = np.sum(np.isfinite(M), axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(M, axis=0)
+        sd = np.nanstd(M, axis=0, ddof=1)
+    sem = np.where(cnt > 1, sd / np.sqrt(np.maximum(cnt, 1)), np.nan)
+    return mean, sem, cnt
+
+
+def weighted_line(x, y, w):
+    """Weighted least-squares line ``y = a + b x``: ``(b, a, se_b, se_a)`` (errors NaN for 2 points)."""
+    x, y, w = (np.asarray(v, dtype=float) for v in (x, y, w))
+    W = np.sum(w)
+    xm, ym = np.sum(w * x) / W, np.sum(w * y) / W
+    sxx = np.sum(w * (x - xm) ** 2)
+    b = np.sum(w * (x - xm) * (y - ym)) / sxx
+    a = ym - b * xm
+    res = y - a - b * x
+    dof = max(len(x) - 2, 1)
+    s2 = np.sum(w * res ** 2) / dof
+    se_b = math.sqrt(s2 / sxx) if len(x) > 2 else math.nan
+    se_a = math.sqrt(s2 * (1 / W + xm ** 2 / sxx)) if len(x) > 2 else math.nan
+    return float(b), float(a), se_b, se_a
+
+
+def _fit_mean(dphis, M, window, beta_fixed=None):
+    mean, sem, cnt = column_stats(M)
+    sel = (dphis >= window[0] * (1 - 1e-9)) & (dphis <= window[1] * (1 + 1e-9)) & (mean > 0) & (cnt > 0)
+    if sel.sum() < 2:
+        return None
+    x, y = np.log(dphis[sel]), np.log(mean[sel])
+    rel = np.where(np.isfinite(sem[sel]) & (sem[sel] > 0), sem[sel] / mean[sel], np.nan)
+    fill = np.nanmedian(rel) if np.any(np.isfinite(rel)) else 1.0
+    rel = np.where(np.isfinite(rel), rel, fill)
+    w = 1.0 / np.maximum(rel, 0.02) ** 2               # floor: no point dominates
+    b, a, se_b, se_a = weighted_line(x, y, w)
+    out = {"beta": b, "log_amp": a, "beta_se": se_b, "log_amp_se": se_a, "n_points": int(sel.sum())}
+    if beta_fixed is not None:
+        out["log_amp_fixed"] = float(np.sum(w * (y - beta_fixed * x)) / np.sum(w))
+    return out
+
+
+def power_fit(dphis, M, window, beta_fixed=None, n_boot=500, seed=12345):
+    """Fit ``<Q> = A dphi^beta`` to the seed means over ``window``; errors by a bootstrap over seeds.
+
+    ``M[seed, k]`` holds Q at ``dphis[k]`` (NaN: missing). The fit is a
+    weighted least-squares line of log <Q> against log dphi through the
+    points with a positive mean, weights ``1 / max(relative sem, 0.02)^2``.
+    Returns None (fewer than two points) or a dict: ``beta``, ``log_amp``
+    (ln A), their LSQ errors ``beta_se``, ``log_amp_se``, ``n_points``; with
+    ``beta_fixed`` also ``log_amp_fixed`` (ln A at that exponent); the
+    bootstrap standard deviations ``beta_boot``, ``log_amp_boot``,
+    ``log_amp_fixed_boot`` over ``n_boot`` resamples of the seeds.
+    """
+    dphis = np.asarray(dphis, dtype=float)
+    M = np.asarray(M, dtype=float)
+    best = _fit_mean(dphis, M, window, beta_fixed)
+    if best is None:
+        return None
+    rng = np.random.default_rng(seed)
+    bs = []
+    for _ in range(n_boot):
+        f = _fit_mean(dphis, M[rng.integers(0, M.shape[0], M.shape[0])], window, beta_fixed)
+        if f is not None:
+            bs.append((f["beta"], f["log_amp"], f.get("log_amp_fixed", math.nan)))
+    bs = np.array(bs) if bs else np.full((1, 3), np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        best["beta_boot"] = float(np.nanstd(bs[:, 0])) if len(bs) > 1 else math.nan
+        best["log_amp_boot"] = float(np.nanstd(bs[:, 1])) if len(bs) > 1 else math.nan
+        best["log_amp_fixed_boot"] = float(np.nanstd(bs[:, 2])) if len(bs) > 1 else math.nan
+    best["n_boot"] = len(bs)
+    return best
+
+
+# ==================================================================================================
+# Output and styles
+# ==================================================================================================
+#: Curves go to CSV every CSV_EVERY-th step (the stored runs keep every step).
+CSV_EVERY = 5
+
+
+def thin(*arrays, every=None):
+    """Every ``every``-th entry (default :data:`CSV_EVERY`) of each array, for CSV output."""
+    k = CSV_EVERY if every is None else int(every)
+    return [np.asarray(a)[::k] for a in arrays]
+
+
+def write_csv(path, header, rows):
+    """A CSV file: ``header`` then ``rows`` (sequences or dicts keyed by the header); floats with 6 digits."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for row in rows:
+            if isinstance(row, dict):
+                row = [row.get(h, "") for h in header]
+            w.writerow([f"{v:.6g}" if isinstance(v, (float, np.floating)) else v for v in row])
+    return path
+
+
+#: The paper's colours per aspect ratio (Figs. 7-10).
+ALPHA_COLORS = {1.0: "black", 1.05: "red", 1.1: "green", 1.2: "blue", 1.3: "gold", 1.4: "darkviolet",
+                1.5: "cyan"}
+
+
+def color(alpha):
+    """The paper's colour of an aspect ratio (None if it has none)."""
+    return ALPHA_COLORS.get(round(float(alpha), 3), None)
+
+
+# ==================================================================================================
+# Task functions (importable by workers: ``pyjam.ensemble.call_tasks``)
+# ==================================================================================================
+def sheared_onset(packing, seed=0):
+    """Jamming onset of a (sheared) configuration: :func:`pyjam.jam` started from it at its own phi.
+
+    Returns ``phi_J``, ``z_J``, ``converged``, ``strain`` (of the configuration).
+    """
+    from .protocol import jam
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        q = jam(packing.shape, packing.alpha, packing.n, int(seed), packing=packing, phi0=packing.packing_fraction())
+    r = q.jam_result
+    return {"phi_J": float(r.phi_J), "z_J": float(r.z_J), "converged": bool(r.converged),
+            "strain": float(packing.strain)}
+
+
+# ==================================================================================================
+# The linear-response fits of Figs. 5 and 6
+# ==================================================================================================
+#: The paper's Eqs. 4-5 (Figs. 5-6): exponent beta and amplitude law per shape; dimers and disks:
+#: beta = 0.5 with an amplitude "weakly alpha-dependent" (no law).
+PAPER_RESPONSE = {"G": {"ellipse": (1.0, lambda a: 0.6 * (a - 1) ** -0.44), "dimer": (0.5, None),
+                        "disk": (0.5, None)},
+                  "dz": {"ellipse": (1.0, lambda a: 6.3 * (a - 1) ** -0.35), "dimer": (0.5, None),
+                         "disk": (0.5, None)}}
+
+
+def response_fit_table(rows, spec, quantity, n_boot=500) -> list:
+    """One dict per (shape, alpha) of a response spec: ``<quantity> = A dphi^beta`` fitted (:func:`power_fit`).
+
+    ``quantity``: ``"G"`` (window ``spec.fit``) or ``"dz"`` (z - z_J, window
+    ``spec.fit_dz``). Also A at the paper's beta (``amp_at_paper_beta``), the
+    paper's amplitude (``amp_paper``, ellipses), the fraction of negative G,
+    and the rungs lost to unjamming (``lost_rungs``).
+    """
+    window = spec.fit if quantity == "G" else spec.fit_dz
+    table = []
+    for shape, alpha, n in series(spec):
+        dphis, seeds, M = seed_matrix(rows, shape, alpha, quantity)
+        if M.size == 0:
+            continue
+        beta_paper, amp_law = PAPER_RESPONSE[quantity][shape]
+        f = power_fit(dphis, M, window, beta_fixed=beta_paper, n_boot=n_boot)
+        row = {"shape": shape, "alpha": alpha, "n": n, "seeds": len(seeds), "quantity": quantity,
+               "fit_lo": window[0], "fit_hi": window[1], "lost_rungs": int(np.sum(np.isnan(M))),
+               "frac_negative": float(np.nanmean(np.where(np.isnan(M), np.nan, M < 0))) if quantity == "G"
+               else math.nan,
+               "beta_paper": beta_paper, "amp_paper": amp_law(alpha) if amp_law else math.nan}
+        if f is None:
+            row.update(beta=math.nan, beta_err=math.nan, beta_se=math.nan, amp=math.nan, amp_err=math.nan,
+                       amp_at_paper_beta=math.nan, amp_at_paper_beta_err=math.nan, n_points=0)
+        else:
+            row.update(beta=f["beta"], beta_err=f["beta_boot"], beta_se=f["beta_se"],
+                       amp=math.exp(f["log_amp"]), amp_err=math.exp(f["log_amp"]) * f["log_amp_boot"],
+                       amp_at_paper_beta=math.exp(f["log_amp_fixed"]),
+                       amp_at_paper_beta_err=math.exp(f["log_amp_fixed"]) * f["log_amp_fixed_boot"],
+                       n_points=f["n_points"])
+        table.append(row)
+    return table
+
+
+def amplitude_law(table, collapse_exp):
+    """Across ellipse aspect ratios: fit A(at the paper's beta) ~ (alpha - 1)^-x; adds ``collapse`` to each row.
+
+    ``collapse = A (alpha - 1)^collapse_exp`` (ellipses; the paper: a constant).
+    Returns ``{exponent, exponent_se, prefactor, n_alpha}`` or None (fewer than two alphas).
+    """
+    rs = [r for r in table if r["shape"] == "ellipse" and np.isfinite(r["amp_at_paper_beta"])
+          and r["amp_at_paper_beta"] > 0]
+    for r in table:
+        r["collapse"] = (r["amp_at_paper_beta"] * (r["alpha"] - 1) ** collapse_exp
+                         if r["shape"] == "ellipse" else math.nan)
+    if len(rs) < 2:
+        return None
+    x = np.log([r["alpha"] - 1 for r in rs])
+    y = np.log([r["amp_at_paper_beta"] for r in rs])
+    rel = np.array([max(r["amp_at_paper_beta_err"] / r["amp_at_paper_beta"], 0.02)
+                    if np.isfinite(r["amp_at_paper_beta_err"]) else 0.5 for r in rs])
+    b, a, se_b, _ = weighted_line(x, y, 1 / rel ** 2)
+    return {"exponent": -b, "exponent_se": se_b, "prefactor": math.exp(a), "n_alpha": len(rs)}
+
+
+def print_fit_table(table, title, amp_name):
+    """The table of :func:`response_fit_table` on stdout."""
+    if not table:
+        print(f"{title}: nothing to fit")
+        return
+    print(f"\n{title}: fit <Q> = A dphi^beta over dphi in [{table[0]['fit_lo']:g}, {table[0]['fit_hi']:g}] "
+          "(errors: bootstrap over seeds; se = LSQ standard error)")
+    g = table[0]["quantity"] == "G"
+    hdr = (f"{'shape':7s} {'alpha':>6s} {'N':>4s} {'seeds':>5s} {'pts':>3s} {'beta':>14s} {'se':>5s} "
+           f"{'paper':>5s} {amp_name:>17s} {amp_name + '(paper beta)':>20s} {'paper ' + amp_name:>9s}"
+           + (f" {'G<0':>5s}" if g else "") + f" {'lost':>4s}")
+    print(hdr + "\n" + "-" * len(hdr))
+    for r in table:
+        print(f"{r['shape']:7s} {r['alpha']:6.3f} {r['n']:4d} {r['seeds']:5d} {r['n_points']:3d} "
+              f"{r['beta']:6.3f}+-{r['beta_err']:6.3f} {r['beta_se']:5.2f} {r['beta_paper']:5.2f} "
+              f"{r['amp']:8.3g}+-{r['amp_err']:<7.2g} {r['amp_at_paper_beta']:10.3g}+-"
+              f"{r['amp_at_paper_beta_err']:<8.2g} {r['amp_paper']:9.3g}"
+              + (f" {r['frac_negative']:5.2f}" if g else "") + f" {r['lost_rungs']:4d}")
+
+
+#: Markers of the response figures per aspect ratio.
+MARKERS = {1.0: "o", 1.002: "s", 1.01: "D", 1.05: "^", 1.1: "<", 1.5: "v", 2.0: ">"}
+
+
+def plot_response(ax, rows, spec, quantity, collapse=None):
+    """Mean +- sem of ``quantity`` against dphi per series (ellipses open, dimers filled, disks black).
+
+    With ``collapse`` (an exponent x): ellipses only, ``Q (alpha - 1)^x / dphi``.
+    """
+    import matplotlib.pyplot as plt
+    cmap = plt.get_cmap("viridis")
+    alist = sorted({a for _, a, _ in series(spec)})
+    for shape, alpha, _n in series(spec):
+        dphis, _, M = seed_matrix(rows, shape, alpha, quantity)
+        if M.size == 0:
+            continue
+        mean, sem, _ = column_stats(M)
+        ok = mean > 0
+        if collapse is not None:
+            if shape != "ellipse":
+                continue
+            f = (alpha - 1) ** collapse / dphis
+            mean, sem = mean * f, sem * f
+        c = "k" if shape == "disk" else cmap(alist.index(alpha) / max(len(alist) - 1, 1))
+        ax.errorbar(dphis[ok], mean[ok], yerr=np.where(np.isfinite(sem[ok]), np.minimum(sem[ok], 0.95 * mean[ok]), 0),
+                    marker=MARKERS.get(alpha, "o"), ms=5, lw=0.8, capsize=2, color=c,
+                    mfc=c if shape in ("dimer", "disk") else "none", ls="-" if shape == "ellipse" else "--",
+                    label=f"{shape} {alpha:g}" if shape != "disk" else "disks (alpha = 1)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$\phi - \phi_J$")
+
+
+def slope_guides(ax, x0, y0):
+    """Lines of slope 1 and 1/2 through (x0, y0) on log axes."""
+    xs = np.array([1e-5, 1e-1])
+    ax.plot(xs, y0 * (xs / x0), "k-", lw=0.8, alpha=0.6)
+    ax.plot(xs, y0 * (xs / x0) ** 0.5, "k--", lw=0.8, alpha=0.6)
+    ax.text(xs[1], y0 * (xs[1] / x0), "slope 1 ", fontsize=7, va="bottom", ha="right")
+    ax.text(xs[1], y0 * (xs[1] / x0) ** 0.5, "slope 0.5 ", fontsize=7, va="bottom", ha="right")
+
+
+def add_response_args(ap):
+    """The options of the response scripts (figs. 5, 6) that change the grid or the fits."""
+    ap.add_argument("--n-ellipse", type=int, help="ellipses (and disks) N")
+    ap.add_argument("--n-dimer", type=int)
+    ap.add_argument("--seeds", type=int, help="number of seeds (1 .. seeds)")
+    ap.add_argument("--alphas-ellipse", help="comma-separated; 1 -> disks")
+    ap.add_argument("--alphas-dimer", help="comma-separated; 1 -> disks")
+    ap.add_argument("--fit", help="fit window lo,hi in dphi")
+    ap.add_argument("--bootstrap", type=int, default=500, help="bootstrap resamples of the fits")
+
+
+def response_spec(args):
+    """The :class:`ResponseSpec` of the command line (quick or ``--full``, with overrides)."""
+    base = RESPONSE_FULL if args.full else RESPONSE_QUICK
+
+    def floats(t):
+        return tuple(float(x) for x in t.split(",")) if t else None
+    fit = floats(args.fit)
+    return base.replace(n_ellipse=args.n_ellipse, n_dimer=args.n_dimer, seeds=args.seeds,
+                        alphas_ellipse=floats(args.alphas_ellipse), alphas_dimer=floats(args.alphas_dimer),
+                        fit=fit, fit_dz=fit)
+
+
+def add_shear_args(ap):
+    """The options of the shear scripts (figs. 7-11, 13) that change the grid."""
+    ap.add_argument("--n-ellipse", type=int, help="ellipses (and disks) N")
+    ap.add_argument("--n-dimer", type=int, help="dimers N")
+    ap.add_argument("--seeds", type=int, help="number of seeds (1 .. seeds)")
+    ap.add_argument("--alphas", help="comma-separated aspect ratios (1 -> disks)")
+    ap.add_argument("--gamma-max", type=float, help="total strain")
+    ap.add_argument("--dgamma", type=float, help="strain step")
+
+
+def shear_spec(args, **defaults):
+    """The :class:`ShearSpec` of the command line (quick or ``--full``, ``defaults``, then the overrides)."""
+    base = (SHEAR_FULL if args.full else SHEAR_QUICK).replace(**defaults)
+    return base.replace(n_ellipse=args.n_ellipse, n_dimer=args.n_dimer, gamma_max=args.gamma_max,
+                        dgamma=args.dgamma, seeds=tuple(range(1, args.seeds + 1)) if args.seeds else None,
+                        alphas=tuple(float(x) for x in args.alphas.split(",")) if args.alphas else None)
