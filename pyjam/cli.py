@@ -193,7 +193,9 @@ def _cmd_shear(args):
     from .ensemble import parse_floats, shear_tasks
     dphis = parse_floats(args.dphi, "--dphi")
     labels = _sources(args)
-    opts = {"ftol": args.ftol, "method": args.method}
+    opts = {"ftol": args.ftol}
+    if args.method is not None:                      # else the shape's default (pyjam.newton.quasistatic_method)
+        opts["method"] = args.method
     if args.love:
         opts["love"] = True
     if args.snapshot_every:
@@ -387,7 +389,9 @@ def build_parser():
     sh.add_argument("--dgamma", type=float, default=1e-3, help="strain step (default 1e-3)")
     sh.add_argument("--gamma-max", type=float, default=1.0, help="total strain (default 1)")
     sh.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
-    sh.add_argument("--method", default="fire", help="relaxation method of pyjam.minimize (default fire)")
+    sh.add_argument("--method", default=None,
+                    help="relaxation method of pyjam.minimize (default: the shape's, "
+                         "pyjam.newton.quasistatic_method: newton for ellipses, fire for dimers and disks)")
     sh.add_argument("--love", action="store_true", help="also record the Love stress")
     sh.add_argument("--snapshot-every", type=_positive_int("--snapshot-every"), default=None,
                     help="keep every k-th relaxed configuration (for `pyjam export --task KEY`)")

@@ -54,7 +54,7 @@ class ShearSpec:
     dphis: tuple
     gamma_max: float
     dgamma: float = 1e-3
-    method: str = "fire"
+    method: str | None = None             # None: the shape's default (pyjam.newton.quasistatic_method)
     ftol: float = 1e-13
     chunk_steps: int = 100
 
@@ -64,8 +64,10 @@ class ShearSpec:
 
     def shear_params(self) -> dict:
         """The shear-task parameters that select this spec's runs in a store."""
-        return {"dgamma": self.dgamma, "gamma_max": self.gamma_max, "method": self.method, "ftol": self.ftol,
-                "chunk_steps": self.chunk_steps}
+        out = {"dgamma": self.dgamma, "gamma_max": self.gamma_max, "ftol": self.ftol, "chunk_steps": self.chunk_steps}
+        if self.method is not None:
+            out["method"] = self.method
+        return out
 
     def label(self) -> str:
         return (f"ellipses N = {self.n_ellipse}, dimers N = {self.n_dimer}, {len(self.seeds)} seeds, "
@@ -89,9 +91,8 @@ def shear_study(spec, shapes=("ellipse", "dimer"), alphas=None, dphis=None, **op
     from .ensemble import shear_study_tasks
     return shear_study_tasks(list(shapes), list(alphas or spec.alphas), {"ellipse": spec.n_ellipse,
                                                                        "dimer": spec.n_dimer},
-                             list(spec.seeds), list(dphis or spec.dphis), dgamma=spec.dgamma,
-                             gamma_max=spec.gamma_max, method=spec.method, ftol=spec.ftol,
-                             chunk_steps=spec.chunk_steps, **options)
+                             list(spec.seeds), list(dphis or spec.dphis),
+                             **dict(spec.shear_params(), **options))
 
 
 @dataclasses.dataclass(frozen=True)

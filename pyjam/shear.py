@@ -17,6 +17,7 @@ import numpy as np
 from ._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
 from .errors import check_on_failure, report_failure
 from .minimize import METHODS, minimize
+from .newton import quasistatic_method
 
 __all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options"]
 
@@ -97,7 +98,7 @@ def check_minimize_options(options) -> dict:
     return options
 
 
-def shear_step(packing, dgamma, *, method="fire", ftol=1e-13, max_steps=None, copy=True, **minimize_options):
+def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy=True, **minimize_options):
     """One quasistatic shear step: the affine map by ``dgamma``, then a relaxation at fixed box and strain.
 
     Parameters
@@ -108,7 +109,8 @@ def shear_step(packing, dgamma, *, method="fire", ftol=1e-13, max_steps=None, co
         Strain increment (nonzero, finite).
     method, ftol, max_steps, **minimize_options
         The relaxation (:func:`pyjam.minimize`), e.g. ``method="cg", rule="energy"``
-        for the paper's Appendix C rule.
+        for the paper's Appendix C rule. ``method=None`` (default): the shape's
+        default of :func:`quasistatic_shear` (:func:`pyjam.newton.quasistatic_method`).
     copy : bool
         Step a copy (default; the copy starts with a fresh energy model and so a
         fresh pair list, which makes the step a function of ``packing`` alone) or
@@ -124,12 +126,14 @@ def shear_step(packing, dgamma, *, method="fire", ftol=1e-13, max_steps=None, co
     dgamma = check_finite_scalar("dgamma", dgamma)
     if dgamma == 0:
         raise ValueError("dgamma must be finite and nonzero, got 0")
+    if method is None:
+        method = quasistatic_method(packing.shape)
     p = packing.copy() if copy else packing
     p.affine_shear(dgamma)
     return minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False, **minimize_options)
 
 
-def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", ftol=1e-13, stress="virial",
+def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method=None, ftol=1e-13, stress="virial",
                       max_steps=None, progress=None, keep_packings=False, on_failure="warn", include_start=True,
                       **minimize_options):
     """Shear a packing quasistatically and yield one :class:`ShearRecord` per step.
@@ -144,7 +148,11 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     gamma_max : float
         Total strain magnitude, positive (the paper: 1).
     method, ftol, max_steps
-        Relaxation after each step (:func:`pyjam.minimize`).
+        Relaxation after each step (:func:`pyjam.minimize`; "newton" is the
+        exact-Hessian Newton iteration, with FIRE bursts where it stalls).
+        ``method=None`` (default): :func:`pyjam.newton.quasistatic_method` of the
+        packing's shape ("newton" for ellipses, "fire" for dimers and disks, by
+        measurement).
     stress : {"virial", "love"}
         Stress definition recorded.
     progress : callable, optional
@@ -175,6 +183,8 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     if dgamma == 0:
         raise ValueError("dgamma must be finite and nonzero, got 0")
     gamma_max = check_positive_scalar("gamma_max", gamma_max)
+    if method is None:
+        method = quasistatic_method(packing.shape)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     ftol = check_positive_scalar("ftol", ftol)
@@ -187,8 +197,9 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method="fire", fto
     on_failure = check_on_failure(on_failure)
     include_start = check_bool("include_start", include_start)
     minimize_options = check_minimize_options(minimize_options)
-    if minimize_options.get("rule") == "energy" and method == "fire":
-        raise ValueError("rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), got method='fire'")
+    if minimize_options.get("rule") == "energy" and method in ("fire", "newton"):
+        raise ValueError(f"rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), "
+                         f"got method={method!r}")
     return _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings,
                   on_failure, include_start, minimize_options)
 

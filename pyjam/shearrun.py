@@ -424,8 +424,11 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     gamma_max : float
         Total strain (default 1.0, the paper's); ``round(gamma_max / |dgamma|)`` steps.
     method : str
-        Relaxation method of :func:`pyjam.minimize` (default ``"fire"``); any
-        method ``minimize`` accepts.
+        Relaxation method of :func:`pyjam.minimize`; any method ``minimize``
+        accepts. Default: :func:`pyjam.newton.quasistatic_method` of the
+        packing's shape ("newton" for ellipses, 5x faster than FIRE per step at
+        N = 480 with the same stresses; "fire" for dimers, where Newton is
+        slower, and disks). ``run.params["method"]`` records the one used.
     ftol : float
         Force rule of every relaxation: largest generalized force below ``ftol``
         (eps / b; default 1e-13).
@@ -504,6 +507,9 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     else:
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
+        if given["method"] is _UNSET and isinstance(getattr(packing, "shape", None), str):
+            from .newton import quasistatic_method
+            given = dict(given, method=quasistatic_method(packing.shape))
         params = _new_params(given)
         run = _start_run(packing, params, modulus, phi_j, on_failure)
     return _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress)
@@ -597,8 +603,9 @@ def _new_params(given):
             raise ValueError(f"snapshot_every must be a positive integer or None, got {every!r}")
         every = int(every)
     mopts = g.get("minimize_options", {})
-    if mopts.get("rule") == "energy" and method == "fire":
-        raise ValueError("rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), got method='fire'")
+    if mopts.get("rule") == "energy" and method in ("fire", "newton"):
+        raise ValueError(f"rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), "
+                         f"got method={method!r}")
     return {"dgamma": dgamma, "gamma_max": gamma_max, "n_planned": n_planned, "method": method, "ftol": ftol,
             "max_steps": max_steps, "love": bool(g.get("love", False)), "rattler_threshold": int(thr),
             "p_min": p_min, "snapshot_every": every, "minimize_options": mopts}
