@@ -9,14 +9,26 @@ families and is run once, as ``shape="disk"`` (isostatic z = 4).
     python -P examples/fig1_onset.py                 # quick: N = 48, 4 seeds, alpha 1, 1.1, 1.5, 2 (~1 min)
     python -P examples/fig1_onset.py --full          # N = 480, 100 seeds, alpha 1, 1.002 ... 2 (days on 2 cores)
     python -P examples/fig1_onset.py --n 120 --seeds 0-7 --alphas 1,1.2,1.5 --workers 2
-    python -P examples/fig1_onset.py --store /work/data/fig1_N480.h5 --plot-only --tag N480
+    python -P examples/fig1_onset.py --store fig1_N480.h5 --plot-only --tag N480 \
+        --compare docs/results/fig1_onset_N480.csv --compare-label "5 seeds, earlier run"
 
-``--plot-only`` reads a store as it is (also one that another process is
-writing: readers never disturb the writer) and computes nothing. Outputs in
-``--out`` (default ``examples/out``): ``fig1_onset[_TAG].png`` (z_J and phi_J
-against alpha; error bars: standard errors over seeds) and ``.csv`` (one row per
-shape, alpha and N: count, phi_J and z_J mean / sem / std, N_c / N_c,iso,
-rattlers, rotational rattlers N_u, mean time per jam).
+The jam tasks are those of ``pyjam jam --shape S --alpha A,... -n N --seeds
+SPEC -o STORE`` (vtol = 1e-12, FIRE), so a store made on the command line is
+resumed by this script and the other way round. ``--plot-only`` reads a store as
+it is (also one that another process is writing: readers never disturb the
+writer) and computes nothing; it shows everything the store holds (or what
+``--n`` / ``--alphas`` select).
+
+Outputs in ``--out`` (default ``examples/out``): ``fig1_onset[_TAG].png`` (z_J
+and phi_J against alpha; error bars: standard errors over seeds), ``.csv`` (one
+row per shape, alpha and N: count, phi_J and z_J mean / sem / std, N_c /
+N_c,iso, rattlers, rotational rattlers N_u, mean time per jam) and ``.md`` (a
+markdown table, docs-ready: phi_J and z_J as mean ± standard error and the seed
+count per shape and alpha). ``--compare CSV`` adds reference values (columns
+``shape, alpha, phi_J[_mean], phi_J_sem, z_J[_mean], z_J_sem``, e.g. an earlier
+run's CSV) and the difference in units of the combined standard error. The
+paper gives its Fig. 1 only as a plot (no numbers in its text), and the
+repository holds no digitized values of it, so there is no built-in paper column.
 """
 from __future__ import annotations
 
@@ -37,12 +49,12 @@ def grid(n, seeds, alphas, vtol):
     tasks = []
     for alpha in sorted(set(alphas)):
         shapes = ["disk"] if alpha == 1.0 else ["ellipse", "dimer"]
-        tasks += jam_tasks(shapes, [alpha], n, seeds, vtol=vtol)
+        tasks += jam_tasks(shapes, [alpha], n, seeds, **dict(F.JAM_OPTIONS, vtol=vtol))
     return tasks
 
 
 def fig1(rows, path, title):
-    """Two panels, z_J and phi_J against alpha; the disk point shared by both families."""
+    """Two panels, z_J and phi_J against alpha; the disk point (alpha = 1) shared by both families."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -52,8 +64,9 @@ def fig1(rows, path, title):
              "dimer": dict(marker="s", color="#d62728", mfc="none", label="dimers")}
     for key, ax, ylab in (("z_J", axes[0], r"$z_J$"), ("phi_J", axes[1], r"$\phi_J$")):
         for shape in ("ellipse", "dimer"):
-            rs = sorted(disk + [r for r in rows if r["shape"] == shape], key=lambda r: r["alpha"])
-            if len(rs) == len(disk):
+            # the disk point is drawn on its own: alpha -> 1 is a singular limit (z_J jumps from 4 to ~6 for dimers)
+            rs = sorted([r for r in rows if r["shape"] == shape], key=lambda r: r["alpha"])
+            if not rs:
                 continue
             ax.errorbar([r["alpha"] for r in rs], [r[f"{key}_mean"] for r in rs],
                         yerr=[r[f"{key}_sem"] for r in rs], ls="-", lw=1, ms=6, capsize=2, **style[shape])
@@ -70,13 +83,18 @@ def fig1(rows, path, title):
     plt.close(fig)
 
 
+def store_label(path):
+    return os.path.basename(path)
+
+
 def main(argv=None):
     ap = F.figure_parser(__doc__, "fig1")
     ap.add_argument("--n", type=int, help="particles (divisible by 3)")
     ap.add_argument("--seeds", help="seeds, e.g. 0-99 or 0,3,7")
     ap.add_argument("--alphas", help="comma-separated aspect ratios (1 -> disks)")
     ap.add_argument("--vtol", type=float, default=1e-12)
-    ap.add_argument("--tag", default="", help="suffix of the output names (fig1_onset_TAG.png)")
+    ap.add_argument("--compare", help="CSV of reference values (shape, alpha, phi_J, phi_J_sem, z_J, z_J_sem)")
+    ap.add_argument("--compare-label", default="reference", help="name of the reference in the table")
     args = F.finish_args(ap.parse_args(argv))
     base = FULL if args.full else QUICK
     alphas = tuple(float(a) for a in args.alphas.split(",")) if args.alphas else base["alphas"]
@@ -92,9 +110,14 @@ def main(argv=None):
                 if (args.plot_only and not args.alphas) or r["alpha"] in alphas]
     if not rows:
         raise SystemExit(f"{args.store} holds no jam task" + (f" with N = {match['n']}" if match["n"] else ""))
-    tag = f"_{args.tag}" if args.tag else ""
-    csv_path = F.write_csv(os.path.join(args.out, f"fig1_onset{tag}.csv"), COLUMNS, rows)
-    png = os.path.join(args.out, f"fig1_onset{tag}.png")
+    csv_path = F.write_csv(F.out_path(args, "fig1_onset", "csv"), COLUMNS, rows)
+    png = F.out_path(args, "fig1_onset", "png")
+    md = F.out_path(args, "fig1_onset", "md")
+    reference = F.read_onset_reference(args.compare) if args.compare else None
+    with open(md, "w") as fh:
+        fh.write(f"Jamming onset, {store_label(args.store)} (mean ± standard error over the converged seeds; "
+                 "alpha = 1: disks; z_J after rattler removal)\n\n")
+        fh.write(F.onset_markdown(rows, reference, args.compare_label))
     ns = sorted({r["n"] for r in rows})
     counts = sorted({r["count"] for r in rows})
     fig1(rows, png, f"Jamming onset, N = {', '.join(map(str, ns))}, {counts[0]}-{counts[-1]} seeds per point, "
@@ -108,7 +131,7 @@ def main(argv=None):
               f"{r['phi_J_mean']:9.5f}+-{r['phi_J_sem']:8.5f} {r['z_J_mean']:6.3f}+-{r['z_J_sem']:6.3f} "
               f"{r['Nc_over_Nc_iso_mean']:9.4f} {r['rattlers_mean']:6.2f} {r['N_u_mean']:6.2f} "
               f"{r['wall_time_mean']:6.1f}s")
-    print(f"wrote {png}, {csv_path}")
+    print(f"wrote {png}, {csv_path}, {md}")
     return rows
 
 

@@ -1,66 +1,81 @@
 """Fig. 5 of the paper: shear modulus G against phi - phi_J for ellipses and dimers (Eq. 4).
 
-Grid (shared with ``fig6_contact_number.py``, same store): for every shape,
-aspect ratio alpha and seed a jam task (:func:`pyjam.jam`, vtol = 1e-12) and a
-ladder task that compresses the onset packing along ONE ladder
-(:func:`pyjam.compression_ladder`, each rung from the previous one, FIRE to a
-largest generalized force of 1e-13) to phi_J + dphi for dphi = 1e-5 ... 1e-1
-(2 per decade), recording at every rung the linear shear modulus G (Hessian
-route), z, pressure and V/N. Everything runs through the ensemble engine into
-a result store (resumable, ``--workers``, ``--dask``); the figure is plotted from
-the store. alpha = 1 is computed once, as disks, and drawn in both families.
+Grid (shared with ``fig6_contact_number.py``, same store, and the same tasks as
+``pyjam jam --seeds 0-K ...`` followed by ``pyjam ladder STORE``): for every
+shape, aspect ratio alpha and seed a jam task (:func:`pyjam.jam`, vtol =
+1e-12) and a ladder task that compresses the onset packing along ONE ladder
+(:func:`pyjam.compression_ladder`, each rung from the previous one, force rule
+1e-13) to phi_J + dphi (quick: 1e-5 ... 1e-1, 2 per decade; ``--full``: 1e-7 ...
+1e-1, 4 per decade, the default rungs of ``pyjam ladder``), recording at every
+rung the linear shear modulus G (Hessian route), z, pressure and V/N.
+Everything runs through the ensemble engine into a result store (resumable,
+``--workers``, ``--dask``); the figure is plotted from the store. alpha = 1 is
+computed once, as disks.
 
-Averages are plain means over seeds (G included when negative: at small N a
-sizeable fraction of fixed-box packings is unstable to shear, Dagois-Bohy et al.,
-PRL 109, 095703 (2012)); error bars are standard errors. A rung that unjammed
-on compression (``jammed`` False) and every later rung of that seed are left
-out (counted as "lost"). Fits (:func:`pyjam.figures.power_fit`): weighted least
-squares of log <G> against log dphi over the fit window (1e-4 ... 1e-2 quick,
-1e-5 ... 1e-3 with ``--full``), errors by a bootstrap over seeds; for ellipses
-also the amplitude at the paper's beta = 1 against its G0 = 0.6 (alpha - 1)^-0.44,
-and the collapse G (alpha - 1)^0.44 / dphi.
+``--plot-only`` computes nothing and plots every series the store holds (for
+example one made by ``pyjam jam`` and ``pyjam ladder``; ``--shape`` selects one
+shape); it only reads, so it is fine while another process writes the store.
+
+Averages per rung are plain means over the seeds (G included when negative: at
+small N a sizeable fraction of fixed-box packings is unstable to shear,
+Dagois-Bohy et al., PRL 109, 095703 (2012)); error bars are standard errors. A
+rung that unjammed on compression (or whose relaxation failed) and every later
+rung of that seed are left out ("lost rungs"). Fits
+(:func:`pyjam.figures.power_fit`): weighted least squares of log <G> against
+log dphi over the scaling window (``--fit``, default 1e-3,1e-2), weights 1 /
+(relative standard error)^2 (floored at ``--rel-floor``), errors by a bootstrap
+over seeds; also the amplitude at the paper's exponent (ellipses: beta = 1 and
+G0 = 0.6 (alpha - 1)^-0.44). Local slopes d log <G> / d log dphi between
+adjacent rungs show where the power law holds.
 
     python -P examples/fig5_shear_modulus.py            # quick: N = 48, 8 seeds, 7 alphas (~2 min on 2 cores)
     python -P examples/fig5_shear_modulus.py --full     # ellipses N = 480, dimers N = 240, 100 seeds (days)
-    python -P examples/fig5_shear_modulus.py --seeds 8 --alphas-ellipse 1.1,1.5 --alphas-dimer 1.5
+    python -P examples/fig5_shear_modulus.py --store fig56_dimers_N240.h5 --plot-only --tag dimers_N240
 
-Writes ``fig5_shear_modulus.png`` and ``fig5_fits.csv`` to ``--out``.
+Writes to ``--out``: ``fig5_shear_modulus[_TAG].png`` (G with the fits; local
+slopes; the ellipse collapse when there are ellipses), ``fig5_fits[_TAG].csv``
+and ``.md`` (amplitude and exponent with errors per series),
+``fig5_means[_TAG].csv`` (G per rung over seeds), ``fig5_slopes[_TAG].csv``.
 """
 from __future__ import annotations
-
-import os
 
 import numpy as np
 
 from pyjam import figures as F
-from pyjam.ensemble import Store
 
 
-def fig5(rows, spec, path):
-    """G against dphi (left) and the ellipse collapse G (alpha - 1)^0.44 / dphi (right)."""
+def fig5(rows, series, fits, window, path, title, slope_step=1):
+    """G against dphi with the fits over ``window``; local slopes; the ellipse collapse G (alpha-1)^0.44 / dphi."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    ellipses = [a for s, a, _ in series if s == "ellipse"]
+    fig, axes = plt.subplots(1, 3 if ellipses else 2, figsize=(17 if ellipses else 12, 5))
     ax = axes[0]
-    F.plot_response(ax, rows, spec, "G")
-    xs = np.logspace(-5, -1, 20)
-    for a in spec.alphas_ellipse:
-        if a != 1.0:
-            ax.plot(xs, 0.6 * xs / (a - 1) ** 0.44, ":", color="gray", lw=0.7)
+    F.plot_response(ax, rows, "G", series=series, fits=fits)
+    xs = np.logspace(-7, -1, 20)
+    for a in ellipses:
+        ax.plot(xs, 0.6 * xs / (a - 1) ** 0.44, ":", color="gray", lw=0.7)
+    ax.axvspan(window[0], window[1], color="gray", alpha=0.12, lw=0)
     F.slope_guides(ax, 1e-3, 1e-3)
     ax.set_ylabel(r"$G$ ($\epsilon / b^2$)")
-    ax.set_ylim(1e-6, 1)
+    ax.set_ylim(1e-7, 1)
     ax.legend(fontsize=6, ncol=2, loc="lower right")
-    ax.set_title("G (open: ellipses, filled: dimers; dotted: the paper's 0.6 dphi/(alpha-1)^0.44)", fontsize=8)
+    ax.set_title("G: mean +- sem (open: ellipses, filled: dimers);\nthick: fits over the shaded window"
+                 + ("; dotted: the paper's 0.6 dphi/(alpha-1)^0.44" if ellipses else ""), fontsize=7)
     ax = axes[1]
-    F.plot_response(ax, rows, spec, "G", collapse=0.44)
-    ax.axhline(0.6, color="gray", ls="-.", lw=1)
-    ax.set_ylabel(r"$G\,(\alpha-1)^{0.44} / (\phi-\phi_J)$")
-    ax.set_title("ellipse collapse (paper: 0.6 at small dphi)", fontsize=8)
-    ax.legend(fontsize=6, loc="lower left")
-    fig.suptitle(f"Fig. 5: ellipses N = {spec.n_ellipse}, dimers N = {spec.n_dimer}, {spec.seeds} seeds "
-                 "(mean +- sem; only positive means drawn)", fontsize=10)
+    F.plot_local_slopes(ax, rows, "G", series=series, window=window, step=slope_step)
+    ax.set_ylabel(r"$d\log\langle G\rangle / d\log(\phi-\phi_J)$")
+    ax.set_title(f"local slopes between rungs {slope_step} apart (paper: 1 ellipses, 0.5 dimers and disks)",
+                 fontsize=7)
+    if ellipses:
+        ax = axes[2]
+        F.plot_response(ax, rows, "G", collapse=0.44, series=series)
+        ax.axhline(0.6, color="gray", ls="-.", lw=1)
+        ax.set_ylabel(r"$G\,(\alpha-1)^{0.44} / (\phi-\phi_J)$")
+        ax.set_title("ellipse collapse (paper: 0.6 at small dphi)", fontsize=8)
+        ax.legend(fontsize=6, loc="lower left")
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -71,16 +86,24 @@ def main(argv=None):
     F.add_response_args(ap)
     args = F.finish_args(ap.parse_args(argv))
     spec = F.response_spec(args)
-    F.run_into(F.response_grid(spec), args, "fig5/6 ladders")
-    with Store(args.store) as s:
-        rows = F.ladder_rows(s, dphis=spec.dphis())
-    table = F.response_fit_table(rows, spec, "G", args.bootstrap)
-    law = F.amplitude_law(table, 0.44)
-    csv_path = F.write_csv(os.path.join(args.out, "fig5_fits.csv"), list(table[0]), table)
-    png = os.path.join(args.out, "fig5_shear_modulus.png")
-    fig5(rows, spec, png)
-    F.print_fit_table(table, "Shear modulus G (Eq. 4)", "G0")
-    ell = [r for r in table if r["shape"] == "ellipse"]
+    rows, series = F.response_data(args, spec)
+    if not rows:
+        raise SystemExit(f"{args.store} holds no ladder of a jam packing")
+    fits, _, _, paths = F.write_response_outputs(rows, series, "G", spec.fit, args.out, "fig5", args.tag,
+                                                 n_boot=args.bootstrap, rel_floor=args.rel_floor,
+                                                 slope_step=args.slope_step)
+    law = F.amplitude_law(fits, 0.44)
+    md = F.out_path(args, "fig5_fits", "md")
+    with open(md, "w") as fh:
+        fh.write(F.fit_markdown(fits, "G0"))
+    png = F.out_path(args, "fig5_shear_modulus", "png")
+    seeds = sorted({f["seeds"] for f in fits})
+    ns = sorted({n for _, _, n in series})
+    title = (f"Fig. 5: N = {', '.join(map(str, ns))}, {seeds[0]}-{seeds[-1]} seeds per series "
+             "(mean +- sem; only positive means drawn)")
+    fig5(rows, series, fits, spec.fit, png, title, slope_step=args.slope_step)
+    F.print_fit_table(fits, "Shear modulus G (Eq. 4)", "G0")
+    ell = [r for r in fits if r["shape"] == "ellipse"]
     if ell:
         print("ellipses, G0 at beta = 1 times (alpha-1)^0.44 (paper: 0.6): "
               + ", ".join(f"alpha {r['alpha']:g}: {r['collapse']:.3g}" for r in ell))
@@ -88,8 +111,8 @@ def main(argv=None):
         print(f"ellipses, G0(beta = 1) ~ (alpha-1)^-x over {law['n_alpha']} alphas: x = {law['exponent']:.3f} +- "
               f"{law['exponent_se']:.3f} (paper 0.44), prefactor {law['prefactor']:.3g}")
     print("paper: ellipses beta = 1, G0 = 0.6 (alpha-1)^-0.44; dimers and disks beta = 0.5.")
-    print(f"wrote {png}, {csv_path}")
-    return table
+    print("wrote " + ", ".join([png, md] + list(paths.values())))
+    return fits
 
 
 if __name__ == "__main__":

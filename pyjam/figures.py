@@ -28,7 +28,10 @@ import warnings
 import numpy as np
 
 __all__ = ["ShearSpec", "SHEAR_QUICK", "SHEAR_FULL", "shear_study", "ResponseSpec", "RESPONSE_QUICK",
-           "RESPONSE_FULL", "response_grid", "series", "figure_parser", "run_into", "records_by_key", "labels_of",
+           "RESPONSE_FULL", "response_grid", "series", "series_of", "JAM_OPTIONS", "LADDER_OPTIONS", "out_path",
+           "REL_FLOOR", "SCALING_WINDOW", "local_slopes", "rung_means", "slope_rows", "pm", "markdown_table",
+           "fit_markdown", "plot_local_slopes", "response_data", "write_response_outputs", "onset_markdown",
+           "read_onset_reference", "figure_parser", "run_into", "records_by_key", "labels_of",
            "jam_table", "ladder_rows", "shear_runs", "by_alpha", "mean_sem", "mean_curve", "ensemble_yield_stress",
            "seed_matrix", "column_stats", "weighted_line", "power_fit", "thin", "write_csv", "ALPHA_COLORS", "color",
            "sheared_onset", "CSV_EVERY", "finish_args", "PAPER_RESPONSE", "response_fit_table", "amplitude_law",
@@ -97,30 +100,42 @@ def shear_study(spec, shapes=("ellipse", "dimer"), alphas=None, dphis=None, **op
 
 @dataclasses.dataclass(frozen=True)
 class ResponseSpec:
-    """The linear-response study (Figs. 5 and 6): jam, then one compression ladder per packing."""
+    """The linear-response study (Figs. 5 and 6): jam, then one compression ladder per packing.
+
+    The tasks are those of the command line (``pyjam jam --seeds 0-K ... -o STORE``, then
+    ``pyjam ladder STORE --dphis LO:HI:PER``): jam with ``vtol = 1e-12, method = "fire"``,
+    ladders with ``ftol = 1e-13``, seeds ``0 .. seeds - 1``; so a script and the command line
+    share (and resume) one store. ``dphi = (lo, hi, per_decade)`` gives the rungs exactly as
+    :func:`pyjam.ensemble.parse_floats` does ``"LO:HI:PER"``. ``fit``: the window of the power-law
+    fits (both G and z - z_J; the scaling window [1e-3, 1e-2] by default, issue 8).
+    """
     n_ellipse: int
     n_dimer: int
     seeds: int
     alphas_ellipse: tuple
     alphas_dimer: tuple
     dphi: tuple = (1e-5, 1e-1, 2)          # lo, hi, points per decade
-    fit: tuple = (1e-4, 1e-2)              # fit window of G
-    fit_dz: tuple = (1e-3, 1e-1)           # fit window of z - z_J
+    fit: tuple = (1e-3, 1e-2)              # fit window of G and of z - z_J
 
     def replace(self, **kw):
         return dataclasses.replace(self, **{k: v for k, v in kw.items() if v is not None})
 
     def dphis(self) -> list:
+        from .ensemble import parse_floats
         lo, hi, per = self.dphi
-        k = int(round(per * math.log10(hi / lo)))
-        return [float(x) for x in np.logspace(math.log10(lo), math.log10(hi), k + 1)]
+        return parse_floats(f"{lo!r}:{hi!r}:{int(per)}")
 
 
 _ALPHAS = (1.0, 1.002, 1.01, 1.05, 1.1, 1.5, 2.0)
-#: Quick mode: N = 48, 8 seeds, 7 aspect ratios (about 2 min on 2 cores).
+#: Quick mode: N = 48, 8 seeds, 7 aspect ratios, dphi 1e-5 ... 1e-1 at 2 per decade (about 2 min on 2 cores).
 RESPONSE_QUICK = ResponseSpec(48, 48, 8, _ALPHAS, _ALPHAS)
-#: The paper's sizes: ellipses N = 480, dimers N = 240, 100 seeds.
-RESPONSE_FULL = ResponseSpec(480, 240, 100, _ALPHAS, _ALPHAS, fit=(1e-5, 1e-3), fit_dz=(1e-4, 1e-2))
+#: The paper's sizes: ellipses N = 480, dimers N = 240, 100 seeds, dphi 1e-7 ... 1e-1 at 4 per decade
+#: (the default rungs of ``pyjam ladder``).
+RESPONSE_FULL = ResponseSpec(480, 240, 100, _ALPHAS, _ALPHAS, dphi=(1e-7, 1e-1, 4))
+#: Jam options of the figure grids: those of ``pyjam jam`` (so that the task keys are the same).
+JAM_OPTIONS = {"vtol": 1e-12, "method": "fire"}
+#: Ladder options of the response grid: those of ``pyjam ladder``.
+LADDER_OPTIONS = {"ftol": 1e-13}
 
 
 def series(spec) -> list:
@@ -133,13 +148,23 @@ def series(spec) -> list:
     return out
 
 
+def series_of(rows) -> list:
+    """``[(shape, alpha, N)]`` present in ladder rows: disks, ellipses, dimers, each by alpha then N."""
+    order = {"disk": 0, "ellipse": 1, "dimer": 2}
+    return sorted({(r["shape"], float(r["alpha"]), int(r["n"])) for r in rows},
+                  key=lambda t: (order.get(t[0], 3), t[1], t[2]))
+
+
 def response_grid(spec) -> list:
-    """Jam tasks (seeds 1..k) and one ladder per packing through ``spec.dphis()``."""
+    """Jam tasks (seeds 0 .. seeds - 1) and one ladder per packing through ``spec.dphis()``.
+
+    The same tasks (and keys) as ``pyjam jam`` / ``pyjam ladder`` with their defaults.
+    """
     from .ensemble import jam_tasks, ladder_tasks
     jams = []
     for shape, alpha, n in series(spec):
-        jams += jam_tasks(shape, [alpha], n, range(1, spec.seeds + 1))
-    return jams + ladder_tasks(jams, spec.dphis())
+        jams += jam_tasks(shape, [alpha], n, range(spec.seeds), **JAM_OPTIONS)
+    return jams + ladder_tasks(jams, spec.dphis(), **LADDER_OPTIONS)
 
 
 # ==================================================================================================
@@ -166,8 +191,14 @@ def figure_parser(doc, default_store):
     ap.add_argument("--serial", action="store_true", help="run in this process (debugging)")
     ap.add_argument("--out", default=os.path.join("examples", "out"), help="directory of the PNG and CSV files")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--tag", default="", help="suffix of the output file names (e.g. N480 -> fig1_onset_N480.png)")
     ap.set_defaults(default_store=default_store)
     return ap
+
+
+def out_path(args, name, ext):
+    """``OUT/NAME[_TAG].EXT``."""
+    return os.path.join(args.out, f"{name}{'_' + args.tag if args.tag else ''}.{ext}")
 
 
 def finish_args(args):
@@ -282,26 +313,98 @@ def jam_table(store, **match) -> list:
     return rows
 
 
-def ladder_rows(store, dphis=None, **match) -> list:
-    """One row per rung of the (ok) ladder tasks of jam packings, with the packing's onset values.
+def read_onset_reference(path) -> dict:
+    """Reference values of the jamming onset from a CSV file, for :func:`onset_markdown`.
 
-    ``dphis``: only ladders through exactly these compressions (so that the
-    one-rung compressions of a shear study are left out). Columns: ``shape,
-    alpha, n, seed, dphi, phi, phi_J, z_J, z, dz`` (``z - z_J``), ``G``,
-    ``pressure, energy_per_particle, n_rattlers, jammed, valid``. ``valid``:
-    this rung and every earlier one jammed and converged (a rung that unjammed
-    on compression and everything after it no longer belongs to phi_J).
+    Columns: ``shape``, ``alpha``, and any of ``phi_J`` (or ``phi_J_mean``),
+    ``phi_J_sem``, ``z_J`` (or ``z_J_mean``), ``z_J_sem``; optionally ``n``
+    and ``source`` (provenance). A CSV written by ``examples/fig1_onset.py``
+    is such a file. Returns ``{(shape, alpha): {"phi_J", "phi_J_sem", "z_J",
+    "z_J_sem", "n", "source"}}`` (NaN where a column is missing or empty).
+    """
+    def num(row, *names):
+        for k in names:
+            v = (row.get(k) or "").strip()
+            if v:
+                return float(v)
+        return math.nan
+    out = {}
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            if not row.get("shape") or not row.get("alpha"):
+                raise ValueError(f"{path}: every row needs shape and alpha, got {row}")
+            out[(row["shape"].strip(), float(row["alpha"]))] = {
+                "phi_J": num(row, "phi_J", "phi_J_mean"), "phi_J_sem": num(row, "phi_J_sem"),
+                "z_J": num(row, "z_J", "z_J_mean"), "z_J_sem": num(row, "z_J_sem"), "n": num(row, "n"),
+                "source": (row.get("source") or "").strip()}
+    return out
+
+
+def _in_sigma(value, sem, ref, ref_sem):
+    """(value - ref) / sqrt(sem^2 + ref_sem^2) (ref_sem NaN: sem alone)."""
+    if not (np.isfinite(value) and np.isfinite(ref) and np.isfinite(sem)):
+        return math.nan
+    s = math.hypot(sem, ref_sem) if np.isfinite(ref_sem) else sem
+    return (value - ref) / s if s > 0 else math.nan
+
+
+def onset_markdown(rows, reference=None, reference_label="reference") -> str:
+    """The jamming-onset table (rows of :func:`jam_table`) as markdown, optionally against reference values.
+
+    Columns: shape, alpha, N, seeds (converged) and failures, phi_J and z_J as
+    mean ± standard error; with ``reference`` (:func:`read_onset_reference`)
+    the reference values next to them and the difference in units of the
+    standard error, ``(ours - ref) / sqrt(sem^2 + sem_ref^2)`` (the
+    reference's error is left out where it has none).
+    """
+    head = ["shape", "alpha", "N", "seeds", "failed", "phi_J", "z_J"]
+    if reference:
+        head += [f"phi_J ({reference_label})", "Δphi_J / σ", f"z_J ({reference_label})", "Δz_J / σ"]
+    body = []
+    order = {"disk": 0, "ellipse": 1, "dimer": 2}
+    for r in sorted(rows, key=lambda r: (order.get(r["shape"], 3), r["alpha"], r["n"])):
+        line = [r["shape"], f"{r['alpha']:g}", r["n"], r["count"], r["failed"],
+                pm(r["phi_J_mean"], r["phi_J_sem"], decimals=5), pm(r["z_J_mean"], r["z_J_sem"], decimals=4)]
+        if reference:
+            ref = reference.get((r["shape"], float(r["alpha"])))
+            if ref is None:
+                line += ["-", "-", "-", "-"]
+            else:
+                dphi = _in_sigma(r["phi_J_mean"], r["phi_J_sem"], ref["phi_J"], ref["phi_J_sem"])
+                dz = _in_sigma(r["z_J_mean"], r["z_J_sem"], ref["z_J"], ref["z_J_sem"])
+                line += [pm(ref["phi_J"], ref["phi_J_sem"], decimals=5), f"{dphi:+.1f}" if np.isfinite(dphi) else "-",
+                         pm(ref["z_J"], ref["z_J_sem"], decimals=4), f"{dz:+.1f}" if np.isfinite(dz) else "-"]
+        body.append(line)
+    return markdown_table(head, body)
+
+
+def ladder_rows(store, dphis=None, min_rungs=1, **match) -> list:
+    """One row per rung of the ladder tasks of jam packings, with the packing's onset values.
+
+    ``dphis``: only ladders through exactly these compressions; ``min_rungs``:
+    only ladders of at least that many rungs (2 leaves out the one-rung
+    compressions of a shear study). ``match``: jam parameters (``shape``,
+    ``alpha``, ``n``, ...). Columns: ``shape, alpha, n, seed, dphi, phi, phi_J,
+    z_J, z, dz`` (``z - z_J``), ``G``, ``pressure, energy_per_particle,
+    n_rattlers, jammed, valid``. ``valid``: this rung and every earlier one
+    jammed and converged (a rung that unjammed on compression and everything
+    after it no longer belongs to phi_J). A *failed* ladder (one whose
+    relaxation did not converge at some rung; it stops there) contributes its
+    rungs before the failure; the rungs it never reached are missing.
     """
     recs = records_by_key(store)
     want = None if dphis is None else [float(d) for d in dphis]
     rows = []
     for r in recs.values():
-        if r.kind != "ladder" or not r.ok or (want is not None and r.params["dphis"] != want):
+        if r.kind != "ladder" or r.status not in ("ok", "failed") or len(r.params["dphis"]) < min_rungs \
+                or (want is not None and r.params["dphis"] != want):
             continue
         src = recs.get((r.source or "").split("/")[0])
         if src is None or src.kind != "jam" or not _matches(src.params, match):
             continue
         v, onset = r.values, src.values
+        if "dphi" not in v or "phi_J" not in onset:          # a ladder that failed before its first rung
+            continue
         good = True
         for k in range(len(v["dphi"])):
             good = good and bool(v["jammed"][k]) and bool(v["converged"][k])
@@ -310,7 +413,8 @@ def ladder_rows(store, dphis=None, **match) -> list:
                          "phi_J": onset["phi_J"], "z_J": onset["z_J"], "z": float(v["z"][k]),
                          "dz": float(v["z"][k]) - onset["z_J"], "G": float(v["G"][k]),
                          "pressure": float(v["pressure"][k]), "energy_per_particle": float(v["energy_per_particle"][k]),
-                         "n_rattlers": int(v["n_rattlers"][k]), "jammed": bool(v["jammed"][k]), "valid": good})
+                         "n_rattlers": int(v["n_rattlers"][k]), "jammed": bool(v["jammed"][k]), "valid": good,
+                         "ladder_ok": r.ok})
     rows.sort(key=lambda x: (x["shape"], x["alpha"], x["n"], x["seed"], x["dphi"]))
     return rows
 
@@ -436,7 +540,12 @@ def weighted_line(x, y, w):
     return float(b), float(a), se_b, se_a
 
 
-def _fit_mean(dphis, M, window, beta_fixed=None):
+#: Smallest relative error a fit weight uses (``w = 1 / max(rel, REL_FLOOR)^2``): a point whose seeds
+#: happen to agree (or a single one) cannot take all the weight.
+REL_FLOOR = 0.02
+
+
+def _fit_mean(dphis, M, window, beta_fixed=None, rel_floor=REL_FLOOR):
     mean, sem, cnt = column_stats(M)
     sel = (dphis >= window[0] * (1 - 1e-9)) & (dphis <= window[1] * (1 + 1e-9)) & (mean > 0) & (cnt > 0)
     if sel.sum() < 2:
@@ -445,7 +554,7 @@ def _fit_mean(dphis, M, window, beta_fixed=None):
     rel = np.where(np.isfinite(sem[sel]) & (sem[sel] > 0), sem[sel] / mean[sel], np.nan)
     fill = np.nanmedian(rel) if np.any(np.isfinite(rel)) else 1.0
     rel = np.where(np.isfinite(rel), rel, fill)
-    w = 1.0 / np.maximum(rel, 0.02) ** 2               # floor: no point dominates
+    w = 1.0 / np.maximum(rel, rel_floor) ** 2
     b, a, se_b, se_a = weighted_line(x, y, w)
     out = {"beta": b, "log_amp": a, "beta_se": se_b, "log_amp_se": se_a, "n_points": int(sel.sum())}
     if beta_fixed is not None:
@@ -453,27 +562,28 @@ def _fit_mean(dphis, M, window, beta_fixed=None):
     return out
 
 
-def power_fit(dphis, M, window, beta_fixed=None, n_boot=500, seed=12345):
+def power_fit(dphis, M, window, beta_fixed=None, n_boot=500, seed=12345, rel_floor=REL_FLOOR):
     """Fit ``<Q> = A dphi^beta`` to the seed means over ``window``; errors by a bootstrap over seeds.
 
     ``M[seed, k]`` holds Q at ``dphis[k]`` (NaN: missing). The fit is a
     weighted least-squares line of log <Q> against log dphi through the
-    points with a positive mean, weights ``1 / max(relative sem, 0.02)^2``.
-    Returns None (fewer than two points) or a dict: ``beta``, ``log_amp``
-    (ln A), their LSQ errors ``beta_se``, ``log_amp_se``, ``n_points``; with
-    ``beta_fixed`` also ``log_amp_fixed`` (ln A at that exponent); the
-    bootstrap standard deviations ``beta_boot``, ``log_amp_boot``,
-    ``log_amp_fixed_boot`` over ``n_boot`` resamples of the seeds.
+    points of the window with a positive mean, weighted by 1 / (relative
+    standard error)^2, the relative error floored at ``rel_floor``
+    (:data:`REL_FLOOR`). Returns None (fewer than two points) or a dict:
+    ``beta``, ``log_amp`` (ln A), their LSQ errors ``beta_se``,
+    ``log_amp_se``, ``n_points``; with ``beta_fixed`` also ``log_amp_fixed``
+    (ln A at that exponent); the bootstrap standard deviations ``beta_boot``,
+    ``log_amp_boot``, ``log_amp_fixed_boot`` over ``n_boot`` resamples of the seeds.
     """
     dphis = np.asarray(dphis, dtype=float)
     M = np.asarray(M, dtype=float)
-    best = _fit_mean(dphis, M, window, beta_fixed)
+    best = _fit_mean(dphis, M, window, beta_fixed, rel_floor)
     if best is None:
         return None
     rng = np.random.default_rng(seed)
     bs = []
     for _ in range(n_boot):
-        f = _fit_mean(dphis, M[rng.integers(0, M.shape[0], M.shape[0])], window, beta_fixed)
+        f = _fit_mean(dphis, M[rng.integers(0, M.shape[0], M.shape[0])], window, beta_fixed, rel_floor)
         if f is not None:
             bs.append((f["beta"], f["log_amp"], f.get("log_amp_fixed", math.nan)))
     bs = np.array(bs) if bs else np.full((1, 3), np.nan)
@@ -484,6 +594,32 @@ def power_fit(dphis, M, window, beta_fixed=None, n_boot=500, seed=12345):
         best["log_amp_fixed_boot"] = float(np.nanstd(bs[:, 2])) if len(bs) > 1 else math.nan
     best["n_boot"] = len(bs)
     return best
+
+
+def local_slopes(dphis, mean, sem=None, step=1):
+    """Local exponents ``d log y / d log dphi`` between adjacent rungs of a mean curve.
+
+    ``step``: between rungs ``k`` and ``k + step`` (1: adjacent rungs; larger
+    steps average the noise over a wider range). Only pairs with finite,
+    positive means are used.
+    Returns ``(dphi_lo, dphi_hi, slope, slope_err)`` arrays; ``slope_err``
+    propagates the standard errors of both means (independent):
+    ``sqrt((s1/y1)^2 + (s2/y2)^2) / ln(dphi_hi / dphi_lo)`` (NaN without ``sem``).
+    """
+    x = np.asarray(dphis, dtype=float)
+    y = np.asarray(mean, dtype=float)
+    e = np.full_like(y, np.nan) if sem is None else np.asarray(sem, dtype=float)
+    step = int(step)
+    if step < 1:
+        raise ValueError(f"step must be a positive integer, got {step}")
+    ok = np.isfinite(y) & (y > 0)
+    pair = ok[:-step] & ok[step:] if len(y) > step else np.zeros(0, bool)
+    i = np.flatnonzero(pair)
+    j = i + step
+    lx = np.log(x[j] / x[i])
+    slope = np.log(y[j] / y[i]) / lx
+    err = np.sqrt((e[i] / y[i]) ** 2 + (e[j] / y[j]) ** 2) / lx
+    return x[i], x[j], slope, err
 
 
 # ==================================================================================================
@@ -549,22 +685,73 @@ PAPER_RESPONSE = {"G": {"ellipse": (1.0, lambda a: 0.6 * (a - 1) ** -0.44), "dim
                          "disk": (0.5, None)}}
 
 
-def response_fit_table(rows, spec, quantity, n_boot=500) -> list:
-    """One dict per (shape, alpha) of a response spec: ``<quantity> = A dphi^beta`` fitted (:func:`power_fit`).
+#: The scaling window of the fits (issue 8: past dphi ~ 1e-2 the curves cross over).
+SCALING_WINDOW = (1e-3, 1e-2)
 
-    ``quantity``: ``"G"`` (window ``spec.fit``) or ``"dz"`` (z - z_J, window
-    ``spec.fit_dz``). Also A at the paper's beta (``amp_at_paper_beta``), the
-    paper's amplitude (``amp_paper``, ellipses), the fraction of negative G,
-    and the rungs lost to unjamming (``lost_rungs``).
+
+def rung_means(rows, quantity, series=None) -> list:
+    """Per series and rung: ``quantity`` averaged over the seeds whose rung is valid.
+
+    One dict per (shape, alpha, N, dphi): ``count`` (seeds), ``mean``, ``sem``, ``std``,
+    ``lost`` (seeds of the series without a valid value at this rung).
+    ``series`` defaults to :func:`series_of` the rows.
     """
-    window = spec.fit if quantity == "G" else spec.fit_dz
+    out = []
+    for shape, alpha, n in (series_of(rows) if series is None else series):
+        dphis, seeds, M = seed_matrix([r for r in rows if r["n"] == n], shape, alpha, quantity)
+        if M.size == 0:
+            continue
+        mean, sem, cnt = column_stats(M)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sd = np.nanstd(M, axis=0, ddof=1)
+        for k, d in enumerate(dphis):
+            out.append({"shape": shape, "alpha": alpha, "n": n, "dphi": float(d), "quantity": quantity,
+                        "count": int(cnt[k]), "mean": float(mean[k]), "sem": float(sem[k]),
+                        "std": float(sd[k]) if cnt[k] > 1 else math.nan, "lost": len(seeds) - int(cnt[k])})
+    return out
+
+
+def slope_rows(rows, quantity, series=None, step=1) -> list:
+    """Local slopes (:func:`local_slopes`, rungs ``step`` apart) of the seed means of ``quantity``, per series.
+
+    One dict per adjacent pair of rungs: ``shape, alpha, n, dphi_lo, dphi_hi,
+    dphi_mid`` (geometric mean), ``slope``, ``slope_err``.
+    """
+    out = []
+    for shape, alpha, n in (series_of(rows) if series is None else series):
+        dphis, _, M = seed_matrix([r for r in rows if r["n"] == n], shape, alpha, quantity)
+        if M.size == 0:
+            continue
+        mean, sem, _ = column_stats(M)
+        for lo, hi, b, e in zip(*local_slopes(dphis, mean, sem, step)):
+            out.append({"shape": shape, "alpha": alpha, "n": n, "quantity": quantity, "dphi_lo": float(lo),
+                        "dphi_hi": float(hi), "dphi_mid": float(math.sqrt(lo * hi)), "slope": float(b),
+                        "slope_err": float(e)})
+    return out
+
+
+def response_fit_table(rows, quantity, window=SCALING_WINDOW, series=None, n_boot=500,
+                       rel_floor=REL_FLOOR) -> list:
+    """One dict per series: ``<quantity> = A dphi^beta`` fitted over ``window`` (:func:`power_fit`).
+
+    ``quantity``: ``"G"`` or ``"dz"`` (z - z_J). ``series``: ``[(shape, alpha,
+    N)]`` (default: :func:`series_of` the rows). Also A at the paper's beta
+    (``amp_at_paper_beta``), the paper's amplitude (``amp_paper``, ellipses),
+    the fraction of negative G, the seeds, and the rungs lost to unjamming or
+    to a failed relaxation (``lost_rungs``, over all rungs).
+    Errors: ``*_err`` bootstrap over seeds, ``*_se`` least squares.
+    """
+    window = (float(window[0]), float(window[1]))
+    if not (0 < window[0] < window[1]):
+        raise ValueError(f"window must be (lo, hi) with 0 < lo < hi, got {window}")
     table = []
-    for shape, alpha, n in series(spec):
-        dphis, seeds, M = seed_matrix(rows, shape, alpha, quantity)
+    for shape, alpha, n in (series_of(rows) if series is None else series):
+        dphis, seeds, M = seed_matrix([r for r in rows if r["n"] == n], shape, alpha, quantity)
         if M.size == 0:
             continue
         beta_paper, amp_law = PAPER_RESPONSE[quantity][shape]
-        f = power_fit(dphis, M, window, beta_fixed=beta_paper, n_boot=n_boot)
+        f = power_fit(dphis, M, window, beta_fixed=beta_paper, n_boot=n_boot, rel_floor=rel_floor)
         row = {"shape": shape, "alpha": alpha, "n": n, "seeds": len(seeds), "quantity": quantity,
                "fit_lo": window[0], "fit_hi": window[1], "lost_rungs": int(np.sum(np.isnan(M))),
                "frac_negative": float(np.nanmean(np.where(np.isnan(M), np.nan, M < 0))) if quantity == "G"
@@ -572,10 +759,11 @@ def response_fit_table(rows, spec, quantity, n_boot=500) -> list:
                "beta_paper": beta_paper, "amp_paper": amp_law(alpha) if amp_law else math.nan}
         if f is None:
             row.update(beta=math.nan, beta_err=math.nan, beta_se=math.nan, amp=math.nan, amp_err=math.nan,
-                       amp_at_paper_beta=math.nan, amp_at_paper_beta_err=math.nan, n_points=0)
+                       amp_se=math.nan, amp_at_paper_beta=math.nan, amp_at_paper_beta_err=math.nan, n_points=0)
         else:
+            amp = math.exp(f["log_amp"])
             row.update(beta=f["beta"], beta_err=f["beta_boot"], beta_se=f["beta_se"],
-                       amp=math.exp(f["log_amp"]), amp_err=math.exp(f["log_amp"]) * f["log_amp_boot"],
+                       amp=amp, amp_err=amp * f["log_amp_boot"], amp_se=amp * f["log_amp_se"],
                        amp_at_paper_beta=math.exp(f["log_amp_fixed"]),
                        amp_at_paper_beta_err=math.exp(f["log_amp_fixed"]) * f["log_amp_fixed_boot"],
                        n_points=f["n_points"])
@@ -624,20 +812,60 @@ def print_fit_table(table, title, amp_name):
               + (f" {r['frac_negative']:5.2f}" if g else "") + f" {r['lost_rungs']:4d}")
 
 
+def pm(value, err, digits=3, decimals=None) -> str:
+    """``"value ± err"``: ``digits`` significant digits, or ``decimals`` fixed decimals for both (``-``: missing)."""
+    if value is None or not np.isfinite(value):
+        return "-"
+    fmt = f".{decimals}f" if decimals is not None else f".{digits}g"
+    if err is None or not np.isfinite(err):
+        return f"{value:{fmt}}"
+    return f"{value:{fmt}} ± {err:{fmt if decimals is not None else '.2g'}}"
+
+
+def markdown_table(header, rows) -> str:
+    """A GitHub-flavoured markdown table of string cells."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def fit_markdown(table, amp_name) -> str:
+    """The fits of :func:`response_fit_table` as a markdown table (errors: bootstrap over seeds)."""
+    if not table:
+        return "(nothing to fit)\n"
+    q = "G" if table[0]["quantity"] == "G" else "z - z_J"
+    head = (f"Fits <{q}> = {amp_name} dphi^beta over dphi in [{table[0]['fit_lo']:g}, {table[0]['fit_hi']:g}] "
+            "(weights 1 / relative error^2; errors: bootstrap over seeds, LSQ error in brackets)\n\n")
+    rows = [[r["shape"], f"{r['alpha']:g}", r["n"], r["seeds"], r["n_points"],
+             pm(r["beta"], r["beta_err"]) + (f" ({r['beta_se']:.2g})" if np.isfinite(r["beta_se"]) else ""),
+             f"{r['beta_paper']:g}", pm(r["amp"], r["amp_err"]), pm(r["amp_at_paper_beta"], r["amp_at_paper_beta_err"]),
+             pm(r["amp_paper"], None), r["lost_rungs"]] for r in table]
+    return head + markdown_table(["shape", "alpha", "N", "seeds", "rungs in window", "beta", "paper beta", amp_name,
+                                  f"{amp_name} at paper beta", f"paper {amp_name}", "lost rungs"], rows)
+
+
 #: Markers of the response figures per aspect ratio.
 MARKERS = {1.0: "o", 1.002: "s", 1.01: "D", 1.05: "^", 1.1: "<", 1.5: "v", 2.0: ">"}
 
 
-def plot_response(ax, rows, spec, quantity, collapse=None):
+def _series_color(series, shape, alpha):
+    import matplotlib.pyplot as plt
+    if shape == "disk":
+        return "k"
+    alist = sorted({a for _, a, _ in series})
+    return plt.get_cmap("viridis")(alist.index(alpha) / max(len(alist) - 1, 1))
+
+
+def plot_response(ax, rows, quantity, collapse=None, series=None, fits=None):
     """Mean +- sem of ``quantity`` against dphi per series (ellipses open, dimers filled, disks black).
 
     With ``collapse`` (an exponent x): ellipses only, ``Q (alpha - 1)^x / dphi``.
+    ``fits``: rows of :func:`response_fit_table`, drawn over their windows.
     """
-    import matplotlib.pyplot as plt
-    cmap = plt.get_cmap("viridis")
-    alist = sorted({a for _, a, _ in series(spec)})
-    for shape, alpha, _n in series(spec):
-        dphis, _, M = seed_matrix(rows, shape, alpha, quantity)
+    series = series_of(rows) if series is None else series
+    fit_of = {(f["shape"], f["alpha"], f["n"]): f for f in (fits or [])}
+    for shape, alpha, n in series:
+        dphis, _, M = seed_matrix([r for r in rows if r["n"] == n], shape, alpha, quantity)
         if M.size == 0:
             continue
         mean, sem, _ = column_stats(M)
@@ -647,19 +875,46 @@ def plot_response(ax, rows, spec, quantity, collapse=None):
                 continue
             f = (alpha - 1) ** collapse / dphis
             mean, sem = mean * f, sem * f
-        c = "k" if shape == "disk" else cmap(alist.index(alpha) / max(len(alist) - 1, 1))
+        c = _series_color(series, shape, alpha)
         ax.errorbar(dphis[ok], mean[ok], yerr=np.where(np.isfinite(sem[ok]), np.minimum(sem[ok], 0.95 * mean[ok]), 0),
                     marker=MARKERS.get(alpha, "o"), ms=5, lw=0.8, capsize=2, color=c,
                     mfc=c if shape in ("dimer", "disk") else "none", ls="-" if shape == "ellipse" else "--",
                     label=f"{shape} {alpha:g}" if shape != "disk" else "disks (alpha = 1)")
+        fit = fit_of.get((shape, alpha, n))
+        if collapse is None and fit is not None and np.isfinite(fit["beta"]):
+            xs = np.logspace(math.log10(fit["fit_lo"]), math.log10(fit["fit_hi"]), 10)
+            ax.plot(xs, fit["amp"] * xs ** fit["beta"], "-", color=c, lw=2.5, alpha=0.35)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(r"$\phi - \phi_J$")
 
 
+def plot_local_slopes(ax, rows, quantity, series=None, window=None, step=1):
+    """Local slopes d log <Q> / d log dphi between rungs ``step`` apart (at their geometric mean), +- error."""
+    series = series_of(rows) if series is None else series
+    sl = slope_rows(rows, quantity, series, step)
+    for shape, alpha, n in series:
+        rs = [r for r in sl if (r["shape"], r["alpha"], r["n"]) == (shape, alpha, n)]
+        if not rs:
+            continue
+        c = _series_color(series, shape, alpha)
+        ax.errorbar([r["dphi_mid"] for r in rs], [r["slope"] for r in rs],
+                    yerr=[min(r["slope_err"], 2.0) if np.isfinite(r["slope_err"]) else 0 for r in rs],
+                    marker=MARKERS.get(alpha, "o"), ms=4, lw=0.8, capsize=2, color=c,
+                    mfc=c if shape in ("dimer", "disk") else "none", ls="-" if shape == "ellipse" else "--",
+                    label=f"{shape} {alpha:g}" if shape != "disk" else "disks (alpha = 1)")
+    for y in (0.5, 1.0):
+        ax.axhline(y, color="gray", lw=0.8, ls=":")
+    if window is not None:
+        ax.axvspan(window[0], window[1], color="gray", alpha=0.12, lw=0)
+    ax.set_xscale("log")
+    ax.set_ylim(-0.5, 2.0)
+    ax.set_xlabel(r"$\phi - \phi_J$")
+
+
 def slope_guides(ax, x0, y0):
     """Lines of slope 1 and 1/2 through (x0, y0) on log axes."""
-    xs = np.array([1e-5, 1e-1])
+    xs = np.array([1e-7, 1e-1])
     ax.plot(xs, y0 * (xs / x0), "k-", lw=0.8, alpha=0.6)
     ax.plot(xs, y0 * (xs / x0) ** 0.5, "k--", lw=0.8, alpha=0.6)
     ax.text(xs[1], y0 * (xs[1] / x0), "slope 1 ", fontsize=7, va="bottom", ha="right")
@@ -670,11 +925,16 @@ def add_response_args(ap):
     """The options of the response scripts (figs. 5, 6) that change the grid or the fits."""
     ap.add_argument("--n-ellipse", type=int, help="ellipses (and disks) N")
     ap.add_argument("--n-dimer", type=int)
-    ap.add_argument("--seeds", type=int, help="number of seeds (1 .. seeds)")
+    ap.add_argument("--seeds", type=int, help="number of seeds (0 .. seeds - 1)")
     ap.add_argument("--alphas-ellipse", help="comma-separated; 1 -> disks")
     ap.add_argument("--alphas-dimer", help="comma-separated; 1 -> disks")
-    ap.add_argument("--fit", help="fit window lo,hi in dphi")
+    ap.add_argument("--fit", help=f"fit window lo,hi in dphi (default {SCALING_WINDOW[0]:g},{SCALING_WINDOW[1]:g})")
+    ap.add_argument("--rel-floor", type=float, default=REL_FLOOR,
+                    help=f"smallest relative error in the fit weights (default {REL_FLOOR:g})")
     ap.add_argument("--bootstrap", type=int, default=500, help="bootstrap resamples of the fits")
+    ap.add_argument("--slope-step", type=int, default=1,
+                    help="local slopes between rungs this many apart (default 1: adjacent rungs)")
+    ap.add_argument("--shape", help="with --plot-only: only this shape (default: every series in the store)")
 
 
 def response_spec(args):
@@ -684,9 +944,52 @@ def response_spec(args):
     def floats(t):
         return tuple(float(x) for x in t.split(",")) if t else None
     fit = floats(args.fit)
+    if fit is not None and len(fit) != 2:
+        raise SystemExit(f"--fit needs lo,hi, got {args.fit!r}")
     return base.replace(n_ellipse=args.n_ellipse, n_dimer=args.n_dimer, seeds=args.seeds,
                         alphas_ellipse=floats(args.alphas_ellipse), alphas_dimer=floats(args.alphas_dimer),
-                        fit=fit, fit_dz=fit)
+                        fit=fit)
+
+
+def response_data(args, spec):
+    """Run the response grid into the store (unless ``--plot-only``) and read its ladder rows back.
+
+    Returns ``(rows, series)``: with ``--plot-only`` every series the store
+    holds (ladders of two or more rungs; ``--shape`` selects one shape),
+    else the spec's series and rungs.
+    """
+    run_into(response_grid(spec), args, "fig5/6 ladders")
+    from .ensemble import Store
+    with Store(args.store) as s:
+        if args.plot_only:
+            rows = ladder_rows(s, min_rungs=2, **({"shape": args.shape} if args.shape else {}))
+        else:
+            rows = ladder_rows(s, dphis=spec.dphis())
+    if args.plot_only:
+        return rows, series_of(rows)
+    have = set(series_of(rows))
+    return rows, [t for t in series(spec) if t in have]
+
+
+def write_response_outputs(rows, series_, quantity, window, out_dir, stem, tag="", n_boot=500,
+                           rel_floor=REL_FLOOR, slope_step=1):
+    """The tables of a response figure, written as CSV to ``out_dir``: ``STEM_fits[_TAG].csv`` (the fits),
+    ``STEM_means[_TAG].csv`` (:func:`rung_means`), ``STEM_slopes[_TAG].csv`` (:func:`slope_rows`).
+
+    Returns ``(fits, means, slopes, paths)``.
+    """
+    fits = response_fit_table(rows, quantity, window, series_, n_boot=n_boot, rel_floor=rel_floor)
+    means = rung_means(rows, quantity, series_)
+    slopes = slope_rows(rows, quantity, series_, slope_step)
+    suffix = f"_{tag}" if tag else ""
+    paths = {}
+    if fits:
+        paths["fits"] = write_csv(os.path.join(out_dir, f"{stem}_fits{suffix}.csv"), list(fits[0]), fits)
+    if means:
+        paths["means"] = write_csv(os.path.join(out_dir, f"{stem}_means{suffix}.csv"), list(means[0]), means)
+    if slopes:
+        paths["slopes"] = write_csv(os.path.join(out_dir, f"{stem}_slopes{suffix}.csv"), list(slopes[0]), slopes)
+    return fits, means, slopes, paths
 
 
 def add_shear_args(ap):

@@ -118,12 +118,13 @@ def test_response_fit_table_and_amplitude_law_on_synthetic_rows():
     and the amplitude law its exponent 0.44; lost rungs are counted."""
     spec = F.ResponseSpec(48, 48, 3, (1.1, 1.5, 2.0), (), dphi=(1e-4, 1e-2, 2))
     rows = []
-    for _, alpha, _ in F.series(spec):
+    for _, alpha, n in F.series(spec):
         for seed in (1, 2, 3):
             for d in spec.dphis():
-                rows.append({"shape": "ellipse", "alpha": alpha, "seed": seed, "dphi": d,
+                rows.append({"shape": "ellipse", "alpha": alpha, "n": n, "seed": seed, "dphi": d,
                              "G": 0.6 * (alpha - 1) ** -0.44 * d, "valid": not (seed == 3 and d == spec.dphis()[-1])})
-    table = F.response_fit_table(rows, spec, "G", n_boot=20)
+    assert F.series_of(rows) == F.series(spec)
+    table = F.response_fit_table(rows, "G", (1e-4, 1e-2), n_boot=20)
     assert [r["alpha"] for r in table] == [1.1, 1.5, 2.0]
     for r in table:
         assert r["beta"] == pytest.approx(1.0, abs=1e-12) and r["lost_rungs"] == 1 and r["frac_negative"] == 0
