@@ -327,13 +327,25 @@ def _cmd_export(args):
     from . import io
     from .interop import save_gsd
     out = args.output or os.path.splitext(args.file)[0] + ".gsd"
-    packings = io.load(args.file)
+    selecting = any(v is not None for v in (args.kind, args.packing, args.task, args.shape, args.alpha, args.n,
+                                            args.seeds))
+    if io.file_kind(args.file) == "store":
+        from .ensemble import Store, parse_seeds
+        seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+        with Store(args.file) as st:
+            frames, _ = st.select_packings(kind=args.kind or "jam", packing=args.packing, task=args.task,
+                                           shape=args.shape, alpha=args.alpha, n=args.n, seeds=seeds)
+    elif selecting:
+        raise ValueError(f"{args.file} is a packing file: --kind, --packing, --task, --shape, --alpha, -n and "
+                         "--seeds select from a result store")
+    else:
+        frames = io.load(args.file)
     try:
-        save_gsd(out, packings, forces=args.forces)
+        save_gsd(out, frames, forces=args.forces)
     except ImportError as e:
         print(f"pyjam: error: {e}", file=sys.stderr)
         return 2
-    print(f"wrote {out} ({len(packings)} frame(s))")
+    print(f"wrote {out} ({len(frames)} frame(s))")
     return 0
 
 
@@ -414,11 +426,22 @@ def build_parser():
     s.add_argument("--dpi", type=int, default=150)
     s.add_argument("-o", "--output")
     s.set_defaults(func=_cmd_show)
-    e = sub.add_parser("export", help="write a pyjam HDF5 file as a GSD trajectory (HOOMD-blue, OVITO, freud), "
-                                      "one frame per packing")
-    e.add_argument("file")
+    e = sub.add_parser("export", help="write a pyjam HDF5 file or result store as a GSD trajectory (HOOMD-blue, "
+                                      "OVITO, freud), one frame per packing",
+                       description="One frame per packing. A packing file: every packing in it. A result store: "
+                                   "by default the onset packings of its successful jam tasks, ordered by shape, "
+                                   "alpha, N, seed; the options below select others (docs/ensembles.md).")
+    e.add_argument("file", help="a packing file (pyjam.save) or a result store (pyjam jam -o)")
     e.add_argument("-o", "--output", help="GSD file to write (default: FILE with the suffix .gsd)")
     e.add_argument("--forces", action="store_true", help="also write net force and torque per particle")
+    e.add_argument("--kind", help="store: tasks of this kind (jam: onset packings [default]; ladder: every kept "
+                                  "rung; shear: the final states)")
+    e.add_argument("--packing", help="store: this named packing of each task (e.g. start, final, rung_003)")
+    e.add_argument("--task", help="store: one task by key (a shear task with snapshots: its trajectory)")
+    e.add_argument("--shape", choices=SHAPES, help="store: only packings of this shape")
+    e.add_argument("--alpha", type=float, help="store: only this aspect ratio")
+    e.add_argument("-n", type=int, help="store: only this number of particles")
+    e.add_argument("--seeds", metavar="SPEC", help="store: only these seeds ('0-9', '0,3,7')")
     e.set_defaults(func=_cmd_export)
     r = sub.add_parser("random", help="a random packing: print its energy, phi and z")
     r.add_argument("--shape", default="ellipse", choices=SHAPES)

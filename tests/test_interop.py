@@ -418,6 +418,60 @@ def test_cli_export_writes_one_frame_per_packing(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+def test_cli_export_of_a_store_selects_its_packings(tmp_path, capsys):
+    """`pyjam export STORE`: one frame per onset packing by shape, alpha, N, seed; --shape/--seeds filter;
+    --kind ladder the kept rungs; --task a shear run's snapshots as a trajectory. Read back with gsd.hoomd."""
+    from pyjam import ensemble as ens
+    from pyjam.cli import main
+    store = tmp_path / "s.h5"
+    jams = ens.jam_tasks("dimer", [1.5], 12, "0-1") + ens.jam_tasks("ellipse", [1.2], 12, "0-1")
+    ladders = ens.ladder_tasks(jams[:1], [1e-3, 1e-2], keep_packings=True)
+    shear = ens.shear_tasks(jams[2:3], dgamma=2e-3, gamma_max=6e-3, snapshot_every=1, chunk_steps=None)
+    assert ens.run(jams + ladders + shear, store, executor="serial").failed == 0
+    with ens.Store(store) as s:
+        onset = {(r.params["shape"], r.params["seed"]): r.packing() for r in s.records(kind="jam")}
+        rungs = [next(s.records(kind="ladder")).packing(f"rung_{k:03d}") for k in (0, 1)]
+        run = next(s.records(kind="shear")).shear_run()
+    order = [("dimer", 0), ("dimer", 1), ("ellipse", 0), ("ellipse", 1)]      # shape, alpha, N, seed
+
+    out = tmp_path / "all.gsd"
+    assert main(["export", str(store), "-o", str(out)]) == 0
+    assert "(4 frame(s))" in capsys.readouterr().out
+    with gsd_hoomd.open(str(out)) as traj:
+        assert len(traj) == 4
+        for frame, key in zip(traj, order):
+            p = onset[key]
+            assert frame.particles.N == p.n
+            assert frame.configuration.box[0] == pytest.approx(p.box, rel=1e-6)
+            assert np.allclose(frame.particles.position[:, :2], hoomd_positions(p)[0][:, :2], atol=1e-5 * p.box)
+            assert np.array_equal(frame.log["particles/pyjam/positions"], p.positions)     # the exact copy
+    for q, key in zip(load_gsd(out), order):
+        _assert_same_packing(q, onset[key])
+
+    assert main(["export", str(store), "-o", str(out), "--shape", "ellipse", "--seeds", "1"]) == 0
+    [q] = load_gsd(out)
+    _assert_same_packing(q, onset[("ellipse", 1)])
+    assert main(["export", str(store), "-o", str(out), "--kind", "ladder"]) == 0
+    back = load_gsd(out)
+    assert len(back) == 2 and back[1].packing_fraction() > back[0].packing_fraction()
+    for q, p in zip(back, rungs):
+        _assert_same_packing(q, p)
+    shear_key = shear[0].key
+    assert main(["export", str(store), "-o", str(out), "--task", shear_key]) == 0
+    movie = load_gsd(out, records=True)
+    assert len(movie) == len(run.snapshots["step"]) == 4                        # start + 3 steps
+    assert [p.strain for _, p in movie] == pytest.approx([0.0, 2e-3, 4e-3, 6e-3], abs=1e-15)
+    _assert_same_packing(movie[-1][1], run.final)
+    capsys.readouterr()
+    assert main(["export", str(store), "-o", str(out), "--shape", "disk"]) == 2
+    assert "no stored packing of a successful 'jam' task with {'shape': 'disk'}" in capsys.readouterr().err
+    assert main(["export", str(store), "-o", str(out), "--task", "nosuchkey"]) == 2
+    h5 = tmp_path / "p.h5"
+    pyjam.save(h5, [onset[("dimer", 0)]])
+    assert main(["export", str(h5), "-o", str(out), "--seeds", "0"]) == 2
+    assert "select from a result store" in capsys.readouterr().err
+
+
 # -- freud ------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("strain", [0.0, 0.37, 1.3, -0.6])

@@ -348,6 +348,100 @@ class Store:
         return [rec.packing(name) for rec in self.records(kind=kind, status="ok", **params)
                 if name in rec.packing_names]
 
+    def labels(self, rec) -> dict:
+        """What a task is about, gathered along its chain of sources: the jam task's ``shape, alpha, n,
+        seed`` and, for a task that starts from a one-rung ladder (a compression), its ``dphi``."""
+        out, seen, r = {}, set(), rec
+        chain = []
+        while r is not None and r.key not in seen:
+            seen.add(r.key)
+            chain.append(r)
+            src = (r.source or "").split("/")[0]
+            try:
+                r = self.record(src) if src else None
+            except ValueError:
+                r = None
+        for r in reversed(chain):
+            if r.kind == "jam":
+                out.update({k: r.params.get(k) for k in ("shape", "alpha", "n", "seed")})
+            elif r.kind == "ladder" and r is not rec and len(r.params.get("dphis", ())) == 1:
+                out["dphi"] = r.params["dphis"][0]
+        return out
+
+    def select_packings(self, kind="jam", packing=None, task=None, shape=None, alpha=None, n=None, seeds=None):
+        """Packings chosen from the store, as the frames ``pyjam export STORE`` writes.
+
+        Parameters
+        ----------
+        kind : {"jam", "ladder", "shear"} or another task kind
+            Which tasks (successful ones only): ``"jam"`` (default) their
+            onset packings; ``"ladder"`` every stored rung (``rung_000``, ...,
+            only ladders run with ``keep_packings``); ``"shear"`` the final
+            state of each run.
+        packing : str, optional
+            Instead, this named packing of each selected task (e.g. ``"start"``
+            of shear tasks, ``"rung_003"`` of ladders).
+        task : str, optional
+            One task by its key (any status). A shear task that kept snapshots
+            (``snapshot_every``) gives its trajectory, one frame per snapshot
+            with the step's record; any other task every packing it stored.
+            ``kind`` and the filters are then ignored.
+        shape, alpha, n, seeds
+            Keep only tasks whose jam packing (at the start of their chain of
+            sources) has this shape, aspect ratio, N, or a seed in ``seeds``.
+
+        Returns
+        -------
+        (frames, labels): ``frames`` a list of ``(record or None, Packing)``
+        for :func:`pyjam.save_gsd`; ``labels`` a list of one short text per
+        frame. Ordered by shape, alpha, N, seed, dphi, then the task key and the
+        packing name. ValueError if nothing matches.
+        """
+        if task is not None:
+            rec = self.record(task)
+            if rec.kind == "shear" and rec.values.get("snapshots"):
+                run = rec.shear_run()
+                frames = run.frames()
+                return frames, [f"{task} step {int(k)}" for k in run.snapshots["step"]]
+            names = rec.packing_names if packing is None else [packing]
+            if not names:
+                raise ValueError(f"{self.path}: task {task} ({rec.kind}, {rec.status}) stored no packing")
+            return [(None, rec.packing(nm)) for nm in names], [f"{task}/{nm}" for nm in names]
+        want_seeds = None if seeds is None else {int(x) for x in seeds}
+        rows = []
+        for rec in self.records(kind=kind, status="ok"):
+            lab = self.labels(rec)
+            if shape is not None and lab.get("shape") != shape:
+                continue
+            if alpha is not None and (lab.get("alpha") is None or float(lab["alpha"]) != float(alpha)):
+                continue
+            if n is not None and lab.get("n") != int(n):
+                continue
+            if want_seeds is not None and lab.get("seed") not in want_seeds:
+                continue
+            if packing is not None:
+                names = [packing] if packing in rec.packing_names else []
+            elif kind == "jam":
+                names = [nm for nm in ("packing",) if nm in rec.packing_names]
+            elif kind == "shear":
+                names = [nm for nm in ("final",) if nm in rec.packing_names]
+            elif kind == "ladder":
+                names = [nm for nm in rec.packing_names if nm.startswith("rung_")]
+            else:
+                names = list(rec.packing_names)
+            order = (str(lab.get("shape", "")), float(lab.get("alpha") or 0.0), int(lab.get("n") or 0),
+                     int(lab.get("seed") if lab.get("seed") is not None else -1), float(lab.get("dphi", 0.0)), rec.key)
+            text = " ".join(f"{k}={lab[k]:g}" if isinstance(lab[k], float) else f"{k}={lab[k]}"
+                            for k in ("shape", "alpha", "n", "seed", "dphi") if lab.get(k) is not None)
+            rows += [(order, nm, rec, f"{kind} {text} {nm}".strip()) for nm in names]
+        if not rows:
+            what = {k: v for k, v in (("shape", shape), ("alpha", alpha), ("n", n), ("seeds", seeds),
+                                      ("packing", packing)) if v is not None}
+            raise ValueError(f"{self.path}: no stored packing of a successful {kind!r} task"
+                             + (f" with {what}" if what else ""))
+        rows.sort(key=lambda r: (r[0], r[1]))
+        return [(None, rec.packing(nm)) for _, nm, rec, _ in rows], [t for *_, t in rows]
+
 
 def _listdir(d):
     try:
