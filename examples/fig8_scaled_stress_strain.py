@@ -36,6 +36,9 @@ def scaling(rs):
     ys = F.ensemble_yield_stress(rs)
     sy, sy_err = ys["value"], ys["stderr"]
     gam, mean, _, _ = F.mean_curve(rs, "sigma_xy")
+    if not (np.isfinite(sy) and sy > 0 and np.isfinite(g) and g > 0):      # runs too short for Sigma^y, or G <= 0
+        return {"G": g, "sigma_y": sy, "sigma_y_err": sy_err, "G_int_over_G": np.nan, "gamma_y": np.nan,
+                "per_run": np.nan, "per_run_err": np.nan, "curve": None}
     g_int, gamma_y = secant_modulus(gam, mean, sy)
     per_run = []
     for r in rs:
@@ -56,8 +59,9 @@ def fig8(runs, spec, out, dphi=DPHI):
     for ax, shape, name in zip(axs, ("ellipse", "dimer"), ("(a) ellipses", "(b) dimers")):
         for alpha, rs in F.by_alpha(runs, shape, dphi):
             s = scaling(rs)
-            x, y = scaled_curve(*s["curve"], s["G"], s["sigma_y"])
-            ax.plot(x, y, color=F.color(alpha), lw=1.2, label=f"{alpha:g}")
+            if s["curve"] is not None:
+                x, y = scaled_curve(*s["curve"], s["G"], s["sigma_y"])
+                ax.plot(x, y, color=F.color(alpha), lw=1.2, label=f"{alpha:g}")
             if shape == "ellipse" or alpha != 1.0:          # disks once
                 rows.append((shape if alpha != 1 else "disk", alpha, len(rs), s["G"], s["sigma_y"], s["sigma_y_err"],
                              s["gamma_y"], s["G_int_over_G"], s["per_run"], s["per_run_err"]))

@@ -752,10 +752,10 @@ def response_fit_table(rows, quantity, window=SCALING_WINDOW, series=None, n_boo
             continue
         beta_paper, amp_law = PAPER_RESPONSE[quantity][shape]
         f = power_fit(dphis, M, window, beta_fixed=beta_paper, n_boot=n_boot, rel_floor=rel_floor)
+        valid = M[np.isfinite(M)]
         row = {"shape": shape, "alpha": alpha, "n": n, "seeds": len(seeds), "quantity": quantity,
                "fit_lo": window[0], "fit_hi": window[1], "lost_rungs": int(np.sum(np.isnan(M))),
-               "frac_negative": float(np.nanmean(np.where(np.isnan(M), np.nan, M < 0))) if quantity == "G"
-               else math.nan,
+               "frac_negative": float(np.mean(valid < 0)) if quantity == "G" and valid.size else math.nan,
                "beta_paper": beta_paper, "amp_paper": amp_law(alpha) if amp_law else math.nan}
         if f is None:
             row.update(beta=math.nan, beta_err=math.nan, beta_se=math.nan, amp=math.nan, amp_err=math.nan,
