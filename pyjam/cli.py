@@ -174,6 +174,8 @@ def _cmd_ladder(args):
     from .ensemble import ladder_tasks, parse_floats
     dphis = parse_floats(args.dphis, "--dphis")
     opts = {"ftol": args.ftol}
+    if args.method is not None:                 # else compression_ladder's default (FIRE); keys stay as before
+        opts["method"] = args.method
     if args.keep_packings:
         opts["keep_packings"] = True
     labels = _sources(args)
@@ -376,7 +378,8 @@ def build_parser():
     j.add_argument("--count", type=_positive_int("--count"), default=None,
                    help="number of packings (seeds seed, seed+1, ...; default 1)")
     j.add_argument("--vtol", type=float, default=1e-12, help="target band vtol <= V/N <= 2 vtol")
-    j.add_argument("--method", default="fire", choices=["fire", "cg", "lbfgs"])
+    j.add_argument("--method", default="fire", choices=["fire", "newton", "cg", "lbfgs"],
+                   help="relaxation method of the protocol (default fire)")
     j.add_argument("--accelerate", action="store_true", help="secant steps toward the band")
     j.add_argument("-o", "--output", help="result store to write or resume (default pyjam-SHAPE-aALPHA-NN-sSEEDS.h5)")
     j.add_argument("--fresh", action="store_true", help="discard an existing store of that name and start afresh")
@@ -391,6 +394,9 @@ def build_parser():
     la.add_argument("--dphis", default="1e-7:1e-1:4",
                     help="compressions phi - phi_J: a list '1e-6,1e-4' or LO:HI:PER_DECADE (default 1e-7:1e-1:4)")
     la.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
+    la.add_argument("--method", default=None, choices=["fire", "newton", "cg", "lbfgs"],
+                    help="relaxation of each rung (default: compression_ladder's, fire; newton follows the "
+                         "quasistatic branch with predictor-corrector steps, docs/newton.md)")
     la.add_argument("--keep-packings", action="store_true", help="store every rung's packing (for shearing)")
     _add_executor_options(la)
     la.set_defaults(func=_cmd_ladder)

@@ -282,6 +282,11 @@ def test_ladder_and_shear_commands(disk_file, tmp_path, capsys):
         assert np.array_equal(run.start.positions, starts[r.source.split("/")[0]].positions)
     rc, out, err = run_main(["ladder", str(path), "--dphis", "1e-4,1e-2", "--serial", "-q"])
     assert rc == 0 and "0 task(s) run, 2 already stored" in out
+    rc, out, err = run_main(["ladder", str(path), "--dphis", "1e-4,1e-2", "--method", "newton", "--serial", "-q"])
+    assert rc == 0 and "2 task(s) run, 0 already stored" in out, err         # another method: other tasks
+    with ens.Store(path) as s:
+        newton = [r for r in s.records(kind="ladder", method="newton")]
+    assert len(newton) == 2 and all(r.values["options"]["method"] == "newton" and r.ok for r in newton)
     rc, out, err = run_main(["ladder", str(tmp_path / "nope.h5")])
     assert rc == 2 and "no such file" in err
 
