@@ -423,7 +423,8 @@ def shear_runs(store, spec=None, **match):
     """``({(shape, alpha, n, dphi): [ShearRun, ...]}, counts)`` of the finished shear runs of a store.
 
     ``spec`` (a :class:`ShearSpec`) selects its runs (dgamma, gamma_max,
-    method, ftol, chunk_steps); ``match``: further labels (``shape``,
+    method, ftol, chunk_steps; ``spec.method = None``: only the runs made
+    with the shape's default method, not those with an explicit one); ``match``: further labels (``shape``,
     ``alpha``, ``n``, ``dphi``, ``seed``, ``method``, ...). Runs longer than
     ``spec.gamma_max`` are not included (they are other tasks). ``counts``:
     ``{"ok", "failed", "unfinished"}`` over the selected runs; runs whose
@@ -438,6 +439,8 @@ def shear_runs(store, spec=None, **match):
         lab = labels_of(recs, r)
         if not _matches(lab, want):
             continue
+        if spec is not None and "method" not in match and lab.get("method") != spec.method:
+            continue                     # spec.method None: the runs with the shape's default method only
         if r.status != "ok":
             counts["failed" if r.status == "failed" else "unfinished"] += 1
             continue

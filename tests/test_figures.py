@@ -195,6 +195,26 @@ def test_ladder_rows_and_shear_runs_carry_their_labels(study):
     assert [a for a, _ in F.by_alpha(runs, "dimer", 1e-2)] == [1.0, 1.5]      # disks belong to both families
 
 
+def test_shear_runs_of_the_default_method_leave_explicit_methods_out(study, tmp_path):
+    """A spec without a method selects the runs made with the shape's default, not e.g. fig9's CG runs."""
+    import shutil
+    path, spec, _ = study
+    copy = tmp_path / "s.h5"
+    shutil.copyfile(path, copy)
+    with ens.Store(copy) as s:
+        comp = [r.key for r in s.records(kind="ladder") if r.params["dphis"] == [1e-2]
+                and s.labels(r)["shape"] == "dimer"]
+    cg = ens.shear_tasks([f"{k}/rung_000" for k in comp], **dict(spec.shear_params(), method="cg"))
+    assert ens.run(cg, copy, executor="serial").done == 2
+    with ens.Store(copy) as s:
+        default, counts = F.shear_runs(s, spec)
+        explicit, _ = F.shear_runs(s, spec.replace(method="cg"))
+    assert counts["ok"] == 6 and sum(map(len, default.values())) == 6
+    assert list(explicit) == [("dimer", 1.5, 12, 1e-2)] and all(r.params["method"] == "cg"
+                                                                for r in explicit[("dimer", 1.5, 12, 1e-2)])
+    assert all(r.params["method"] == "fire" for r in default[("dimer", 1.5, 12, 1e-2)])   # the dimers' default
+
+
 def test_sheared_onset_is_a_task_function(study):
     path, spec, _ = study
     with ens.Store(path) as s:
