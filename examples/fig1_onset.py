@@ -41,7 +41,7 @@ QUICK = {"n": 48, "seeds": "0-3", "alphas": (1.0, 1.1, 1.5, 2.0)}
 FULL = {"n": 480, "seeds": "0-99", "alphas": (1.0, 1.002, 1.01, 1.05, 1.1, 1.2, 1.5, 2.0)}
 COLUMNS = ["shape", "alpha", "n", "count", "failed", "phi_J_mean", "phi_J_sem", "phi_J_std", "z_J_mean", "z_J_sem",
            "z_J_std", "z_iso", "Nc_over_Nc_iso_mean", "Nc_over_Nc_iso_sem", "rattlers_mean", "N_u_mean",
-           "wall_time_mean"]
+           "wall_time_mean", "protocol"]
 
 
 def grid(n, seeds, alphas, vtol):

@@ -284,16 +284,20 @@ def jam_table(store, **match) -> list:
     ``phi_J_mean, phi_J_sem, phi_J_std``, ``z_J_mean, z_J_sem, z_J_std``,
     ``Nc_over_Nc_iso_mean, Nc_over_Nc_iso_sem`` (contacts after rattler removal
     over the isostatic count, per packing), ``rattlers_mean``, ``N_u_mean``
-    (rotational rattlers), ``seeds`` (sorted), ``wall_time_mean`` (s per jam).
+    (rotational rattlers), ``seeds`` (sorted), ``wall_time_mean`` (s per jam),
+    ``protocol`` (the other jam parameters, e.g. ``method=fire vtol=1e-12``: jams
+    made with different parameters are different rows, never averaged together).
     Reads the task values only (no packing), so it is quick on a large store.
     """
     groups = {}
     for r in store.records(kind="jam"):
         if not _matches(r.params, match):
             continue
-        groups.setdefault((r.params["shape"], float(r.params["alpha"]), int(r.params["n"])), []).append(r)
+        protocol = " ".join(f"{k}={_fmt_param(v)}" for k, v in sorted(r.params.items())
+                            if k not in ("shape", "alpha", "n", "seed"))
+        groups.setdefault((r.params["shape"], float(r.params["alpha"]), int(r.params["n"]), protocol), []).append(r)
     rows = []
-    for (shape, alpha, n), rs in sorted(groups.items()):
+    for (shape, alpha, n, protocol), rs in sorted(groups.items()):
         ok = [r for r in rs if r.ok]
         v = [r.values for r in ok]
         phi = mean_sem(x["phi_J"] for x in v)
@@ -309,8 +313,13 @@ def jam_table(store, **match) -> list:
                      "N_u_mean": mean_sem(x.get("n_rotational_rattlers") for x in v)[0] if shape != "disk"
                      else math.nan,
                      "seeds": sorted(int(r.params["seed"]) for r in ok),
-                     "wall_time_mean": mean_sem(r.provenance.get("wall_time") for r in ok)[0]})
+                     "wall_time_mean": mean_sem(r.provenance.get("wall_time") for r in ok)[0],
+                     "protocol": protocol})
     return rows
+
+
+def _fmt_param(v):
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 def read_onset_reference(path) -> dict:
@@ -357,13 +366,15 @@ def onset_markdown(rows, reference=None, reference_label="reference") -> str:
     standard error, ``(ours - ref) / sqrt(sem^2 + sem_ref^2)`` (the
     reference's error is left out where it has none).
     """
-    head = ["shape", "alpha", "N", "seeds", "failed", "phi_J", "z_J"]
+    several = len({r.get("protocol", "") for r in rows}) > 1
+    head = ["shape", "alpha", "N"] + (["protocol"] if several else []) + ["seeds", "failed", "phi_J", "z_J"]
     if reference:
         head += [f"phi_J ({reference_label})", "Δphi_J / σ", f"z_J ({reference_label})", "Δz_J / σ"]
     body = []
     order = {"disk": 0, "ellipse": 1, "dimer": 2}
-    for r in sorted(rows, key=lambda r: (order.get(r["shape"], 3), r["alpha"], r["n"])):
-        line = [r["shape"], f"{r['alpha']:g}", r["n"], r["count"], r["failed"],
+    for r in sorted(rows, key=lambda r: (order.get(r["shape"], 3), r["alpha"], r["n"], r.get("protocol", ""))):
+        line = [r["shape"], f"{r['alpha']:g}", r["n"]] + ([r.get("protocol", "")] if several else []) + [
+                r["count"], r["failed"],
                 pm(r["phi_J_mean"], r["phi_J_sem"], decimals=5), pm(r["z_J_mean"], r["z_J_sem"], decimals=4)]
         if reference:
             ref = reference.get((r["shape"], float(r["alpha"])))

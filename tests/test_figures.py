@@ -499,3 +499,20 @@ def test_local_slopes_of_a_broken_power_law():
     assert len(F.local_slopes(x, y2)[2]) == 6
     lo, hi, b, _ = F.local_slopes(x, y, step=2)
     assert np.allclose(b[:3], 0.5) and np.allclose(b[-3:], 1.0) and np.array_equal(hi, x[2:])
+
+
+def test_jams_of_different_protocols_are_never_averaged_together(tmp_path):
+    path = tmp_path / "p.h5"
+    tasks = ens.jam_tasks("disk", [1.0], 12, "0-1") + ens.jam_tasks("disk", [1.0], 12, "0-2", vtol=1e-10)
+    assert ens.run(tasks, path, executor="serial").failed == 0
+    with ens.Store(path) as s:
+        rows = F.jam_table(s)
+        by_vtol = {}
+        for r in s.records(kind="jam"):
+            by_vtol.setdefault(r.params["vtol"], []).append(r.values["phi_J"])
+    assert [(r["protocol"], r["count"]) for r in rows] == [("vtol=1e-10", 3), ("vtol=1e-12", 2)]
+    for r, vtol in zip(rows, (1e-10, 1e-12)):
+        assert r["phi_J_mean"] == pytest.approx(np.mean(by_vtol[vtol]), rel=1e-15)
+    md = F.onset_markdown(rows)
+    assert "| protocol |" in md and "| disk | 1 | 12 | vtol=1e-10 | 3 | 0 |" in md
+    assert "protocol" not in F.onset_markdown(rows[:1])
