@@ -174,6 +174,8 @@ def _cmd_ladder(args):
     from .ensemble import ladder_tasks, parse_floats
     dphis = parse_floats(args.dphis, "--dphis")
     opts = {"ftol": args.ftol}
+    if args.method is not None:                 # else compression_ladder's default (FIRE); keys stay as before
+        opts["method"] = args.method
     if args.keep_packings:
         opts["keep_packings"] = True
     labels = _sources(args)
@@ -193,16 +195,35 @@ def _cmd_shear(args):
     from .ensemble import parse_floats, shear_tasks
     dphis = parse_floats(args.dphi, "--dphi")
     labels = _sources(args)
-    tasks = []
-    for d in dphis:
-        tasks += shear_tasks(list(labels), dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=d, ftol=args.ftol)
+    opts = {"ftol": args.ftol}
+    if args.method is not None:                      # else the shape's default (pyjam.newton.quasistatic_method)
+        opts["method"] = args.method
+    if args.love:
+        opts["love"] = True
+    if args.snapshot_every:
+        opts["snapshot_every"] = args.snapshot_every
+    tasks = shear_tasks(list(labels), dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=dphis,
+                        chunk_steps=args.chunk_steps, **opts)
+    where = {}                                       # task key -> (jam label, dphi)
+    for t in tasks:
+        if t.kind == "ladder":
+            where[t.key] = (labels[t.source], t.params["dphis"][0])
+    for t in tasks:
+        if t.kind == "shear":
+            src = t.source.split("/")[0]
+            where[t.key] = where.get(src, (labels.get(src, src), 0.0))
 
     def fmt(task, result):
+        label, dphi = where[task.key]
         v = result.outcome.values
-        if "sigma_xy" not in v:
-            return f"shear of {labels[task.source]} at dphi {task.params['dphi']:g}: FAILED: {result.outcome.message}"
-        return (f"shear of {labels[task.source]} at dphi {task.params['dphi']:g}: {len(v['gamma']) - 1} steps, "
-                f"final sigma_xy = {v['sigma_xy'][-1]:.4e}, f_r = {v['f_r'][-1]:.3f}"
+        if task.kind == "ladder":
+            return None if result.ok else f"compression of {label} to dphi {dphi:g}: FAILED: {result.outcome.message}"
+        head = f"shear of {label} at dphi {dphi:g}"
+        if "steps" not in v:
+            return f"{head}: FAILED: {result.outcome.message}"
+        st = v["steps"]
+        return (f"{head}: {v['n_done']} steps, G = {v['modulus']:.4e}, final sigma_xy = {st['sigma_xy'][-1]:.4e}, "
+                f"f_r = {st['f_r'][-1]:.3f}, unjammed fraction {v['unjammed_fraction']:.2f}"
                 + ("" if result.ok else f"  ({result.outcome.message})"))
     return _finish(_run(tasks, args.store, args, "shear", fmt), args.store)
 
@@ -233,10 +254,12 @@ def _info_store(path, list_tasks=False):
     kinds = {}
     for r in recs:
         kinds.setdefault(r.kind, []).append(r)
-    n_failed = sum(not r.ok for r in recs)
+    n_failed = sum(r.status == "failed" for r in recs)
+    n_partial = sum(r.partial for r in recs)
     print(f"{path}: result store, {len(recs)} task(s)" + ", ".join([""] + [f"{k} {len(v)}" for k, v in
                                                                          sorted(kinds.items())])
-          + f"; {n_failed} failed" + (f"; {len(damaged)} damaged" if damaged else ""))
+          + f"; {n_failed} failed" + (f"; {n_partial} unfinished (checkpointed)" if n_partial else "")
+          + (f"; {len(damaged)} damaged" if damaged else ""))
     jams = {}
     for r in kinds.get("jam", []):
         jams.setdefault((r.params["shape"], r.params["alpha"], r.params["n"]), []).append(r)
@@ -251,8 +274,12 @@ def _info_store(path, list_tasks=False):
               f"{z:7.4f} {z_e:7.4f}")
     for kind in sorted(k for k in kinds if k != "jam"):
         rs = kinds[kind]
-        print(f"  {kind}: {sum(r.ok for r in rs)} ok, {sum(not r.ok for r in rs)} failed")
-    failed = [r for r in recs if not r.ok]
+        part = [r for r in rs if r.partial]
+        print(f"  {kind}: {sum(r.ok for r in rs)} ok, {sum(r.status == 'failed' for r in rs)} failed"
+              + (f", {len(part)} unfinished" + (f" ({sum(r.values.get('n_done', 0) for r in part)} of "
+                                                f"{sum(r.values.get('n_planned', 0) for r in part)} steps done)"
+                                                if kind == "shear" else "") if part else ""))
+    failed = [r for r in recs if r.status == "failed"]
     if failed:
         print(f"  failures ({len(failed)}):")
         for r in failed[:20]:
@@ -302,13 +329,25 @@ def _cmd_export(args):
     from . import io
     from .interop import save_gsd
     out = args.output or os.path.splitext(args.file)[0] + ".gsd"
-    packings = io.load(args.file)
+    selecting = any(v is not None for v in (args.kind, args.packing, args.task, args.shape, args.alpha, args.n,
+                                            args.seeds))
+    if io.file_kind(args.file) == "store":
+        from .ensemble import Store, parse_seeds
+        seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+        with Store(args.file) as st:
+            frames, _ = st.select_packings(kind=args.kind or "jam", packing=args.packing, task=args.task,
+                                           shape=args.shape, alpha=args.alpha, n=args.n, seeds=seeds)
+    elif selecting:
+        raise ValueError(f"{args.file} is a packing file: --kind, --packing, --task, --shape, --alpha, -n and "
+                         "--seeds select from a result store")
+    else:
+        frames = io.load(args.file)
     try:
-        save_gsd(out, packings, forces=args.forces)
+        save_gsd(out, frames, forces=args.forces)
     except ImportError as e:
         print(f"pyjam: error: {e}", file=sys.stderr)
         return 2
-    print(f"wrote {out} ({len(packings)} frame(s))")
+    print(f"wrote {out} ({len(frames)} frame(s))")
     return 0
 
 
@@ -339,7 +378,8 @@ def build_parser():
     j.add_argument("--count", type=_positive_int("--count"), default=None,
                    help="number of packings (seeds seed, seed+1, ...; default 1)")
     j.add_argument("--vtol", type=float, default=1e-12, help="target band vtol <= V/N <= 2 vtol")
-    j.add_argument("--method", default="fire", choices=["fire", "cg", "lbfgs"])
+    j.add_argument("--method", default="fire", choices=["fire", "newton", "cg", "lbfgs"],
+                   help="relaxation method of the protocol (default fire)")
     j.add_argument("--accelerate", action="store_true", help="secant steps toward the band")
     j.add_argument("-o", "--output", help="result store to write or resume (default pyjam-SHAPE-aALPHA-NN-sSEEDS.h5)")
     j.add_argument("--fresh", action="store_true", help="discard an existing store of that name and start afresh")
@@ -354,15 +394,27 @@ def build_parser():
     la.add_argument("--dphis", default="1e-7:1e-1:4",
                     help="compressions phi - phi_J: a list '1e-6,1e-4' or LO:HI:PER_DECADE (default 1e-7:1e-1:4)")
     la.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
+    la.add_argument("--method", default=None, choices=["fire", "newton", "cg", "lbfgs"],
+                    help="relaxation of each rung (default: compression_ladder's, fire; newton follows the "
+                         "quasistatic branch with predictor-corrector steps, docs/newton.md)")
     la.add_argument("--keep-packings", action="store_true", help="store every rung's packing (for shearing)")
     _add_executor_options(la)
     la.set_defaults(func=_cmd_ladder)
-    sh = sub.add_parser("shear", help="quasistatic shear of the jam packings of a store (at compressions dphi)")
+    sh = sub.add_parser("shear", help="quasistatic shear runs (pyjam.shear_run) of the jam packings of a store, "
+                                      "first compressed to phi_J + dphi; resumable chunk by chunk")
     _add_source_filters(sh)
     sh.add_argument("--dphi", default="0", help="compression(s) phi - phi_J before shearing, comma-separated")
     sh.add_argument("--dgamma", type=float, default=1e-3, help="strain step (default 1e-3)")
     sh.add_argument("--gamma-max", type=float, default=1.0, help="total strain (default 1)")
     sh.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
+    sh.add_argument("--method", default=None,
+                    help="relaxation method of pyjam.minimize (default: the shape's, "
+                         "pyjam.newton.quasistatic_method: newton for ellipses, fire for dimers and disks)")
+    sh.add_argument("--love", action="store_true", help="also record the Love stress")
+    sh.add_argument("--snapshot-every", type=_positive_int("--snapshot-every"), default=None,
+                    help="keep every k-th relaxed configuration (for `pyjam export --task KEY`)")
+    sh.add_argument("--chunk-steps", type=_positive_int("--chunk-steps"), default=100,
+                    help="strain steps between two stored checkpoints of a run (default 100; part of the task key)")
     _add_executor_options(sh)
     sh.set_defaults(func=_cmd_shear)
     i = sub.add_parser("info", help="summarize a pyjam file or result store")
@@ -380,11 +432,22 @@ def build_parser():
     s.add_argument("--dpi", type=int, default=150)
     s.add_argument("-o", "--output")
     s.set_defaults(func=_cmd_show)
-    e = sub.add_parser("export", help="write a pyjam HDF5 file as a GSD trajectory (HOOMD-blue, OVITO, freud), "
-                                      "one frame per packing")
-    e.add_argument("file")
+    e = sub.add_parser("export", help="write a pyjam HDF5 file or result store as a GSD trajectory (HOOMD-blue, "
+                                      "OVITO, freud), one frame per packing",
+                       description="One frame per packing. A packing file: every packing in it. A result store: "
+                                   "by default the onset packings of its successful jam tasks, ordered by shape, "
+                                   "alpha, N, seed; the options below select others (docs/ensembles.md).")
+    e.add_argument("file", help="a packing file (pyjam.save) or a result store (pyjam jam -o)")
     e.add_argument("-o", "--output", help="GSD file to write (default: FILE with the suffix .gsd)")
     e.add_argument("--forces", action="store_true", help="also write net force and torque per particle")
+    e.add_argument("--kind", help="store: tasks of this kind (jam: onset packings [default]; ladder: every kept "
+                                  "rung; shear: the final states)")
+    e.add_argument("--packing", help="store: this named packing of each task (e.g. start, final, rung_003)")
+    e.add_argument("--task", help="store: one task by key (a shear task with snapshots: its trajectory)")
+    e.add_argument("--shape", choices=SHAPES, help="store: only packings of this shape")
+    e.add_argument("--alpha", type=float, help="store: only this aspect ratio")
+    e.add_argument("-n", type=int, help="store: only this number of particles")
+    e.add_argument("--seeds", metavar="SPEC", help="store: only these seeds ('0-9', '0,3,7')")
     e.set_defaults(func=_cmd_export)
     r = sub.add_parser("random", help="a random packing: print its energy, phi and z")
     r.add_argument("--shape", default="ellipse", choices=SHAPES)

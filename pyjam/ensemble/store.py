@@ -93,7 +93,11 @@ class TaskResult:
 
     @property
     def ok(self):
-        return bool(self.outcome.ok)
+        return bool(self.outcome.ok) and not self.partial
+
+    @property
+    def partial(self):
+        return bool(getattr(self.outcome, "partial", False))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -139,8 +143,9 @@ def _write_task_group(g, spec, result, history=True):
     pk = g.create_group("packings")
     for name, p in (out.packings or {}).items():
         write_packing(pk.create_group(name), p, history=history, scalars=False)
+    status = "partial" if getattr(out, "partial", False) else ("ok" if out.ok else "failed")
     attrs = {"spec_json": canonical_json(spec), "kind": spec["kind"], "source": spec["source"] or "",
-             "status": "ok" if out.ok else "failed", "message": str(out.message or "")}
+             "status": status, "message": str(out.message or "")}
     for k, v in spec["params"].items():
         if k not in _RESERVED and isinstance(v, (bool, int, float, str)):
             attrs[k] = v
@@ -176,6 +181,18 @@ class Record:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def partial(self) -> bool:
+        """A chunked task's checkpoint (not finished)."""
+        return self.status == "partial"
+
+    def shear_run(self):
+        """The :class:`pyjam.ShearRun` of a shear task (also of a partial one: the run so far)."""
+        from .kinds import shear_run_of
+        if self.kind != "shear":
+            raise ValueError(f"task {self.key} is a {self.kind!r} task, not a shear task")
+        return shear_run_of(self.values, {name: self.packing(name) for name in ("start", "final")})
 
     @property
     def task(self) -> Task:
@@ -305,7 +322,7 @@ class Store:
         return dict(self._bad)
 
     def status(self) -> dict:
-        """``{key: "ok" | "failed"}`` of every readable task group."""
+        """``{key: "ok" | "failed" | "partial"}`` of every readable task group."""
         out = {}
         for key, g in self._groups.items():
             try:
@@ -330,6 +347,100 @@ class Store:
         """The packings ``name`` of the successful tasks of ``kind`` (with the given parameters)."""
         return [rec.packing(name) for rec in self.records(kind=kind, status="ok", **params)
                 if name in rec.packing_names]
+
+    def labels(self, rec) -> dict:
+        """What a task is about, gathered along its chain of sources: the jam task's ``shape, alpha, n,
+        seed`` and, for a task that starts from a one-rung ladder (a compression), its ``dphi``."""
+        out, seen, r = {}, set(), rec
+        chain = []
+        while r is not None and r.key not in seen:
+            seen.add(r.key)
+            chain.append(r)
+            src = (r.source or "").split("/")[0]
+            try:
+                r = self.record(src) if src else None
+            except ValueError:
+                r = None
+        for r in reversed(chain):
+            if r.kind == "jam":
+                out.update({k: r.params.get(k) for k in ("shape", "alpha", "n", "seed")})
+            elif r.kind == "ladder" and r is not rec and len(r.params.get("dphis", ())) == 1:
+                out["dphi"] = r.params["dphis"][0]
+        return out
+
+    def select_packings(self, kind="jam", packing=None, task=None, shape=None, alpha=None, n=None, seeds=None):
+        """Packings chosen from the store, as the frames ``pyjam export STORE`` writes.
+
+        Parameters
+        ----------
+        kind : {"jam", "ladder", "shear"} or another task kind
+            Which tasks (successful ones only): ``"jam"`` (default) their
+            onset packings; ``"ladder"`` every stored rung (``rung_000``, ...,
+            only ladders run with ``keep_packings``); ``"shear"`` the final
+            state of each run.
+        packing : str, optional
+            Instead, this named packing of each selected task (e.g. ``"start"``
+            of shear tasks, ``"rung_003"`` of ladders).
+        task : str, optional
+            One task by its key (any status). A shear task that kept snapshots
+            (``snapshot_every``) gives its trajectory, one frame per snapshot
+            with the step's record; any other task every packing it stored.
+            ``kind`` and the filters are then ignored.
+        shape, alpha, n, seeds
+            Keep only tasks whose jam packing (at the start of their chain of
+            sources) has this shape, aspect ratio, N, or a seed in ``seeds``.
+
+        Returns
+        -------
+        (frames, labels): ``frames`` a list of ``(record or None, Packing)``
+        for :func:`pyjam.save_gsd`; ``labels`` a list of one short text per
+        frame. Ordered by shape, alpha, N, seed, dphi, then the task key and the
+        packing name. ValueError if nothing matches.
+        """
+        if task is not None:
+            rec = self.record(task)
+            if rec.kind == "shear" and rec.values.get("snapshots"):
+                run = rec.shear_run()
+                frames = run.frames()
+                return frames, [f"{task} step {int(k)}" for k in run.snapshots["step"]]
+            names = rec.packing_names if packing is None else [packing]
+            if not names:
+                raise ValueError(f"{self.path}: task {task} ({rec.kind}, {rec.status}) stored no packing")
+            return [(None, rec.packing(nm)) for nm in names], [f"{task}/{nm}" for nm in names]
+        want_seeds = None if seeds is None else {int(x) for x in seeds}
+        rows = []
+        for rec in self.records(kind=kind, status="ok"):
+            lab = self.labels(rec)
+            if shape is not None and lab.get("shape") != shape:
+                continue
+            if alpha is not None and (lab.get("alpha") is None or float(lab["alpha"]) != float(alpha)):
+                continue
+            if n is not None and lab.get("n") != int(n):
+                continue
+            if want_seeds is not None and lab.get("seed") not in want_seeds:
+                continue
+            if packing is not None:
+                names = [packing] if packing in rec.packing_names else []
+            elif kind == "jam":
+                names = [nm for nm in ("packing",) if nm in rec.packing_names]
+            elif kind == "shear":
+                names = [nm for nm in ("final",) if nm in rec.packing_names]
+            elif kind == "ladder":
+                names = [nm for nm in rec.packing_names if nm.startswith("rung_")]
+            else:
+                names = list(rec.packing_names)
+            order = (str(lab.get("shape", "")), float(lab.get("alpha") or 0.0), int(lab.get("n") or 0),
+                     int(lab.get("seed") if lab.get("seed") is not None else -1), float(lab.get("dphi", 0.0)), rec.key)
+            text = " ".join(f"{k}={lab[k]:g}" if isinstance(lab[k], float) else f"{k}={lab[k]}"
+                            for k in ("shape", "alpha", "n", "seed", "dphi") if lab.get(k) is not None)
+            rows += [(order, nm, rec, f"{kind} {text} {nm}".strip()) for nm in names]
+        if not rows:
+            what = {k: v for k, v in (("shape", shape), ("alpha", alpha), ("n", n), ("seeds", seeds),
+                                      ("packing", packing)) if v is not None}
+            raise ValueError(f"{self.path}: no stored packing of a successful {kind!r} task"
+                             + (f" with {what}" if what else ""))
+        rows.sort(key=lambda r: (r[0], r[1]))
+        return [(None, rec.packing(nm)) for _, nm, rec, _ in rows], [t for *_, t in rows]
 
 
 def _listdir(d):
@@ -463,17 +574,17 @@ class StoreWriter:
 
     # ---- queries
     def status(self, key):
-        """"ok", "failed" or None (not stored)."""
+        """"ok", "failed", "partial" (a chunked task's checkpoint) or None (not stored)."""
         return self._status.get(key)
 
     def counts(self) -> dict:
-        out = {"ok": 0, "failed": 0}
+        out = {"ok": 0, "failed": 0, "partial": 0}
         for s in self._status.values():
             out[s] = out.get(s, 0) + 1
         return out
 
-    def packing(self, key, name="packing"):
-        """Read the packing ``name`` of the stored task ``key`` (its journal entry or the main file)."""
+    def _read(self, key, fn):
+        """``fn(Record)`` of the stored task ``key`` (its journal entry, else the main file)."""
         import h5py
         jpath = os.path.join(self.journal, key + ".h5")
         for path in (jpath, self.path):
@@ -483,11 +594,25 @@ class StoreWriter:
                 continue
             with f:
                 if key in f["tasks"]:
-                    rec = Record(key, f["tasks"][key])
-                    if rec.status != "ok":
-                        raise ValueError(f"{self.path}: source task {key} failed: {rec.message}")
-                    return rec.packing(name)
+                    return fn(Record(key, f["tasks"][key]))
         raise ValueError(f"{self.path}: no task {key!r} to start from")
+
+    def packing(self, key, name="packing"):
+        """Read the packing ``name`` of the stored task ``key`` (its journal entry or the main file)."""
+        def read(rec):
+            if rec.status != "ok":
+                raise ValueError(f"{self.path}: source task {key} " + ("failed" if rec.status == "failed" else
+                                                                       "is not finished") + f": {rec.message}")
+            return rec.packing(name)
+        return self._read(key, read)
+
+    def checkpoint(self, key) -> dict:
+        """``{"values", "packings"}`` of the stored partial result of task ``key`` (a chunked task's checkpoint)."""
+        def read(rec):
+            if rec.status != "partial":
+                raise ValueError(f"{self.path}: task {key} is {rec.status!r}, not a checkpoint")
+            return {"values": rec.values, "packings": {n: rec.packing(n) for n in rec.packing_names}}
+        return self._read(key, read)
 
     # ---- writing
     def write(self, result: TaskResult) -> str:
@@ -505,7 +630,7 @@ class StoreWriter:
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-        self._status[key] = "ok" if result.ok else "failed"
+        self._status[key] = "partial" if result.partial else ("ok" if result.ok else "failed")
         self._pending.append(key)
         if len(self._pending) >= self.merge_every:
             self.merge()
