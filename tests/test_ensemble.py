@@ -294,6 +294,20 @@ def test_workers_dying_before_any_result_stop_the_run_and_store_nothing(tmp_path
         assert len(st) == 1
 
 
+def test_a_script_without_a_main_guard_is_told_why_its_workers_die(tmp_path):
+    """Spawned workers re-import the script; without `if __name__ == "__main__":` each one starts its own
+    run while bootstrapping and dies. The error must say so instead of only naming the broken pool."""
+    script = tmp_path / "unguarded.py"
+    script.write_text("from pyjam import ensemble\n"
+                      f"ensemble.run(ensemble.jam_tasks('disk', [1.0], 12, [0, 1]), {str(tmp_path / 's.h5')!r}, "
+                      "workers=1, progress=False)\n")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path, env=env,
+                          timeout=300)
+    assert proc.returncode != 0
+    assert "died before finishing any task" in proc.stderr
+    assert '__name__ == "__main__"' in proc.stderr
+
 def test_dependents_of_a_failed_source_are_not_run(tmp_path):
     path = tmp_path / "d.h5"
     bad = ens.jam_tasks(seeds="1", max_protocol_steps=3, **DISKS)

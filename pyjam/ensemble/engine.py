@@ -251,7 +251,9 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
                     # the workers die before finishing anything: the environment, not a task (say so, store nothing)
                     raise RuntimeError(f"the worker processes died before finishing any task ({e}); tasks in flight: "
                                        + ", ".join(x.label() for x in [t, *in_flight.values()])
-                                       + " (run with executor='serial' / --serial to see the error)") from None
+                                       + " (run with executor='serial' / --serial to see the error; a script that "
+                                         "runs workers must call pyjam.ensemble.run under "
+                                         "`if __name__ == \"__main__\":`, since every worker re-imports it)") from None
                 res = _worker_failure(t.spec(), e)
             except Exception as e:  # noqa: BLE001 - an unpicklable result, a lost Dask worker: a stored failure
                 res = _worker_failure(t.spec(), e)
