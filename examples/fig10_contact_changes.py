@@ -6,7 +6,7 @@ f_r counts contacts by particle pair (solid); for dimers also by monomer pair
 residual overlaps of the relaxation's tolerance, whose contact set means
 nothing). S = <cos 2(theta - theta_0)> = |<exp 2 i theta>|, theta_0 the mean
 director. Means over seeds at phi - phi_J = 1e-3 (``--dphi`` for others); the
-seed's caption does not state the compression, its text ties f_r to the
+paper's caption does not state the compression, its text ties f_r to the
 plastic regime of dimers at 1e-3.
 
     python -P examples/fig10_contact_changes.py           # quick (shared store)

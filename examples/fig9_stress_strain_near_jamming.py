@@ -1,7 +1,7 @@
 """Fig. 9 of the paper: shear stress against strain close to jamming, phi - phi_J = 1e-3, with the plastic
 plateau of dimers and its end gamma_p.
 
-Top: the mean over seeds of Sigma_xy (solid: all states, as the seed
+Top: the mean over seeds of Sigma_xy (solid: all states, as the paper
 plots; dotted: jammed states only), insets at small strain. Bottom: the
 fraction of runs whose state is unjammed (no contact network or zero
 pressure) at each strain: small packings this close to jamming unjam under

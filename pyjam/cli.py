@@ -102,18 +102,22 @@ def _jam_line(many_alphas):
 
 
 def _jam_summary(store, keys):
-    """Per (shape, alpha) of the given jam tasks: count, phi_J and z_J mean +- sem, failures."""
+    """Per (shape, alpha, N, protocol) of the given jam tasks: count, phi_J and z_J mean +- sem, failures."""
     from .ensemble import Store
+    from .ensemble.task import jam_protocol
     groups = {}
     with Store(store) as s:
         for rec in s.records(kind="jam"):
             if rec.key in keys:
-                groups.setdefault((rec.params["shape"], rec.params["alpha"], rec.params["n"]), []).append(rec)
-    for (shape, alpha, n), recs in sorted(groups.items()):
+                groups.setdefault((rec.params["shape"], rec.params["alpha"], rec.params["n"],
+                                   jam_protocol(rec.params)), []).append(rec)
+    several = len({k[3] for k in groups}) > 1
+    for (shape, alpha, n, protocol), recs in sorted(groups.items()):
         ok = [r for r in recs if r.ok]
         phi, phi_e = _mean_sem(r.values.get("phi_J") for r in ok)
         z, z_e = _mean_sem(r.values.get("z_J") for r in ok)
-        print(f"{shape} alpha={alpha:g} N={n}: mean over {len(ok)}: phi_J = {phi:.6f} +- {phi_e:.6f}  "
+        print(f"{shape} alpha={alpha:g} N={n}" + (f" ({protocol})" if several else "")
+              + f": mean over {len(ok)}: phi_J = {phi:.6f} +- {phi_e:.6f}  "
               f"z_J = {z:.4f} +- {z_e:.4f}" + (f"  ({len(recs) - len(ok)} failed)" if len(ok) < len(recs) else ""))
 
 
@@ -248,6 +252,7 @@ def _info_packings(path):
 
 def _info_store(path, list_tasks=False):
     from .ensemble import Store
+    from .ensemble.task import jam_protocol
     with Store(path) as s:
         recs = list(s.records())
         damaged = s.damaged
@@ -262,16 +267,16 @@ def _info_store(path, list_tasks=False):
           + (f"; {len(damaged)} damaged" if damaged else ""))
     jams = {}
     for r in kinds.get("jam", []):
-        jams.setdefault((r.params["shape"], r.params["alpha"], r.params["n"]), []).append(r)
+        jams.setdefault((r.params["shape"], r.params["alpha"], r.params["n"], jam_protocol(r.params)), []).append(r)
     if jams:
         print(f"  {'shape':8s} {'alpha':>6s} {'N':>5s} {'ok':>5s} {'failed':>6s} {'phi_J':>10s} {'+- sem':>9s} "
-              f"{'z_J':>7s} {'+- sem':>7s}")
-    for (shape, alpha, n), rs in sorted(jams.items()):
+              f"{'z_J':>7s} {'+- sem':>7s}  protocol")
+    for (shape, alpha, n, protocol), rs in sorted(jams.items()):    # other jam parameters: separate rows
         ok = [r for r in rs if r.ok]
         phi, phi_e = _mean_sem(r.values.get("phi_J") for r in ok)
         z, z_e = _mean_sem(r.values.get("z_J") for r in ok)
         print(f"  {shape:8s} {alpha:6g} {n:5d} {len(ok):5d} {len(rs) - len(ok):6d} {phi:10.6f} {phi_e:9.6f} "
-              f"{z:7.4f} {z_e:7.4f}")
+              f"{z:7.4f} {z_e:7.4f}  {protocol}")
     for kind in sorted(k for k in kinds if k != "jam"):
         rs = kinds[kind]
         part = [r for r in rs if r.partial]

@@ -27,6 +27,8 @@ import warnings
 
 import numpy as np
 
+from .ensemble.task import jam_protocol
+
 __all__ = ["ShearSpec", "SHEAR_QUICK", "SHEAR_FULL", "shear_study", "ResponseSpec", "RESPONSE_QUICK",
            "RESPONSE_FULL", "response_grid", "series", "series_of", "JAM_OPTIONS", "LADDER_OPTIONS", "out_path",
            "REL_FLOOR", "SCALING_WINDOW", "local_slopes", "rung_means", "slope_rows", "pm", "markdown_table",
@@ -293,8 +295,7 @@ def jam_table(store, **match) -> list:
     for r in store.records(kind="jam"):
         if not _matches(r.params, match):
             continue
-        protocol = " ".join(f"{k}={_fmt_param(v)}" for k, v in sorted(r.params.items())
-                            if k not in ("shape", "alpha", "n", "seed"))
+        protocol = jam_protocol(r.params)
         groups.setdefault((r.params["shape"], float(r.params["alpha"]), int(r.params["n"]), protocol), []).append(r)
     rows = []
     for (shape, alpha, n, protocol), rs in sorted(groups.items()):

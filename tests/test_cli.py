@@ -15,6 +15,7 @@ import pytest
 
 import pyjam
 import pyjam.io
+import pyjam.ensemble
 from pyjam.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -96,12 +97,32 @@ def test_info_summarizes_a_store_by_shape_and_alpha(disk_file, capsys):
     zs = np.array([p.jam_result.z_J for p in ps])
     row = [ln.split() for ln in out.splitlines() if ln.split()[:1] == ["disk"]]
     assert len(row) == 1
-    shape, alpha, n, ok, failed, phi, phi_sem, z, z_sem = row[0]
+    shape, alpha, n, ok, failed, phi, phi_sem, z, z_sem, *protocol = row[0]
     assert (alpha, n, ok, failed) == ("1", "24", "2", "0")
+    assert "vtol=1e-12" in protocol
     assert float(phi) == pytest.approx(phis.mean(), abs=5e-7)
     assert float(phi_sem) == pytest.approx(phis.std(ddof=1) / np.sqrt(2), abs=5e-7)
     assert float(z) == pytest.approx(zs.mean(), abs=5e-5)
     assert float(z_sem) == pytest.approx(zs.std(ddof=1) / np.sqrt(2), abs=5e-5)
+
+
+def test_info_never_averages_jams_of_different_protocols(tmp_path, capsys):
+    """Two vtols for the same shape, alpha and N are two ensembles: two rows, each its own mean."""
+    path = tmp_path / "two.h5"
+    for vtol in ("1e-12", "1e-10"):
+        assert main(["jam", "--shape", "disk", "-n", "24", "--seeds", "1-2", "--vtol", vtol, "-o", str(path),
+                     "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    rows = [ln.split() for ln in out.splitlines() if ln.split()[:1] == ["disk"]]
+    assert len(rows) == 2
+    by_vtol = {next(t for t in r[9:] if t.startswith("vtol=")): r for r in rows}
+    assert set(by_vtol) == {"vtol=1e-12", "vtol=1e-10"}
+    with pyjam.ensemble.Store(path) as st:
+        for tag, row in by_vtol.items():
+            phis = [r.values["phi_J"] for r in st.records(kind="jam") if f"vtol={r.params['vtol']:g}" == tag]
+            assert row[3] == "2" and float(row[5]) == pytest.approx(np.mean(phis), abs=5e-7)
 
 
 def test_info_prints_packings_of_a_packing_file(disk_file, tmp_path, capsys):

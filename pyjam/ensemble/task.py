@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-__all__ = ["Task", "canonical", "canonical_json", "task_key", "KEY_LENGTH"]
+__all__ = ["Task", "canonical", "canonical_json", "task_key", "jam_protocol", "KEY_LENGTH"]
 
 #: Hex digits of SHA-256 kept in a key (80 bits: no collision in any feasible store).
 KEY_LENGTH = 20
@@ -57,6 +57,16 @@ def canonical(value, where="params"):
 def canonical_json(value) -> str:
     """Canonical JSON text: sorted keys, no spaces, shortest round-trip floats."""
     return json.dumps(canonical(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def jam_protocol(params: dict) -> str:
+    """The jam parameters other than shape, alpha, N and seed, as ``"method=fire vtol=1e-12"``.
+
+    Jams that differ in these (a vtol, a method, any jam option) are different ensembles:
+    summaries group by ``(shape, alpha, n, jam_protocol(params))`` and never average across.
+    """
+    return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                    for k, v in sorted(params.items()) if k not in ("shape", "alpha", "n", "seed"))
 
 
 def task_key(kind: str, params: dict, source) -> str:
