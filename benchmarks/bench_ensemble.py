@@ -209,58 +209,68 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (a smoke run, not the targets)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results"))
+    ap.add_argument("--parts", default="12345", help="which of the parts 1-5 to run (default all); a subset "
+                    "writes ensemble_parts<P>.md, e.g. --parts 1 on a quiet machine for the throughput alone")
     a = ap.parse_args(argv)
+    parts = set(a.parts)
     rng = np.random.default_rng(9)
     lines = [f"# Ensemble engine (issue 9 targets){' - quick' if a.quick else ''}", "",
              f"`python -P benchmarks/bench_ensemble.py{' --quick' if a.quick else ''}`, pyjam {pyjam.__version__}, "
              f"{ens.default_workers()} usable cores, load average at start {os.getloadavg()[0]:.2f}", ""]
     with tempfile.TemporaryDirectory() as tmp:
-        tp = throughput(tmp, "ellipse", 1.5, 12, 2) if not a.quick else throughput(tmp, "disk", 1.0, 8, 1)
-        lines += ["## 1. Throughput, 1 vs 2 local workers",
-                  f"{tp['jams']} jams, {tp['shape']} alpha {tp['alpha']} N = 120: 1 worker "
-                  f"{', '.join(f'{t:.1f}' for t in tp['t1'])} s; "
-                  f"2 workers {', '.join(f'{t:.1f}' for t in tp['t2'])} s; "
-                  f"**speed-up {tp['speedup']:.2f}x** (target >= 1.8); results identical: {tp['identical']}; "
-                  f"workers busy inside tasks {', '.join(f'{b:.0%}' for b in tp['busy1'])} (1 worker), "
-                  f"{', '.join(f'{b:.0%}' for b in tp['busy2'])} (2 workers) of the run; "
-                  f"load average after: {tp['load']:.2f}. Without the engine (plain jam loops in 1 and in 2 "
-                  f"processes, interleaved with the engine's runs) the machine gave {tp['raw1'] / tp['raw2']:.2f}x "
-                  f"(medians {tp['raw1']:.1f} s vs {tp['raw2']:.1f} s): the engine reached "
-                  f"{tp['speedup'] / (tp['raw1'] / tp['raw2']):.0%} of that.",
-                  ""]
-        print(lines[-2], flush=True)
-        lines += ["## 2. Engine cost per task (median of 3 repeats)",
-                  "serial: wall time outside the tasks in a serial run (everything: encoding, writing, merging); "
-                  "writer CPU: CPU time of the process holding the store in a 2-worker run; encode: the JSON/array "
-                  "encoding of a result, done on the workers.", "",
-                  "| jams | history | one jam | serial | fraction | writer CPU | fraction | encode (workers) | "
-                  "store per task |", "|---|---|---|---|---|---|---|---|---|"]
-        for shape, alpha, count in ((("disk", 1.0, 8),) if a.quick else (("disk", 1.0, 16), ("dimer", 1.5, 8))):
-            for hist in (True, False):
-                c = engine_cost(tmp, shape, alpha, count, 1 if a.quick else 3, hist)
-                lines.append(f"| {count} x {shape} N = 120 | {hist} | {c['jam_s']:.3f} s | {c['serial_ms']:.2f} ms | "
-                             f"**{100 * c['serial_fraction']:.2f} %** | {c['writer_cpu_ms']:.2f} ms | "
-                             f"**{100 * c['writer_fraction']:.2f} %** | {c['encode_ms']:.2f} ms | "
-                             f"{c['size_per_task_kB']:.0f} kB |")
-                print(lines[-1], flush=True)
-        lines.append("")
-        k = kill_and_resume(tmp, "0-7" if a.quick else "0-23", 3 if a.quick else 8, rng)
-        lines += ["## 3. kill -9 at random moments, then the same command",
-                  f"`pyjam jam --shape disk -n 120 --seeds ... --workers 2`, uninterrupted {k['t_full']:.1f} s; "
-                  f"tasks in the store after each kill: {k['present_after_kills']}; after the final run "
-                  f"{k['final_tasks']}/{k['expected']}, **identical to the uninterrupted run: {k['identical']}**, "
-                  f"exit {k['rc']}, leftover files: {k['leftovers'] or 'none'}", ""]
-        print(lines[-2], flush=True)
-        r = reader_during_run(tmp, "0-7" if a.quick else "0-23")
-        lines += ["## 4. A reader polling during a run",
-                  f"{r['polls']} polls (every task and packing read each time), errors: {r['errors'] or 'none'}, "
-                  f"counts monotone: {r['monotone']}, writer exit {r['rc']}, final tasks {r['final']}", ""]
-        print(lines[-2], flush=True)
-        d = dask_vs_pool(tmp)
-        lines += ["## 5. Dask LocalCluster vs process pool", json.dumps(d), ""]
-        print(lines[-2], flush=True)
+        if "1" in parts:
+            tp = throughput(tmp, "ellipse", 1.5, 12, 2) if not a.quick else throughput(tmp, "disk", 1.0, 8, 1)
+            lines += ["## 1. Throughput, 1 vs 2 local workers",
+                      f"{tp['jams']} jams, {tp['shape']} alpha {tp['alpha']} N = 120: 1 worker "
+                      f"{', '.join(f'{t:.1f}' for t in tp['t1'])} s; "
+                      f"2 workers {', '.join(f'{t:.1f}' for t in tp['t2'])} s; "
+                      f"**speed-up {tp['speedup']:.2f}x** (target >= 1.8); results identical: {tp['identical']}; "
+                      f"workers busy inside tasks {', '.join(f'{b:.0%}' for b in tp['busy1'])} (1 worker), "
+                      f"{', '.join(f'{b:.0%}' for b in tp['busy2'])} (2 workers) of the run; "
+                      f"load average after: {tp['load']:.2f}. Without the engine (plain jam loops in 1 and in 2 "
+                      f"processes, interleaved with the engine's runs) the machine gave {tp['raw1'] / tp['raw2']:.2f}x "
+                      f"(medians {tp['raw1']:.1f} s vs {tp['raw2']:.1f} s): the engine reached "
+                      f"{tp['speedup'] / (tp['raw1'] / tp['raw2']):.0%} of that.",
+                      ""]
+            print(lines[-2], flush=True)
+        if "2" in parts:
+            lines += ["## 2. Engine cost per task (median of 3 repeats)",
+                      "serial: wall time outside the tasks in a serial run (everything: encoding, writing, merging); "
+                      "writer CPU: CPU time of the process holding the store in a 2-worker run; encode: the JSON/array "
+                      "encoding of a result, done on the workers.", "",
+                      "| jams | history | one jam | serial | fraction | writer CPU | fraction | encode (workers) | "
+                      "store per task |", "|---|---|---|---|---|---|---|---|---|"]
+            for shape, alpha, count in ((("disk", 1.0, 8),) if a.quick else (("disk", 1.0, 16), ("dimer", 1.5, 8))):
+                for hist in (True, False):
+                    c = engine_cost(tmp, shape, alpha, count, 1 if a.quick else 3, hist)
+                    lines.append(f"| {count} x {shape} N = 120 | {hist} | {c['jam_s']:.3f} s | "
+                                 f"{c['serial_ms']:.2f} ms | "
+                                 f"**{100 * c['serial_fraction']:.2f} %** | {c['writer_cpu_ms']:.2f} ms | "
+                                 f"**{100 * c['writer_fraction']:.2f} %** | {c['encode_ms']:.2f} ms | "
+                                 f"{c['size_per_task_kB']:.0f} kB |")
+                    print(lines[-1], flush=True)
+            lines.append("")
+        if "3" in parts:
+            k = kill_and_resume(tmp, "0-7" if a.quick else "0-23", 3 if a.quick else 8, rng)
+            lines += ["## 3. kill -9 at random moments, then the same command",
+                      f"`pyjam jam --shape disk -n 120 --seeds ... --workers 2`, uninterrupted {k['t_full']:.1f} s; "
+                      f"tasks in the store after each kill: {k['present_after_kills']}; after the final run "
+                      f"{k['final_tasks']}/{k['expected']}, **identical to the uninterrupted run: {k['identical']}**, "
+                      f"exit {k['rc']}, leftover files: {k['leftovers'] or 'none'}", ""]
+            print(lines[-2], flush=True)
+        if "4" in parts:
+            r = reader_during_run(tmp, "0-7" if a.quick else "0-23")
+            lines += ["## 4. A reader polling during a run",
+                      f"{r['polls']} polls (every task and packing read each time), errors: {r['errors'] or 'none'}, "
+                      f"counts monotone: {r['monotone']}, writer exit {r['rc']}, final tasks {r['final']}", ""]
+            print(lines[-2], flush=True)
+        if "5" in parts:
+            d = dask_vs_pool(tmp)
+            lines += ["## 5. Dask LocalCluster vs process pool", json.dumps(d), ""]
+            print(lines[-2], flush=True)
     os.makedirs(a.out, exist_ok=True)
-    out = os.path.join(a.out, "ensemble_quick.md" if a.quick else "ensemble.md")
+    name = "ensemble" + ("" if parts == set("12345") else "_parts" + "".join(sorted(parts)))
+    out = os.path.join(a.out, name + ("_quick.md" if a.quick else ".md"))
     with open(out, "w") as f:
         f.write("\n".join(lines))
     print(f"wrote {out}")
