@@ -18,3 +18,18 @@ def fail_always(packing, reason="boom"):
 def die(packing):
     """Kill the worker process running this task."""
     os._exit(3)
+
+
+class _InterruptOnCollection:
+    """An object whose finalizer receives Ctrl-C: Python prints "Exception ignored" and drops the exception."""
+
+    def __del__(self):
+        import signal
+        signal.raise_signal(signal.SIGINT)
+
+
+def ctrl_c_in_a_finalizer(packing):
+    """A task during which the user's Ctrl-C lands inside a __del__ (where Python swallows KeyboardInterrupt)."""
+    obj = _InterruptOnCollection()
+    del obj
+    return {"n": packing.n}

@@ -12,6 +12,7 @@ are stored, counted and retried only when asked.
 import io as _io
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -25,7 +26,7 @@ import pyjam.cli
 from pyjam import ensemble as ens
 from pyjam.ensemble.store import JOURNAL_SUFFIX, LOCK_SUFFIX
 
-from ensemble_helpers import die, fail_always, mixed_values  # noqa: E402  (tests/ is on sys.path)
+from ensemble_helpers import ctrl_c_in_a_finalizer, die, fail_always, mixed_values  # noqa: E402  (tests/ is on sys.path)
 
 DISKS = dict(shapes="disk", alphas=[1.0], n=24)
 
@@ -292,6 +293,21 @@ def test_workers_dying_before_any_result_stop_the_run_and_store_nothing(tmp_path
         ens.run(ens.call_tasks(die, jam), path, workers=1)
     with ens.Store(path) as st:
         assert len(st) == 1
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")   # the swallowed Ctrl-C itself
+def test_a_ctrl_c_swallowed_in_a_finalizer_still_stops_the_run(tmp_path):
+    """Ctrl-C landing in a __del__ is dropped by Python ("Exception ignored"); the run must still stop at its
+    next turn with KeyboardInterrupt, not run to the end and report success."""
+    path = tmp_path / "c.h5"
+    jam = small_grid("0")
+    ens.run(jam, path, executor="serial")
+    calls = ens.call_tasks(ctrl_c_in_a_finalizer, jam) + ens.call_tasks(mixed_values, jam)
+    with pytest.raises(KeyboardInterrupt):
+        ens.run(calls, path, executor="serial")
+    with ens.Store(path) as st:                  # the interrupted run kept what finished, and stopped there
+        assert len(st) <= 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler     # the handler is restored
 
 
 def test_a_script_without_a_main_guard_is_told_why_its_workers_die(tmp_path):

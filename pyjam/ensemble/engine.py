@@ -22,6 +22,8 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import datetime
+import signal
+import threading
 import time
 import traceback
 import warnings
@@ -186,7 +188,9 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
     writer = StoreWriter(store, fresh=fresh, history=history, command=command, merge_every=merge_every) \
         if own_writer else store
     ex = None
+    ctrl_c = _CtrlC()
     try:
+        ctrl_c.install()
         todo = []
         for t in tasks:
             st = writer.status(t.key)             # "partial": a chunked task continues from its checkpoint
@@ -235,6 +239,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
                     fut = ex.submit(*args)
                 in_flight[fut] = t
             fut = ex.next_done(timeout=0.5)
+            ctrl_c.check()
             if details is not None:
                 for key, text in details():
                     for t in in_flight.values():
@@ -280,6 +285,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             ex = None
         raise
     finally:
+        ctrl_c.restore()
         if ex is not None:
             ex.close()
         if own_writer:
@@ -287,6 +293,41 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
         summary.wall_time = time.perf_counter() - t_start
         progress.close(summary)
     return summary
+
+
+class _CtrlC:
+    """Ctrl-C that cannot be lost.
+
+    Python raises KeyboardInterrupt wherever the main thread happens to be; if that is a
+    ``__del__`` or a weakref callback (h5py and numpy run some while the loop works), the
+    exception is printed as "Exception ignored" and swallowed, and the run would go on to
+    the end and exit 0 (seen once in CI). While a run is in progress the SIGINT handler
+    also records the signal, and the run loop re-raises it at its next turn (at most 0.5 s
+    later). Installed only in the main thread and only over Python's default handler (a
+    user's own handler, Jupyter's, Dask's are left alone).
+    """
+
+    def __init__(self):
+        self.seen = False
+        self._previous = None
+
+    def _handler(self, signum, frame):
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def install(self):
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+
+    def check(self):
+        if self.seen:
+            raise KeyboardInterrupt
+
+    def restore(self):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
 
 
 def _distinct(tasks):
