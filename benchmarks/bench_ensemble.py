@@ -215,7 +215,8 @@ def main(argv=None):
     parts = set(a.parts)
     rng = np.random.default_rng(9)
     lines = [f"# Ensemble engine (issue 9 targets){' - quick' if a.quick else ''}", "",
-             f"`python -P benchmarks/bench_ensemble.py{' --quick' if a.quick else ''}`, pyjam {pyjam.__version__}, "
+             f"`python benchmarks/bench_ensemble.py{' --quick' if a.quick else ''}"
+             f"{'' if parts == set('12345') else ' --parts ' + a.parts}`, pyjam {pyjam.__version__}, "
              f"{ens.default_workers()} usable cores, load average at start {os.getloadavg()[0]:.2f}", ""]
     with tempfile.TemporaryDirectory() as tmp:
         if "1" in parts:
