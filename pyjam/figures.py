@@ -319,10 +319,6 @@ def jam_table(store, **match) -> list:
     return rows
 
 
-def _fmt_param(v):
-    return f"{v:g}" if isinstance(v, float) else str(v)
-
-
 def read_onset_reference(path) -> dict:
     """Reference values of the jamming onset from a CSV file, for :func:`onset_markdown`.
 
