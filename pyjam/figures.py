@@ -946,6 +946,8 @@ def add_response_args(ap):
     ap.add_argument("--slope-step", type=int, default=1,
                     help="local slopes between rungs this many apart (default 1: adjacent rungs)")
     ap.add_argument("--shape", help="with --plot-only: only this shape (default: every series in the store)")
+    ap.add_argument("--min-seeds", type=int, default=2,
+                    help="with --plot-only: leave out series with fewer seeds (default 2: one seed has no error)")
 
 
 def response_spec(args):
@@ -966,8 +968,9 @@ def response_data(args, spec):
     """Run the response grid into the store (unless ``--plot-only``) and read its ladder rows back.
 
     Returns ``(rows, series)``: with ``--plot-only`` every series the store
-    holds (ladders of two or more rungs; ``--shape`` selects one shape),
-    else the spec's series and rungs.
+    holds (ladders of two or more rungs; ``--shape`` selects one shape; series
+    with fewer than ``--min-seeds`` seeds are left out), else the spec's series
+    and rungs.
     """
     run_into(response_grid(spec), args, "fig5/6 ladders")
     from .ensemble import Store
@@ -977,6 +980,11 @@ def response_data(args, spec):
         else:
             rows = ladder_rows(s, dphis=spec.dphis())
     if args.plot_only:
+        seeds = {}
+        for r in rows:
+            seeds.setdefault((r["shape"], float(r["alpha"]), int(r["n"])), set()).add(r["seed"])
+        keep = {k for k, v in seeds.items() if len(v) >= getattr(args, "min_seeds", 1)}
+        rows = [r for r in rows if (r["shape"], float(r["alpha"]), int(r["n"])) in keep]
         return rows, series_of(rows)
     have = set(series_of(rows))
     return rows, [t for t in series(spec) if t in have]

@@ -475,6 +475,16 @@ def test_fig5_fig6_means_slopes_and_fits_from_the_stored_rungs(cli_response_stor
     assert (d / f"{stem}_{'shear_modulus' if stem == 'fig5' else 'contact_number'}_t.png").stat().st_size > 10_000
 
 
+def test_plot_only_leaves_out_series_with_too_few_seeds(cli_response_store):
+    """--min-seeds: a series of fewer seeds than asked (e.g. one seed of an extra alpha) is not plotted or fitted."""
+    store, d = cli_response_store
+    args = ["--store", str(store), "--out", str(d), "--plot-only", "--tag", "m", "--bootstrap", "5", "-q"]
+    fits = _script("fig5_shear_modulus").main([*args, "--min-seeds", "3"])
+    assert sorted((f["shape"], f["seeds"]) for f in fits) == [("dimer", 3), ("ellipse", 3)]
+    with pytest.raises(SystemExit, match="holds no ladder"):
+        _script("fig5_shear_modulus").main([*args, "--min-seeds", "4"])
+
+
 def test_a_failed_ladder_keeps_its_rungs_before_the_failure(cli_response_store):
     store, _ = cli_response_store
     with ens.Store(store) as s:
