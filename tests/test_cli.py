@@ -328,10 +328,17 @@ def test_info_into_a_closed_pipe_ends_quietly(tmp_path):
     assert "Traceback" not in r.stderr and "BrokenPipeError" not in r.stderr, r.stderr
 
 
+def _sigint_default():
+    """In the child before exec: SIGINT to its default, so Python installs its KeyboardInterrupt handler even
+    when the tests run as a background job of a non-interactive shell (which starts them with SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     cmd = [sys.executable, "-m", "pyjam", "jam", "--shape", "disk", "-n", "48", "--seeds", "0-199",
            "--workers", "2", "-o", "c.h5"]
-    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_sigint_default)
     while True:                                  # wait until some results are in
         line = p.stdout.readline()
         assert line, p.stderr.read()

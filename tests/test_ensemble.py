@@ -303,11 +303,17 @@ def test_a_ctrl_c_swallowed_in_a_finalizer_still_stops_the_run(tmp_path):
     jam = small_grid("0")
     ens.run(jam, path, executor="serial")
     calls = ens.call_tasks(ctrl_c_in_a_finalizer, jam) + ens.call_tasks(mixed_values, jam)
-    with pytest.raises(KeyboardInterrupt):
-        ens.run(calls, path, executor="serial")
+    # Python's own handler, also when this process was started with SIGINT ignored (a background job of a
+    # non-interactive shell inherits SIG_IGN, and Python then installs no handler)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            ens.run(calls, path, executor="serial")
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler     # the run restored it
+    finally:
+        signal.signal(signal.SIGINT, previous)
     with ens.Store(path) as st:                  # the interrupted run kept what finished, and stopped there
         assert len(st) <= 2
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler     # the handler is restored
 
 
 def test_a_script_without_a_main_guard_is_told_why_its_workers_die(tmp_path):

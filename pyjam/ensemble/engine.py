@@ -301,7 +301,7 @@ class _CtrlC:
     Python raises KeyboardInterrupt wherever the main thread happens to be; if that is a
     ``__del__`` or a weakref callback (h5py and numpy run some while the loop works), the
     exception is printed as "Exception ignored" and swallowed, and the run would go on to
-    the end and exit 0 (seen once in CI). While a run is in progress the SIGINT handler
+    the end and exit 0 (reproduced by a test). While a run is in progress the SIGINT handler
     also records the signal, and the run loop re-raises it at its next turn (at most 0.5 s
     later). Installed only in the main thread and only over Python's default handler (a
     user's own handler, Jupyter's, Dask's are left alone).
