@@ -386,6 +386,14 @@ def onset_markdown(rows, reference=None, reference_label="reference") -> str:
     return markdown_table(head, body)
 
 
+def _contact_change(z, z_j):
+    """z - z_J; a difference below 1e-9 is round-off of two equal contact numbers (both are multiples of
+    2 / N', computed along different paths) and is returned as exactly 0 (else a mean of such zeros is a
+    positive 1e-17 that a log plot draws)."""
+    dz = z - z_j
+    return 0.0 if abs(dz) < 1e-9 else dz
+
+
 def ladder_rows(store, dphis=None, min_rungs=1, **match) -> list:
     """One row per rung of the ladder tasks of jam packings, with the packing's onset values.
 
@@ -419,7 +427,7 @@ def ladder_rows(store, dphis=None, min_rungs=1, **match) -> list:
             rows.append({"shape": src.params["shape"], "alpha": float(src.params["alpha"]), "n": src.params["n"],
                          "seed": src.params["seed"], "dphi": float(v["dphi"][k]), "phi": float(v["phi"][k]),
                          "phi_J": onset["phi_J"], "z_J": onset["z_J"], "z": float(v["z"][k]),
-                         "dz": float(v["z"][k]) - onset["z_J"], "G": float(v["G"][k]),
+                         "dz": _contact_change(float(v["z"][k]), onset["z_J"]), "G": float(v["G"][k]),
                          "pressure": float(v["pressure"][k]), "energy_per_particle": float(v["energy_per_particle"][k]),
                          "n_rattlers": int(v["n_rattlers"][k]), "jammed": bool(v["jammed"][k]), "valid": good,
                          "ladder_ok": r.ok})

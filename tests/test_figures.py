@@ -526,3 +526,13 @@ def test_jams_of_different_protocols_are_never_averaged_together(tmp_path):
     md = F.onset_markdown(rows)
     assert "| protocol |" in md and "| disk | 1 | 12 | vtol=1e-10 | 3 | 0 |" in md
     assert "protocol" not in F.onset_markdown(rows[:1])
+
+
+def test_contact_change_is_exactly_zero_for_equal_contact_numbers():
+    """z and z_J are multiples of 2/N' computed along different paths: round-off is not a contact."""
+    n_prime = 480
+    z_j = 2 * 1341 / n_prime
+    z_same = (1341 * 2.0) / n_prime * (1 + 2e-16)          # the same contact count, another rounding
+    assert F._contact_change(z_same, z_j) == 0.0
+    assert F._contact_change(z_j + 2 / n_prime, z_j) == pytest.approx(2 / n_prime, rel=1e-12)
+    assert F._contact_change(z_j - 2 / n_prime, z_j) == pytest.approx(-2 / n_prime, rel=1e-12)
