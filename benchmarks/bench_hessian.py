@@ -10,7 +10,7 @@ every number to the ``.json`` beside it. Timings are medians over repeats of wal
 time, with the load average at start and end; speed ratios are taken in one run.
 One BLAS thread (the machine is shared).
 
-States (cached as HDF5 in ``--cache``, default /tmp/pyjam-bench-hessian-v2, through
+States (cached as HDF5 in ``--cache``, default pyjam-bench-hessian-v2 in the system's temporary directory, through
 ``pyjam.save`` / ``pyjam.load``; delete the directory to regenerate):
 
 * ``pyjam.jam("ellipse", 1.5, 480, seed)`` and ``pyjam.jam("dimer", 1.5, 240, seed)``
@@ -47,6 +47,7 @@ import math
 import os
 import platform
 import sys
+import tempfile
 import time
 
 if __name__ == "__main__":
@@ -362,7 +363,7 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no N = 7680")
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--cache", default="/tmp/pyjam-bench-hessian-v2")
+    ap.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "pyjam-bench-hessian-v2"))
     ap.add_argument("--out", default=os.path.join(HERE, "results"))
     args = ap.parse_args()
     repeats = args.repeats or (3 if args.quick else 9)

@@ -7,7 +7,7 @@ Run from the repository root with the installed (editable) package::
 Tables go to stdout and ``benchmarks/results/newton.md``, every number to
 ``newton.json``. Wall times are medians over repeats, speed ratios are taken in
 the same run; one BLAS thread. States are made here from seeds (jam, then
-compression), cached in ``--cache`` (default /tmp/pyjam-bench-newton).
+compression), cached in ``--cache`` (default pyjam-bench-newton in the system's temporary directory).
 
 (a) ``minimize(method="newton")`` against FIRE from the same start: the jammed
     N = 480 ellipse packing (alpha 1.5, vtol 1e-12) compressed affinely by dphi,
@@ -28,6 +28,7 @@ import json
 import os
 import platform
 import sys
+import tempfile
 import time
 import warnings
 
@@ -299,7 +300,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--jam-seeds", type=int, default=3)
-    ap.add_argument("--cache", default="/tmp/pyjam-bench-newton")
+    ap.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "pyjam-bench-newton"))
     ap.add_argument("--out", default=os.path.join(HERE, "results"))
     ap.add_argument("--parts", default="abcdef")
     args = ap.parse_args()
