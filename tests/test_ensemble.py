@@ -316,6 +316,37 @@ def test_a_ctrl_c_swallowed_in_a_finalizer_still_stops_the_run(tmp_path):
         assert len(st) <= 2
 
 
+class _CtrlCAfterFirstResult:
+    """Progress that receives Ctrl-C (in the main thread, inside the run loop) when the first task is done."""
+
+    def start(self, total, already):
+        pass
+
+    def detail(self, task, text):
+        pass
+
+    def task_done(self, task, result):
+        signal.raise_signal(signal.SIGINT)
+
+    def close(self, summary):
+        pass
+
+
+def test_ctrl_c_while_workers_run_surfaces_at_the_loop_not_where_it_landed(tmp_path):
+    """With worker processes, the handler only records Ctrl-C; the loop raises it at its own turn, so no code
+    that happened to be running (a weakref callback of h5py, seen in CI) prints 'Exception ignored'."""
+    path = tmp_path / "w.h5"
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt) as info:
+            ens.run(small_grid("0-5"), path, workers=1, progress=_CtrlCAfterFirstResult())
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert info.traceback[-1].name == "check"              # raised by the loop's check, not in task_done
+    with ens.Store(path) as st:
+        assert 1 <= len(st) < 6                              # stopped early, finished tasks kept
+
+
 def test_a_script_without_a_main_guard_is_told_why_its_workers_die(tmp_path):
     """Spawned workers re-import the script; without `if __name__ == "__main__":` each one starts its own
     run while bootstrapping and dies. The error must say so instead of only naming the broken pool."""

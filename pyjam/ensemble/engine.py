@@ -212,9 +212,11 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             else:
                 summary.blocked.append(t.key)
         progress.start(summary.total, summary.skipped)
+        ctrl_c.check()
         if not ready and not waiting:
             return summary
         ex = make_executor(executor, workers=workers)
+        ctrl_c.raise_now = ex.name == "serial"
         limit = max_in_flight or 2 * ex.workers
         in_flight = {}
         results_from_pool = 0
@@ -301,19 +303,26 @@ class _CtrlC:
     Python raises KeyboardInterrupt wherever the main thread happens to be; if that is a
     ``__del__`` or a weakref callback (h5py and numpy run some while the loop works), the
     exception is printed as "Exception ignored" and swallowed, and the run would go on to
-    the end and exit 0 (reproduced by a test). While a run is in progress the SIGINT handler
-    also records the signal, and the run loop re-raises it at its next turn (at most 0.5 s
-    later). Installed only in the main thread and only over Python's default handler (a
-    user's own handler, Jupyter's, Dask's are left alone).
+    the end and exit 0 (reproduced by a test; seen in CI inside a weakref callback of h5py).
+    While a run is in progress the SIGINT handler records the signal, and the run loop
+    re-raises it at its next turn (at most 0.5 s later). While worker processes (or Dask)
+    run the tasks the handler only records it: the main thread just waits and writes, and
+    the interrupt surfaces at one known point, without "Exception ignored" noise from
+    wherever the signal landed. With the serial executor (tasks in this thread) it also
+    raises at once, so that a long task stops promptly. Installed only in the main thread
+    and only over Python's default handler (a user's own handler, Jupyter's, Dask's are
+    left alone).
     """
 
     def __init__(self):
         self.seen = False
+        self.raise_now = True        # False while worker processes run the tasks: the loop raises at its turn
         self._previous = None
 
     def _handler(self, signum, frame):
         self.seen = True
-        raise KeyboardInterrupt
+        if self.raise_now:
+            raise KeyboardInterrupt
 
     def install(self):
         if threading.current_thread() is threading.main_thread() and \
