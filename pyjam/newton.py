@@ -378,6 +378,17 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         out.evaluations += 1
         return stop, msg
 
+    def fire_burst(gm):
+        """A FIRE burst where Newton cannot progress; then Newton afresh. True if FIRE diverged (stop)."""
+        nonlocal theta
+        stop, msg = run_fire(max(ftol, 1e-3 * gm), burst)
+        history.clear()
+        theta = params.theta_start
+        if stop == "diverged":
+            out.stop, out.message = stop, msg
+            return True
+        return False
+
     while True:
         gm = _generalized_max(g)
         if etol is not None and e / n < etol:
@@ -416,11 +427,7 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
             g_old = min(h[0] for h in history[:-w])
             e_old = history[-w - 1][1]
             if gm > 0.5 * g_old and e > 0.5 * e_old:
-                stop, msg = run_fire(max(ftol, 1e-3 * gm), burst)
-                history.clear()
-                theta = params.theta_start
-                if stop == "diverged":
-                    out.stop, out.message = stop, msg
+                if fire_burst(gm):
                     break
                 continue
         # one Newton iteration
@@ -484,11 +491,7 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
                 break
             theta *= 16.0
         if not accepted:               # no acceptable step from here: a FIRE burst
-            stop, msg = run_fire(max(ftol, 1e-3 * gm), burst)
-            history.clear()
-            theta = params.theta_start
-            if stop == "diverged":
-                out.stop, out.message = stop, msg
+            if fire_burst(gm):
                 break
             continue
         e, g = model.energy_gradient(q, rl)
