@@ -71,37 +71,9 @@ def fig6(rows, series, fits, window, path, title, slope_step=1):
 
 
 def main(argv=None):
-    ap = F.figure_parser(__doc__, "response")
-    F.add_response_args(ap)
-    args = F.finish_args(ap.parse_args(argv))
-    spec = F.response_spec(args)
-    rows, series = F.response_data(args, spec)
-    if not rows:
-        raise SystemExit(f"{args.store} holds no ladder of a jam packing")
-    fits, _, _, paths = F.write_response_outputs(rows, series, "dz", spec.fit, args.out, "fig6", args.tag,
-                                                 n_boot=args.bootstrap, rel_floor=args.rel_floor,
-                                                 slope_step=args.slope_step)
-    law = F.amplitude_law(fits, 0.35)
-    md = F.out_path(args, "fig6_fits", "md")
-    with open(md, "w") as fh:
-        fh.write(F.fit_markdown(fits, "z0"))
-    png = F.out_path(args, "fig6_contact_number", "png")
-    seeds = sorted({f["seeds"] for f in fits})
-    ns = sorted({n for _, _, n in series})
-    title = (f"Fig. 6: N = {', '.join(map(str, ns))}, {seeds[0]}-{seeds[-1]} seeds per series "
-             "(mean +- sem; only positive means drawn; one contact = 2/N')")
-    fig6(rows, series, fits, spec.fit, png, title, slope_step=args.slope_step)
-    F.print_fit_table(fits, "Contact number z - z_J (Eq. 5)", "z0")
-    ell = [r for r in fits if r["shape"] == "ellipse"]
-    if ell:
-        print("ellipses, z0 at beta = 1 times (alpha-1)^0.35 (paper: 6.3): "
-              + ", ".join(f"alpha {r['alpha']:g}: {r['collapse']:.3g}" for r in ell))
-    if law:
-        print(f"ellipses, z0(beta = 1) ~ (alpha-1)^-x over {law['n_alpha']} alphas: x = {law['exponent']:.3f} +- "
-              f"{law['exponent_se']:.3f} (paper 0.35), prefactor {law['prefactor']:.3g}")
-    print("paper: ellipses beta = 1, z0 = 6.3 (alpha-1)^-0.35; dimers and disks beta = 0.5.")
-    print("wrote " + ", ".join([png, md] + list(paths.values())))
-    return fits
+    return F.response_main(argv, __doc__, quantity="dz", stem="fig6", picture="fig6_contact_number", draw=fig6,
+                           amp="z0", exponent=0.35, paper_amp=6.3, heading="Contact number z - z_J (Eq. 5)",
+                           note="; one contact = 2/N'")
 
 
 if __name__ == "__main__":

@@ -37,7 +37,8 @@ __all__ = ["ShearSpec", "SHEAR_QUICK", "SHEAR_FULL", "shear_study", "ResponseSpe
            "jam_table", "ladder_rows", "shear_runs", "by_alpha", "mean_sem", "mean_curve", "ensemble_yield_stress",
            "seed_matrix", "column_stats", "weighted_line", "power_fit", "thin", "write_csv", "ALPHA_COLORS", "color",
            "sheared_onset", "CSV_EVERY", "finish_args", "PAPER_RESPONSE", "response_fit_table", "amplitude_law",
-           "print_fit_table", "plot_response", "slope_guides", "add_response_args", "response_spec", "add_shear_args",
+           "print_fit_table", "response_main",
+           "plot_response", "slope_guides", "add_response_args", "response_spec", "add_shear_args",
            "shear_spec", "MARKERS"]
 
 
@@ -996,6 +997,49 @@ def response_data(args, spec):
         return rows, series_of(rows)
     have = set(series_of(rows))
     return rows, [t for t in series(spec) if t in have]
+
+
+def response_main(argv, doc, *, quantity, stem, picture, draw, amp, exponent, paper_amp, heading, note=""):
+    """The whole command line of a response figure script (Figs. 5 and 6): compute into the store unless
+    ``--plot-only``, fit, write the tables, draw with ``draw(rows, series, fits, window, png, title,
+    slope_step=...)`` and print the fits; returns the fit rows.
+
+    ``quantity``: ``"G"`` or ``"dz"``; ``stem``: ``"fig5"``; ``picture``: the PNG's name
+    (``"fig5_shear_modulus"``); ``amp``: the amplitude's name (``"G0"``); ``exponent`` and
+    ``paper_amp``: the paper's ellipse amplitude law ``paper_amp (alpha - 1)^-exponent``;
+    ``heading``: the printed table's title; ``note``: extra words in the plot's title.
+    """
+    ap = figure_parser(doc, "response")
+    add_response_args(ap)
+    args = finish_args(ap.parse_args(argv))
+    spec = response_spec(args)
+    rows, series_ = response_data(args, spec)
+    if not rows:
+        raise SystemExit(f"{args.store} holds no ladder of a jam packing")
+    fits, _, _, paths = write_response_outputs(rows, series_, quantity, spec.fit, args.out, stem, args.tag,
+                                               n_boot=args.bootstrap, rel_floor=args.rel_floor,
+                                               slope_step=args.slope_step)
+    law = amplitude_law(fits, exponent)
+    md = out_path(args, f"{stem}_fits", "md")
+    with open(md, "w") as fh:
+        fh.write(fit_markdown(fits, amp))
+    png = out_path(args, picture, "png")
+    seeds = sorted({f["seeds"] for f in fits})
+    ns = sorted({n for _, _, n in series_})
+    title = (f"Fig. {stem[3:]}: N = {', '.join(map(str, ns))}, {seeds[0]}-{seeds[-1]} seeds per series "
+             f"(mean +- sem; only positive means drawn{note})")
+    draw(rows, series_, fits, spec.fit, png, title, slope_step=args.slope_step)
+    print_fit_table(fits, heading, amp)
+    ell = [r for r in fits if r["shape"] == "ellipse"]
+    if ell:
+        print(f"ellipses, {amp} at beta = 1 times (alpha-1)^{exponent:g} (paper: {paper_amp:g}): "
+              + ", ".join(f"alpha {r['alpha']:g}: {r['collapse']:.3g}" for r in ell))
+    if law:
+        print(f"ellipses, {amp}(beta = 1) ~ (alpha-1)^-x over {law['n_alpha']} alphas: x = {law['exponent']:.3f} +- "
+              f"{law['exponent_se']:.3f} (paper {exponent:g}), prefactor {law['prefactor']:.3g}")
+    print(f"paper: ellipses beta = 1, {amp} = {paper_amp:g} (alpha-1)^-{exponent:g}; dimers and disks beta = 0.5.")
+    print("wrote " + ", ".join([png, md] + list(paths.values())))
+    return fits
 
 
 def write_response_outputs(rows, series_, quantity, window, out_dir, stem, tag="", n_boot=500,
