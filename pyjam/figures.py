@@ -491,12 +491,7 @@ def mean_curve(runs, field="sigma_xy", jammed_only=False):
     vals = np.stack([np.asarray(r.steps[field][:m], dtype=float) for r in runs])
     if jammed_only:
         vals = np.where(np.stack([np.asarray(r.jammed[:m], dtype=bool) for r in runs]), vals, np.nan)
-    count = np.sum(np.isfinite(vals), axis=0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean = np.nanmean(vals, axis=0)
-        sd = np.nanstd(vals, axis=0, ddof=1)
-    sem = np.where(count > 1, sd / np.sqrt(np.maximum(count, 1)), np.nan)
+    mean, sem, count = column_stats(vals)
     return gamma, mean, sem, count
 
 
