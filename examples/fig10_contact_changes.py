@@ -16,13 +16,12 @@ Writes ``fig10_contact_changes.png`` and ``.csv`` to ``--out``.
 """
 from __future__ import annotations
 
-import os
 
 from pyjam import figures as F
 from pyjam.ensemble import Store
 
 
-def fig10(runs, spec, out, dphi):
+def fig10(runs, spec, out, dphi, tag=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -50,9 +49,9 @@ def fig10(runs, spec, out, dphi):
     axs[1, 0].set_ylabel(r"nematic order $S$")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {spec.label()}; dashed: per monomer pair", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig10_contact_changes.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig10_contact_changes", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig10_contact_changes.csv"),
+    F.write_csv(F.tagged(out, "fig10_contact_changes", "csv", tag),
                  ["shape", "alpha", "runs", "gamma", "f_r_pair", "f_r_monomer", "nematic_S"], rows)
     return rows
 
@@ -67,14 +66,14 @@ def main(argv=None):
     F.run_into(F.shear_study(spec, dphis=(args.dphi,)), args, "fig10 shear runs")
     with Store(args.store) as s:
         runs, counts = F.shear_runs(s, spec, dphi=args.dphi)
-    rows = fig10(runs, spec, args.out, args.dphi)
+    rows = fig10(runs, spec, args.out, args.dphi, tag=args.tag)
     last = {}
     for r in rows:
         last[(r[0], r[1])] = r
     for (shape, alpha), r in sorted(last.items()):
         print(f"{shape:7s} alpha={alpha:<5g} at gamma = {r[3]:.3g}: f_r = {r[4]:.3f}"
               + (f" (monomer pairs {r[5]:.3f})" if shape == "dimer" else "") + f", S = {r[6]:.3f}")
-    print(f"runs: {counts}; wrote {args.out}/fig10_contact_changes.png, .csv")
+    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig10_contact_changes', 'png', args.tag)} and its CSV")
     return 0
 
 

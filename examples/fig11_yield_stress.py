@@ -15,19 +15,18 @@ Writes ``fig11_yield_stress.png`` and ``.csv`` to ``--out``.
 """
 from __future__ import annotations
 
-import os
 
 from pyjam import figures as F
 from pyjam.ensemble import Store
 
 
-def fig11(runs, spec, out, dphis):
+def fig11(runs, spec, out, dphis, tag=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(1, len(dphis), figsize=(4 * len(dphis), 3.8))
     rows = []
-    for ax, dphi, tag in zip(axs, dphis, "abc"):
+    for ax, dphi, letter in zip(axs, dphis, "abc"):
         for shape, marker in (("ellipse", "o"), ("dimer", "s")):
             pts = []
             for alpha, rs in F.by_alpha(runs, shape, dphi):
@@ -41,16 +40,16 @@ def fig11(runs, spec, out, dphis):
                 a_, v, e = zip(*pts)
                 ax.errorbar(a_, v, yerr=e, fmt=marker + "-", mfc="none" if shape == "ellipse" else None, ms=5,
                             capsize=2, label=shape + "s", color="k" if shape == "ellipse" else "C3")
-        ax.set_title(rf"({tag}) $\phi - \phi_J = {dphi:g}$", fontsize=9)
+        ax.set_title(rf"({letter}) $\phi - \phi_J = {dphi:g}$", fontsize=9)
         ax.set_xlabel(r"$\alpha$")
         ax.set_ylim(bottom=0)
     axs[0].set_ylabel(r"$\Sigma^y$ ($\epsilon/b^2$)")
     axs[0].legend(fontsize=8)
     fig.suptitle(spec.label(), fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig11_yield_stress.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig11_yield_stress", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig11_yield_stress.csv"),
+    F.write_csv(F.tagged(out, "fig11_yield_stress", "csv", tag),
                  ["shape", "alpha", "dphi", "runs", "sigma_y", "sigma_y_sem", "within_run_err", "runs_with_plateau",
                   "runs_skipped", "unjammed_fraction"], rows)
     return rows
@@ -65,12 +64,12 @@ def main(argv=None):
     F.run_into(F.shear_study(spec), args, "fig11 shear runs")
     with Store(args.store) as s:
         runs, counts = F.shear_runs(s, spec)
-    rows = fig11(runs, spec, args.out, spec.dphis)
+    rows = fig11(runs, spec, args.out, spec.dphis, tag=args.tag)
     print("shape    alpha  dphi    runs  Sigma^y              within-run  plateau  skipped  unjammed")
     for r in rows:
         print(f"{r[0]:7s} {r[1]:5g}  {r[2]:<6g}  {r[3]:3d}   {r[4]:.3e} +- {r[5]:.1e}  {r[6]:.1e}     {r[7]:3d}      "
               f"{r[8]:3d}    {r[9]:.2f}")
-    print(f"runs: {counts}; wrote {args.out}/fig11_yield_stress.png, .csv")
+    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig11_yield_stress', 'png', args.tag)} and its CSV")
     return 0
 
 

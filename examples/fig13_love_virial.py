@@ -20,7 +20,6 @@ Writes ``fig13_love_virial.png`` and ``.csv`` to ``--out``.
 """
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
@@ -31,7 +30,7 @@ DPHI = 1e-3
 ALPHAS = (1.1, 1.5)
 
 
-def fig13(runs, spec, out, dphi=DPHI):
+def fig13(runs, spec, out, dphi=DPHI, tag=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -60,9 +59,9 @@ def fig13(runs, spec, out, dphi=DPHI):
     ax.set_title(rf"dimers, $\phi - \phi_J = {dphi:g}$, N = {spec.n_dimer}, {len(spec.seeds)} seeds "
                  "(jammed states)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig13_love_virial.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig13_love_virial", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig13_love_virial.csv"),
+    F.write_csv(F.tagged(out, "fig13_love_virial", "csv", tag),
                  ["alpha", "runs", "gamma", "sigma_xy_virial", "sigma_xy_love", "sigma_xy_monomer_pairs"], rows)
     return summary
 
@@ -76,11 +75,11 @@ def main(argv=None):
     F.run_into(F.shear_study(spec, shapes=("dimer",), alphas=ALPHAS, dphis=(DPHI,)), args, "fig13 shear runs")
     with Store(args.store) as s:
         runs, counts = F.shear_runs(s, spec, shape="dimer", dphi=DPHI)
-    summary = fig13(runs, spec, args.out)
+    summary = fig13(runs, spec, args.out, tag=args.tag)
     print("alpha  runs  Sigma^y (V)   Sigma^y (M)   M/V plateau  M/V gamma<0.2  max|L - V|")
     for s in summary:
         print(f"{s[0]:5g}  {s[1]:3d}   {s[2]:.3e}     {s[3]:.3e}     {s[4]:.3f}        {s[5]:.3f}          {s[6]:.1e}")
-    print(f"runs: {counts}; wrote {args.out}/fig13_love_virial.png, .csv")
+    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig13_love_virial', 'png', args.tag)} and its CSV")
     return 0
 
 

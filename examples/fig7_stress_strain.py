@@ -17,7 +17,6 @@ Writes ``fig7_stress_strain.png`` and ``.csv`` to ``--out``.
 """
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
@@ -27,7 +26,7 @@ from pyjam.ensemble import Store
 DPHI = 1e-1
 
 
-def fig7(runs, spec, out, dphi=DPHI):
+def fig7(runs, spec, out, dphi=DPHI, tag=""):
     """Sigma_xy(gamma) per shape and alpha; the mean curves to CSV."""
     import matplotlib
     matplotlib.use("Agg")
@@ -48,9 +47,9 @@ def fig7(runs, spec, out, dphi=DPHI):
     axs[0].set_ylabel(r"$\Sigma_{xy}$ ($\epsilon/b^2$)")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {spec.label()}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig7_stress_strain.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig7_stress_strain", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig7_stress_strain.csv"),
+    F.write_csv(F.tagged(out, "fig7_stress_strain", "csv", tag),
                 ["shape", "alpha", "runs", "gamma", "sigma_xy_mean", "sigma_xy_sem"], rows)
     return rows
 
@@ -63,12 +62,12 @@ def main(argv=None):
     F.run_into(F.shear_study(spec, dphis=(DPHI,)), args, "fig7 shear runs")
     with Store(args.store) as s:
         runs, counts = F.shear_runs(s, spec, dphi=DPHI)
-    fig7(runs, spec, args.out)
+    fig7(runs, spec, args.out, tag=args.tag)
     for (shape, alpha, n, _), rs in sorted(runs.items()):
         y = F.ensemble_yield_stress(rs)
         print(f"{shape:7s} alpha={alpha:<5g} N={n}: Sigma^y = {y['value']:.4e} +- {y['stderr']:.1e} ({y['runs']} runs, "
               f"plateau in {y['plateau']}); G = {np.nanmean([r.modulus for r in rs]):.4e}")
-    print(f"runs: {counts}; wrote {args.out}/fig7_stress_strain.png, .csv")
+    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig7_stress_strain', 'png', args.tag)} and its CSV")
     return 0
 
 

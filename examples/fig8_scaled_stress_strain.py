@@ -19,7 +19,6 @@ Writes ``fig8_scaled_stress_strain.png`` and ``fig8_g_int.csv`` to ``--out``.
 """
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
@@ -49,7 +48,7 @@ def scaling(rs):
             "per_run": pr, "per_run_err": pr_err, "curve": (gam, mean)}
 
 
-def fig8(runs, spec, out, dphi=DPHI):
+def fig8(runs, spec, out, dphi=DPHI, tag=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -79,9 +78,9 @@ def fig8(runs, spec, out, dphi=DPHI):
     axs[0].set_ylabel(r"$\Sigma_{xy} / \Sigma^y$")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {spec.label()}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig8_scaled_stress_strain.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig8_scaled_stress_strain", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig8_g_int.csv"),
+    F.write_csv(F.tagged(out, "fig8_g_int", "csv", tag),
                  ["shape", "alpha", "runs", "G", "sigma_y", "sigma_y_err", "gamma_y", "G_int_over_G_mean_curve",
                   "G_int_over_G_per_run", "G_int_over_G_per_run_sem"], rows)
     return rows
@@ -95,12 +94,12 @@ def main(argv=None):
     F.run_into(F.shear_study(spec, dphis=(DPHI,)), args, "fig8 shear runs")
     with Store(args.store) as s:
         runs, counts = F.shear_runs(s, spec, dphi=DPHI)
-    rows = fig8(runs, spec, args.out)
+    rows = fig8(runs, spec, args.out, tag=args.tag)
     print("shape    alpha   G          Sigma^y      gamma_y   G_int/G (mean curve)  per run")
     for r in rows:
         print(f"{r[0]:7s} {r[1]:5g}  {r[3]:.3e}  {r[4]:.3e}  {r[6]:.4f}    {r[7]:.3f}               "
               f"{r[8]:.3f} +- {r[9]:.3f}")
-    print(f"runs: {counts}; wrote {args.out}/fig8_scaled_stress_strain.png, fig8_g_int.csv")
+    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig8_scaled_stress_strain', 'png', args.tag)} and its CSV")
     return 0
 
 

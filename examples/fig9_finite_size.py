@@ -32,7 +32,6 @@ Writes ``fig9_finite_size.png`` and ``.csv`` to ``--out``.
 """
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
@@ -43,7 +42,7 @@ from pyjam.measure import plastic_plateau
 DPHI = 1e-3
 
 
-def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15)):
+def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15), tag=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -79,16 +78,16 @@ def fig9_finite_size(runs_by_n, out, alpha, window=(0.0, 0.15)):
     axs[0].set_ylabel(r"$\Sigma_{xy}$ ($\epsilon/b^2$)")
     fig.suptitle(rf"dimers $\alpha$ = {alpha:g}, $\phi - \phi_J$ = {DPHI:g}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig9_finite_size.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig9_finite_size", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig9_finite_size.csv"),
+    F.write_csv(F.tagged(out, "fig9_finite_size", "csv", tag),
                  ["n", "alpha", "runs", f"unjammed_fraction_gamma_{window[0]:g}_{window[1]:g}", "unjammed_fraction_all",
                   "runs_ever_unjammed", "sigma_y", "sigma_y_sem", "gamma_e", "gamma_p", "slope_elastic",
                   "slope_plateau", "slope_rise", "plateau"], rows)
     return rows
 
 
-def fig9_paper_rule(runs_by_n, paper_by_n, out):
+def fig9_paper_rule(runs_by_n, paper_by_n, out, tag=""):
     """The same starts relaxed by CG with the paper's energy-change rule against FIRE with the force rule."""
     import matplotlib
     matplotlib.use("Agg")
@@ -118,9 +117,9 @@ def fig9_paper_rule(runs_by_n, paper_by_n, out):
     fig.suptitle("dimers, phi - phi_J = 1e-3: the paper's energy-change rule against the force rule (means over seeds)",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig9_paper_rule.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig9_paper_rule", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig9_paper_rule.csv"),
+    F.write_csv(F.tagged(out, "fig9_paper_rule", "csv", tag),
                 ["n", "runs", "gamma", "sigma_xy", "pressure", "v_per_n", "converged_fraction"], rows)
     return rows
 
@@ -184,22 +183,22 @@ def main(argv=None):
         prs, _ = F.shear_runs(s, paper, shape="dimer", alpha=alpha, dphi=DPHI)
         paper_by_n = {n: rs for (_, _, n, _), rs in prs.items() if n in sizes}
         orows = onset_rows(s) if args.onset else []
-    rows = fig9_finite_size(runs_by_n, args.out, alpha)
+    rows = fig9_finite_size(runs_by_n, args.out, alpha, tag=args.tag)
     print("N     runs  unjammed(0-0.15)  unjammed(all)  ever  Sigma^y      gamma_e  gamma_p  slopes (e, plateau, rise)")
     for r in rows:
         print(f"{r[0]:<5d} {r[2]:3d}   {r[3]:.3f}             {r[4]:.3f}          {r[5]:2d}    {r[6]:.3e}   "
               f"{r[8]:.4f}   {r[9]:.4f}   {r[10]:.2e} {r[11]:+.2e} {r[12]:.2e}  plateau={r[13]}")
     if args.paper_rule and paper_by_n:
-        fig9_paper_rule(runs_by_n, paper_by_n, args.out)
+        fig9_paper_rule(runs_by_n, paper_by_n, args.out, tag=args.tag)
     if args.onset:
-        F.write_csv(os.path.join(args.out, "fig9_sheared_onset.csv"),
+        F.write_csv(F.tagged(args.out, "fig9_sheared_onset", "csv", args.tag),
                     ["n", "seed", "phi_J_start", "gamma_end", "phi_J_sheared", "difference", "jammed_at_end"], orows)
         for n in sizes:
             d = [r[5] for r in orows if r[0] == n and np.isfinite(r[5])]
             if d:
                 print(f"N={n}: phi_J(sheared) - phi_J(start) = {np.mean(d):+.5f} +- "
                       f"{np.std(d, ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float('nan'):.5f} ({len(d)} runs)")
-    print(f"runs: {counts}; wrote {args.out}/fig9_finite_size.png, .csv")
+    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig9_finite_size', 'png', args.tag)} and its CSV")
     return 0
 
 

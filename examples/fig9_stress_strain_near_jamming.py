@@ -17,7 +17,6 @@ Writes ``fig9_stress_strain.png``, ``fig9_stress_strain.csv`` and ``fig9_gamma_p
 """
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
@@ -28,7 +27,7 @@ from pyjam.measure import plastic_plateau
 DPHI = 1e-3
 
 
-def fig9(runs, spec, out, dphi=DPHI, small=0.1):
+def fig9(runs, spec, out, dphi=DPHI, small=0.1, tag=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -72,12 +71,12 @@ def fig9(runs, spec, out, dphi=DPHI, small=0.1):
     axs[1, 0].set_ylabel("unjammed\nfraction")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {spec.label()}; dotted: jammed states only", fontsize=9)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig9_stress_strain.png"), dpi=90)
+    fig.savefig(F.tagged(out, "fig9_stress_strain", "png", tag), dpi=90)
     plt.close(fig)
-    F.write_csv(os.path.join(out, "fig9_stress_strain.csv"),
+    F.write_csv(F.tagged(out, "fig9_stress_strain", "csv", tag),
                  ["shape", "alpha", "runs", "gamma", "sigma_xy_mean", "sigma_xy_sem", "sigma_xy_mean_jammed",
                   "unjammed_fraction"], rows)
-    F.write_csv(os.path.join(out, "fig9_gamma_p.csv"),
+    F.write_csv(F.tagged(out, "fig9_gamma_p", "csv", tag),
                  ["shape", "alpha", "runs", "sigma_y", "sigma_y_err", "gamma_p", "gamma_e", "plateau_slope",
                   "rise_slope", "unjammed_fraction"], prow)
     return prow
@@ -92,12 +91,12 @@ def main(argv=None):
     F.run_into(F.shear_study(spec, dphis=(DPHI,)), args, "fig9 shear runs")
     with Store(args.store) as s:
         runs, counts = F.shear_runs(s, spec, dphi=DPHI)
-    prow = fig9(runs, spec, args.out)
+    prow = fig9(runs, spec, args.out, tag=args.tag)
     print("shape    alpha  Sigma^y             gamma_p   gamma_e   plateau slope  unjammed")
     for r in prow:
         print(f"{r[0]:7s} {r[1]:5g}  {r[3]:.3e} +- {r[4]:.1e}  {r[5]:.4f}    {r[6]:.4f}    {r[7]:+.2e}      "
               f"{r[9]:.2f}")
-    print(f"runs: {counts}; wrote {args.out}/fig9_stress_strain.png, .csv, fig9_gamma_p.csv")
+    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig9_stress_strain', 'png', args.tag)} and its CSV")
     return 0
 
 

@@ -31,7 +31,7 @@ from .ensemble.task import jam_protocol
 
 __all__ = ["ShearSpec", "SHEAR_QUICK", "SHEAR_FULL", "shear_study", "ResponseSpec", "RESPONSE_QUICK",
            "RESPONSE_FULL", "response_grid", "series", "series_of", "JAM_OPTIONS", "LADDER_OPTIONS", "out_path",
-           "REL_FLOOR", "SCALING_WINDOW", "local_slopes", "rung_means", "slope_rows", "pm", "markdown_table",
+           "REL_FLOOR", "SCALING_WINDOW", "tagged", "local_slopes", "rung_means", "slope_rows", "pm", "markdown_table",
            "fit_markdown", "plot_local_slopes", "response_data", "write_response_outputs", "onset_markdown",
            "read_onset_reference", "figure_parser", "run_into", "records_by_key", "labels_of",
            "jam_table", "ladder_rows", "shear_runs", "by_alpha", "mean_sem", "mean_curve", "ensemble_yield_stress",
@@ -199,9 +199,14 @@ def figure_parser(doc, default_store):
     return ap
 
 
+def tagged(out, name, ext, tag=""):
+    """``OUT/NAME[_TAG].EXT`` (``tag`` empty: no suffix)."""
+    return os.path.join(out, f"{name}{'_' + tag if tag else ''}.{ext}")
+
+
 def out_path(args, name, ext):
-    """``OUT/NAME[_TAG].EXT``."""
-    return os.path.join(args.out, f"{name}{'_' + args.tag if args.tag else ''}.{ext}")
+    """``OUT/NAME[_TAG].EXT`` of the command line's ``--out`` and ``--tag``."""
+    return tagged(args.out, name, ext, args.tag)
 
 
 def finish_args(args):

@@ -303,6 +303,23 @@ def test_fig7_mean_curves_are_seed_means(shear_study_store):
         assert float(r["sigma_xy_sem"]) == pytest.approx(np.std(vals, ddof=1) / math.sqrt(2), rel=1e-4, abs=1e-12)
 
 
+@pytest.mark.parametrize("name, stem", [("fig7_stress_strain", "fig7_stress_strain"),
+                                         ("fig8_scaled_stress_strain", "fig8_g_int"),
+                                         ("fig9_stress_strain_near_jamming", "fig9_stress_strain"),
+                                         ("fig11_yield_stress", "fig11_yield_stress"),
+                                         ("fig13_love_virial", "fig13_love_virial")])
+def test_shear_scripts_name_their_files_with_the_tag(shear_study_store, tmp_path, name, stem):
+    """``--tag N480`` writes ``STEM_N480.csv`` / ``.png`` with the same rows as the untagged call."""
+    store, _, _ = shear_study_store
+    plain, tagged = tmp_path / "plain", tmp_path / "tagged"
+    assert _run_plot_only(name, store, plain) == 0
+    assert _run_plot_only(name, store, tagged, "--tag", "N480") == 0
+    assert not (tagged / f"{stem}.csv").exists()
+    assert (tagged / f"{stem}_N480.csv").read_text() == (plain / f"{stem}.csv").read_text()
+    assert any(p.name.endswith("_N480.png") for p in tagged.iterdir())
+    assert not any(p.suffix == ".png" and not p.stem.endswith("_N480") for p in tagged.iterdir())
+
+
 def test_fig8_reports_the_runs_modulus_and_scales_by_the_yield_stress(shear_study_store):
     store, out, steps = shear_study_store
     assert _run_plot_only("fig8_scaled_stress_strain", store, out) == 0
