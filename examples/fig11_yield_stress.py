@@ -6,7 +6,8 @@ quarter of the strain range where the MSER rule cuts off any remaining
 rise; unjammed states are left out (pyjam.measure.yield_stress). Points
 are means over seeds with their standard error; the table also gives the
 typical within-run (batch-means) error and how many runs reached a plateau
-without a significant trend.
+without a significant trend, and what each point cost (median seconds per
+step, CPU hours summed over its runs).
 
     python -P examples/fig11_yield_stress.py           # quick (shared store)
     python -P examples/fig11_yield_stress.py --full
@@ -32,10 +33,12 @@ def fig11(runs, spec, out, dphis, tag=""):
             for alpha, rs in F.by_alpha(runs, shape, dphi):
                 y = F.ensemble_yield_stress(rs)
                 unj = sum(r.unjammed_fraction for r in rs) / len(rs)
+                cost = F.run_cost(rs)
                 pts.append((alpha, y["value"], y["stderr"]))
                 if shape == "ellipse" or alpha != 1.0:
                     rows.append((shape if alpha != 1 else "disk", alpha, dphi, len(rs), y["value"], y["stderr"],
-                                 y["within"], y["plateau"], y["skipped"], unj))
+                                 y["within"], y["plateau"], y["skipped"], unj, cost["s_per_step"],
+                                 cost["cpu_s"] / 3600))
             if pts:
                 a_, v, e = zip(*pts)
                 ax.errorbar(a_, v, yerr=e, fmt=marker + "-", mfc="none" if shape == "ellipse" else None, ms=5,
@@ -51,7 +54,7 @@ def fig11(runs, spec, out, dphis, tag=""):
     plt.close(fig)
     F.write_csv(F.tagged(out, "fig11_yield_stress", "csv", tag),
                  ["shape", "alpha", "dphi", "runs", "sigma_y", "sigma_y_sem", "within_run_err", "runs_with_plateau",
-                  "runs_skipped", "unjammed_fraction"], rows)
+                  "runs_skipped", "unjammed_fraction", "s_per_step_median", "cpu_hours"], rows)
     return rows
 
 
@@ -65,10 +68,10 @@ def main(argv=None):
     with Store(args.store) as s:
         runs, counts = F.shear_runs(s, spec)
     rows = fig11(runs, spec, args.out, spec.dphis, tag=args.tag)
-    print("shape    alpha  dphi    runs  Sigma^y              within-run  plateau  skipped  unjammed")
+    print("shape    alpha  dphi    runs  Sigma^y              within-run  plateau  skipped  unjammed  s/step  CPU h")
     for r in rows:
         print(f"{r[0]:7s} {r[1]:5g}  {r[2]:<6g}  {r[3]:3d}   {r[4]:.3e} +- {r[5]:.1e}  {r[6]:.1e}     {r[7]:3d}      "
-              f"{r[8]:3d}    {r[9]:.2f}")
+              f"{r[8]:3d}    {r[9]:.2f}      {r[10]:.3f}   {r[11]:.2f}")
     print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig11_yield_stress', 'png', args.tag)} and its CSV")
     return 0
 

@@ -35,6 +35,7 @@ __all__ = ["ShearSpec", "SHEAR_QUICK", "SHEAR_FULL", "shear_study", "ResponseSpe
            "fit_markdown", "plot_local_slopes", "response_data", "write_response_outputs", "onset_markdown",
            "read_onset_reference", "figure_parser", "run_into", "records_by_key", "labels_of",
            "jam_table", "ladder_rows", "shear_runs", "by_alpha", "mean_sem", "mean_curve", "ensemble_yield_stress",
+           "run_cost",
            "seed_matrix", "column_stats", "weighted_line", "power_fit", "thin", "write_csv", "ALPHA_COLORS", "color",
            "sheared_onset", "CSV_EVERY", "finish_args", "PAPER_RESPONSE", "response_fit_table", "amplitude_law",
            "print_fit_table", "response_main",
@@ -518,6 +519,19 @@ def ensemble_yield_stress(runs, stress="sigma_xy", **kwargs) -> dict:
     value, err, n = combine_runs(ys)
     return {"value": value, "stderr": err, "runs": n, "plateau": sum(bool(y.plateau) for y in ys),
             "skipped": skipped, "within": float(np.mean([y.stderr for y in ys])) if ys else math.nan}
+
+
+def run_cost(runs) -> dict:
+    """What a point of a shear study cost: ``cpu_s`` (seconds of one core, summed over the runs) and
+    ``s_per_step`` (the median over every record of the runs).
+
+    Uses the ``wall_time`` a :class:`pyjam.ShearRun` records per row: the start's (its relaxation and G)
+    and each step's (affine move, relaxation, measurements); NaN entries are ignored. The jam and the
+    compression that made the start are not included.
+    """
+    t = np.concatenate([np.asarray(r.steps["wall_time"], dtype=float) for r in runs]) if runs else np.array([])
+    t = t[np.isfinite(t)]
+    return {"cpu_s": float(t.sum()), "s_per_step": float(np.median(t)) if t.size else math.nan}
 
 
 def seed_matrix(rows, shape, alpha, quantity):

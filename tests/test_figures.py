@@ -285,6 +285,11 @@ def test_fig11_yield_stress_is_the_mean_of_the_runs_plateaus(shear_study_store):
         if len(ys) == 2:
             assert float(row["sigma_y"]) == pytest.approx(np.mean(ys), rel=1e-5)
             assert float(row["sigma_y_sem"]) == pytest.approx(np.std(ys, ddof=1) / math.sqrt(2), rel=1e-4)
+        t = np.concatenate([np.asarray(st["wall_time"], dtype=float) for _, st, _ in runs])
+        t = t[np.isfinite(t)]                     # the cost of the point: the relaxations' own clock, step by step
+        assert t.size == sum(len(st["gamma"]) for _, st, _ in runs) and (t > 0).all()   # the start too
+        assert float(row["cpu_hours"]) == pytest.approx(t.sum() / 3600, rel=1e-5)
+        assert float(row["s_per_step_median"]) == pytest.approx(np.median(t), rel=1e-5)
     big = [float(r["sigma_y"]) for r in rows if float(r["dphi"]) == 0.1]
     assert all(np.isfinite(big))                # at dphi = 0.1 every state stays jammed (the sign is noise at N = 12)
     assert sum(len(steps[k]) == 2 for k in steps) == 9
