@@ -32,7 +32,7 @@ from .options import JamOptions
 from .results import JamResult, ContactStatistics, CompressionResult
 from .packing import Packing, Contacts, random_packing, bidisperse_sizes, rescale_to, affine_shear
 from .fire import FireParams
-from .minimize import minimize, MinimizeResult
+from .minimize import minimize, minimize_with_retry, MinimizeResult
 from .band import BandSearch
 from .protocol import jam
 from .response import compress, compression_ladder, hessian, shear_modulus, modes
@@ -61,6 +61,7 @@ __all__ = [
     "Packing",
     "Contacts",
     "minimize",
+    "minimize_with_retry",
     "MinimizeResult",
     "FireParams",
     "jam",

@@ -76,7 +76,7 @@ from . import newton as _newton
 from . import shapes
 from .fire import FireParams, FireState
 
-__all__ = ["minimize", "MinimizeResult", "rotation_lengths", "METHODS", "FireParams"]
+__all__ = ["minimize", "minimize_with_retry", "MinimizeResult", "rotation_lengths", "METHODS", "FireParams"]
 
 
 @dataclasses.dataclass
@@ -294,6 +294,43 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     result = MinimizeResult(converged, stop, message, method, iters, evals + 1, e / n, fmax, tmax, gmax,
                             time.perf_counter() - t0, **extra)
     return p, result
+
+
+def minimize_with_retry(packing, method="fire", *, retry_max_steps=None, **options):
+    """:func:`minimize`, and if it does not converge, once more from where it stopped with a 10x larger step cap.
+
+    The jam protocol, the compression ladders and the shear step relax through this. Near an
+    instability (a rearrangement under compression or shear, a state at the edge of unjamming) a
+    relaxation can need far more steps than the default cap: 571,596 FIRE steps for 240 dimers at
+    alpha = 1.01 on one ladder rung (cap 124,000); one step of 480 disks sheared at
+    phi - phi_J = 1e-3 stopped at the cap of 148,000 with a largest force of 3.8e-12. A relaxation that
+    converges at the first attempt is exactly :func:`minimize`'s.
+
+    Parameters
+    ----------
+    packing, method, **options
+        As :func:`minimize` (``max_steps`` is the first attempt's cap).
+    retry_max_steps : int, optional
+        The retry's cap (default: 10 x the first attempt's, i.e. 10 x ``max_steps`` or its default).
+
+    Returns
+    -------
+    (Packing, MinimizeResult)
+        The retry's result when there was one, with ``iterations``, ``evaluations``,
+        ``newton_iterations`` and ``wall_time`` of both attempts; its ``message`` says it was a retry.
+    """
+    p, res = minimize(packing, method, **options)
+    if res.converged:
+        return p, res
+    cap = retry_max_steps if retry_max_steps is not None else \
+        10 * _check_max_steps(options.get("max_steps"), method, packing.n)
+    q, res2 = minimize(p, method, **dict(options, max_steps=cap, copy=False))
+    res2.iterations += res.iterations
+    res2.evaluations += res.evaluations
+    res2.newton_iterations += res.newton_iterations
+    res2.wall_time += res.wall_time
+    res2.message = f"{res2.message} (retry with a step cap of {cap} after: {res.message})"
+    return q, res2
 
 
 def _run_fire(model, q, rl, run):

@@ -32,7 +32,7 @@ from ._validate import check_alpha, check_callable, check_n, check_seed, check_s
 from .band import BandSearch
 from .energy import check_size
 from .errors import report_failure
-from .minimize import minimize
+from .minimize import minimize, minimize_with_retry
 from .options import JamOptions
 from .packing import Packing, affine_shear, bidisperse_sizes, random_packing, rescale_to
 from .results import JamResult
@@ -268,13 +268,7 @@ def _extrapolated_onset(p, vpn, method, ftol, mopts, dphi=ONSET_PROBE_DPHI):
 
 
 def _relax(p, method, ftol, etol, mopts):
-    q, res = minimize(p, method, ftol=ftol, etol=etol, copy=False, **mopts)
-    if res.converged:
-        return q, res
-    # one retry from where it stopped, with a larger step cap
+    # one retry from where it stopped, with a larger step cap; the protocol's retry cap is
+    # 10 x (100 N + 1e5) for every method (minimize's own cg / lbfgs default cap is 20 N + 1e4)
     cap = 10 * (mopts.get("max_steps") or (100 * p.n + 100000))
-    opts = dict(mopts, max_steps=cap)
-    q, res2 = minimize(q, method, ftol=ftol, etol=etol, copy=False, **opts)
-    res2.evaluations += res.evaluations
-    res2.iterations += res.iterations
-    return q, res2
+    return minimize_with_retry(p, method, ftol=ftol, etol=etol, copy=False, retry_max_steps=cap, **mopts)

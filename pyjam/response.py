@@ -22,7 +22,7 @@ from .hessian import (  # noqa: F401  (re-exported: this module keeps its names)
     moments_of_inertia,
     shear_modulus,
 )
-from .minimize import METHODS, _check_max_steps, minimize
+from .minimize import METHODS, minimize, minimize_with_retry
 from .packing import affine_shear, rescale_to  # noqa: F401  (kept importable from here)
 from .results import CompressionResult
 
@@ -143,13 +143,8 @@ def _relax(p, method, ftol, max_steps):
     alpha = 1.01 going from dphi = 5.6e-4 to 1e-3 (cap 124,000), where one retry converges.
     Returns ``(packing, result, evaluations)`` with the evaluations of both attempts.
     """
-    p, res = minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False)
-    evals = res.evaluations
-    if res.converged:
-        return p, res, evals
-    cap = 10 * _check_max_steps(max_steps, method, p.n)
-    p, res = minimize(p, method, ftol=ftol, max_steps=cap, copy=False)
-    return p, res, evals + res.evaluations
+    p, res = minimize_with_retry(p, method, ftol=ftol, max_steps=max_steps, copy=False)
+    return p, res, res.evaluations
 
 
 def _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure):

@@ -16,7 +16,7 @@ import numpy as np
 
 from ._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
 from .errors import check_on_failure, report_failure
-from .minimize import METHODS, minimize
+from .minimize import METHODS, minimize, minimize_with_retry
 from .newton import quasistatic_method
 
 __all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options"]
@@ -121,7 +121,10 @@ def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy
     (Packing, MinimizeResult)
         The relaxed packing and the relaxation's record (``converged``, ``stop``,
         ``message``, ``evaluations``, ...). Nothing is measured: callers measure
-        what they need.
+        what they need. A relaxation that stops at its step cap is continued once
+        with 10x the cap (:func:`pyjam.minimize_with_retry`), as in the jam protocol
+        and the compression ladders: a state at the edge of unjamming can descend
+        very slowly.
     """
     dgamma = check_finite_scalar("dgamma", dgamma)
     if dgamma == 0:
@@ -130,7 +133,7 @@ def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy
         method = quasistatic_method(packing.shape)
     p = packing.copy() if copy else packing
     p.affine_shear(dgamma)
-    return minimize(p, method, ftol=ftol, max_steps=max_steps, copy=False, **minimize_options)
+    return minimize_with_retry(p, method, ftol=ftol, max_steps=max_steps, copy=False, **minimize_options)
 
 
 def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method=None, ftol=1e-13, stress="virial",

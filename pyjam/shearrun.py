@@ -630,7 +630,7 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
     from .packing import Packing
     if not isinstance(packing, Packing):
         raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
-    from .minimize import minimize
+    from .minimize import minimize_with_retry
     t0 = time.perf_counter()
     start = packing.copy()
     rl = rotation_lengths(start) if start.rotational else np.ones(start.n)
@@ -639,8 +639,8 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
     if np.sqrt(np.sum(grad[:, :2] ** 2, axis=1)).max() >= params["ftol"] or (
             grad.shape[1] == 3 and np.abs(grad[:, 2]).max() >= params["ftol"]):
         # hold the start state to the run's own force rule (it moves only by the residual)
-        start, res = minimize(start, params["method"], ftol=params["ftol"], max_steps=params["max_steps"],
-                              **params["minimize_options"])
+        start, res = minimize_with_retry(start, params["method"], ftol=params["ftol"], max_steps=params["max_steps"],
+                                         **params["minimize_options"])
         evals, converged = int(res.evaluations), bool(res.converged)
         start = start.copy()
     row = _measure(start.copy(), _codes0(start), params["love"], params["rattler_threshold"], params["p_min"], rl)

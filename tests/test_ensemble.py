@@ -638,7 +638,8 @@ def test_shear_task_stores_the_whole_shear_run(tmp_path):
 def test_shear_run_with_unconverged_relaxations_is_a_stored_failure(tmp_path):
     path = tmp_path / "f.h5"
     jam = ens.jam_tasks("ellipse", [1.5], 24, "1")
-    tasks = jam + ens.shear_tasks(jam, dgamma=1e-2, gamma_max=0.03, dphi=1e-2, max_steps=3, modulus=False)
+    tasks = jam + ens.shear_tasks(jam, dgamma=1e-2, gamma_max=0.03, dphi=1e-2, max_steps=3, modulus=False,
+                                   method="fire")      # FIRE: 3 steps, 30 on the retry, cannot relax one
     s = ens.run(tasks, path, executor="serial")
     assert (s.done, s.failed) == (2, 1)
     with ens.Store(path) as st:

@@ -428,3 +428,42 @@ def test_energy_model_fire_state_continues_a_run():
     np.testing.assert_array_equal(s1.velocities, s2.velocities)
     assert (s1.dt, s1.alpha, s1.n_pos) == (s2.dt, s2.alpha, s2.n_pos)
     assert r1.steps == a.steps + b.steps and r1.reason == b.reason
+
+
+# -- one retry with a larger step cap (the jam protocol, the ladders and the shear step relax through it) --
+@pytest.mark.parametrize("method", ["fire", "newton"])
+@pytest.mark.parametrize("shape_key", list(CASES))
+def test_retry_is_minimize_itself_when_the_first_attempt_converges(shape_key, method):
+    p0, q, r = run(shape_key, method, ftol=FTOL_REACHABLE[method])
+    q2, r2 = pyjam.minimize_with_retry(p0, method, ftol=FTOL_REACHABLE[method])
+    assert r.converged and r2.converged
+    assert np.array_equal(q2.coordinates(), q.coordinates())
+    assert (r2.iterations, r2.evaluations, r2.message) == (r.iterations, r.evaluations, r.message)
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("shape_key", list(CASES))
+def test_retry_continues_a_relaxation_stopped_at_its_cap(shape_key, method):
+    """Stopped at max_steps, the relaxation continues from where it stopped with 10x the cap; its
+    record counts both attempts and says it was retried; a cap too small even for that is reported."""
+    ftol = FTOL_REACHABLE[method]
+    p0, _, full = run(shape_key, method, ftol=ftol)
+    assert full.converged
+    cap = max(full.iterations // 4, 1)                   # one attempt is not enough, ten times it is
+    p1, short = pyjam.minimize(p0, method, ftol=ftol, max_steps=cap)
+    assert not short.converged and short.stop == "max_steps"
+    q, r = pyjam.minimize_with_retry(p0, method, ftol=ftol, max_steps=cap)
+    assert r.converged, r.message
+    check_result(p0, q, r, method, ftol)
+    assert "retry with a step cap of " + str(10 * cap) in r.message
+    # the same as a second minimize from where the first stopped (in place: the same model and pair list)
+    q_by_hand, r_by_hand = pyjam.minimize(p1, method, ftol=ftol, max_steps=10 * cap, copy=False)
+    assert np.array_equal(q.coordinates(), q_by_hand.coordinates())
+    assert r.evaluations == short.evaluations + r_by_hand.evaluations
+    assert r.iterations == short.iterations + r_by_hand.iterations
+    assert r.newton_iterations == short.newton_iterations + r_by_hand.newton_iterations
+    # an explicit retry cap, too small: the failure is reported, never hidden
+    _, r3 = pyjam.minimize_with_retry(p0, method, ftol=ftol, max_steps=1, retry_max_steps=2)
+    assert not r3.converged and r3.stop == "max_steps"
+    assert "retry with a step cap of 2" in r3.message
+    assert r3.iterations <= 3

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import pyjam
+from pyjam.shear import shear_step
 from pyjam.testing import contact_set, jammed_packing
 
 
@@ -132,11 +133,14 @@ def test_bad_arguments_are_refused_by_name(compressed_ellipses, kwargs, name):
 
 
 def test_unconverged_relaxation_follows_the_failure_policy(compressed_ellipses):
+    # FIRE with a cap of 1 step (and 10 on the retry) cannot relax a step: Newton could, in 10 iterations
     with pytest.warns(pyjam.ConvergenceWarning, match="did not converge"):
-        recs = list(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3, max_steps=1))
+        recs = list(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3, method="fire", max_steps=1))
     assert recs[0].converged and not recs[1].converged and len(recs) == 3   # the run goes on
+    assert "retry with a step cap of 10" in recs[1].message
     with pytest.raises(pyjam.ConvergenceError, match="gamma = 0.001"):
-        list(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3, max_steps=1, on_failure="raise"))
+        list(pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3, method="fire", max_steps=1,
+                                     on_failure="raise"))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert all(r.converged for r in pyjam.quasistatic_shear(compressed_ellipses, 1e-3, 2e-3))
@@ -180,3 +184,21 @@ def test_minimize_options_reach_every_relaxation(compressed_ellipses):
         pyjam.quasistatic_shear(p, 1e-3, 3e-3, tolerance=1)
     with pytest.raises(ValueError, match="'copy' is a parameter of the shear function"):
         pyjam.quasistatic_shear(p, 1e-3, 3e-3, copy=False)
+
+
+@pytest.mark.parametrize("method", ["fire", "newton"])
+def test_a_shear_step_that_hits_its_step_cap_is_retried_with_ten_times_it(method):
+    """A state near unjamming can descend very slowly (480 disks at phi - phi_J = 1e-3: one step of 1000
+    stopped at FIRE's cap of 148,000 with a largest force of 3.8e-12, and the whole run was lost). The step
+    retries once with 10x the cap, as the jam protocol and the ladders do, and converges."""
+    p = jammed_packing("ellipse", 1.5, 24, 1)
+    p.rescale_to(p.jam_result.phi_J + 1e-2)
+    p, _ = pyjam.minimize(p, method, ftol=1e-13)
+    _, full = shear_step(p, 0.05, method=method)       # a large step: many relaxation steps
+    assert full.converged
+    cap = max(full.iterations // 4, 1)
+    q, r = shear_step(p, 0.05, method=method, max_steps=cap)
+    assert r.converged, r.message
+    assert r.iterations > cap and "retry" in r.message
+    assert r.max_generalized_force < 1e-13
+    assert q.strain == pytest.approx(p.strain + 0.05, abs=1e-15)

@@ -407,12 +407,14 @@ def test_resume_refuses_changed_parameters(sheared):
 
 def test_unconverged_steps_are_recorded_and_reported_once(states, tmp_path):
     p = states["ellipse"]
+    # FIRE capped at 3 steps (30 on the retry) cannot relax a step of 1e-2 (Newton would, in 30 iterations)
     with pytest.warns(pyjam.ConvergenceWarning, match="3 relaxation") as rec:
-        run = pyjam.shear_run(p, 1e-2, 0.03, max_steps=3, modulus=False)
+        run = pyjam.shear_run(p, 1e-2, 0.03, method="fire", max_steps=3, modulus=False)
     assert len([w for w in rec if issubclass(w.category, pyjam.ConvergenceWarning)]) == 1
     assert not run.converged[1:].any() and np.all(run.max_force[1:] >= run.params["ftol"])
     with pytest.raises(pyjam.ConvergenceError, match="first at step 1"):
-        pyjam.shear_run(p, 1e-2, 0.03, max_steps=3, modulus=False, on_failure="raise", checkpoint=tmp_path / "f.h5")
+        pyjam.shear_run(p, 1e-2, 0.03, method="fire", max_steps=3, modulus=False, on_failure="raise",
+                        checkpoint=tmp_path / "f.h5")
     assert pyjam.ShearRun.load(tmp_path / "f.h5").n_done == 1
 
 
@@ -485,4 +487,4 @@ def test_a_step_evaluates_the_contacts_once(states, monkeypatch):
 
 def test_the_failure_report_names_the_minimizer_stop(states):
     with pytest.warns(pyjam.ConvergenceWarning, match="max_steps"):
-        pyjam.shear_run(states["ellipse"], 1e-2, 0.01, max_steps=3, modulus=False)
+        pyjam.shear_run(states["ellipse"], 1e-2, 0.01, method="fire", max_steps=3, modulus=False)
