@@ -43,7 +43,7 @@ def fig10(runs, spec, out, dphi, tag=""):
             axs[1, col].plot(g, s, color=c, lw=1.2)
             rows += [(shape, alpha, len(rs), gi, a, b, si) for gi, a, b, si in zip(*F.thin(g, fr, frm, s))]
         axs[0, col].set_title(name)
-        axs[0, col].legend(title=r"$\alpha$", fontsize=8)
+        F.legend_or_note(axs[0, col], title=r"$\alpha$", fontsize=8)
         axs[1, col].set_xlabel(r"$\gamma$")
     axs[0, 0].set_ylabel(r"$f_r$")
     axs[1, 0].set_ylabel(r"nematic order $S$")

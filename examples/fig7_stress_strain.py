@@ -43,7 +43,7 @@ def fig7(runs, spec, out, dphi=DPHI, tag=""):
                 ax.axhline(F.ensemble_yield_stress(rs)["value"], color=F.color(alpha), ls="--", lw=1)
         ax.set_title(name)
         ax.set_xlabel(r"$\gamma$")
-        ax.legend(title=r"$\alpha$", fontsize=8)
+        F.legend_or_note(ax, title=r"$\alpha$", fontsize=8)
     axs[0].set_ylabel(r"$\Sigma_{xy}$ ($\epsilon/b^2$)")
     fig.suptitle(rf"$\phi - \phi_J = {dphi:g}$; {spec.label()}", fontsize=9)
     fig.tight_layout()

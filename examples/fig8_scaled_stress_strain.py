@@ -71,7 +71,7 @@ def fig8(runs, spec, out, dphi=DPHI, tag=""):
         ax.set_xlim(0, 6)
         ax.set_title(name)
         ax.set_xlabel(r"$\gamma G / \Sigma^y$")
-        ax.legend(title=r"$\alpha$", fontsize=8, loc="lower right" if shape == "dimer" else "upper left")
+        F.legend_or_note(ax, title=r"$\alpha$", fontsize=8, loc="lower right" if shape == "dimer" else "upper left")
     inset.set_xlabel(r"$\alpha$", fontsize=7)
     inset.set_ylabel(r"$G_{int}/G$", fontsize=7)
     inset.tick_params(labelsize=6)

@@ -64,7 +64,7 @@ def fig9(runs, spec, out, dphi=DPHI, small=0.1, tag=""):
                              np.nan if pp is None else pp.slopes[2], float(np.mean(unj))))
         ax.set_title(name)
         ins.tick_params(labelsize=6)
-        ax.legend(title=r"$\alpha$", fontsize=8, loc="lower right")
+        F.legend_or_note(ax, title=r"$\alpha$", fontsize=8, loc="lower right")
         axu.set_xlabel(r"$\gamma$")
         axu.set_ylim(-0.02, 1.02)
     axs[0, 0].set_ylabel(r"$\Sigma_{xy}$ ($\epsilon/b^2$)")

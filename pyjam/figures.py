@@ -35,7 +35,7 @@ __all__ = ["ShearSpec", "SHEAR_QUICK", "SHEAR_FULL", "shear_study", "ResponseSpe
            "fit_markdown", "plot_local_slopes", "response_data", "write_response_outputs", "onset_markdown",
            "read_onset_reference", "figure_parser", "run_into", "records_by_key", "labels_of",
            "jam_table", "ladder_rows", "shear_runs", "by_alpha", "mean_sem", "mean_curve", "ensemble_yield_stress",
-           "run_cost",
+           "run_cost", "legend_or_note",
            "seed_matrix", "column_stats", "weighted_line", "power_fit", "thin", "write_csv", "ALPHA_COLORS", "color",
            "sheared_onset", "CSV_EVERY", "finish_args", "PAPER_RESPONSE", "response_fit_table", "amplitude_law",
            "print_fit_table", "response_main",
@@ -684,6 +684,14 @@ def write_csv(path, header, rows):
 #: The paper's colours per aspect ratio (Figs. 7-10).
 ALPHA_COLORS = {1.0: "black", 1.05: "red", 1.1: "green", 1.2: "blue", 1.3: "gold", 1.4: "darkviolet",
                 1.5: "cyan"}
+
+
+def legend_or_note(ax, note="no runs in the store", **kwargs):
+    """A legend if the panel has labelled curves, else ``note`` in its middle (a partial study, e.g. a
+    shape or compression not computed yet, leaves a panel empty: say so rather than draw a blank)."""
+    if ax.get_legend_handles_labels()[0]:
+        return ax.legend(**kwargs)
+    return ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.4")
 
 
 def color(alpha):

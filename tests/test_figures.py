@@ -4,6 +4,7 @@ import importlib.util
 import math
 import pathlib
 import types
+import warnings
 
 import numpy as np
 import pytest
@@ -558,3 +559,18 @@ def test_contact_change_is_exactly_zero_for_equal_contact_numbers():
     assert F._contact_change(z_same, z_j) == 0.0
     assert F._contact_change(z_j + 2 / n_prime, z_j) == pytest.approx(2 / n_prime, rel=1e-12)
     assert F._contact_change(z_j - 2 / n_prime, z_j) == pytest.approx(-2 / n_prime, rel=1e-12)
+
+
+def test_an_empty_panel_says_so_instead_of_an_empty_legend():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a, b) = plt.subplots(1, 2)
+    a.plot([0, 1], [0, 1], label="1.5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                     # matplotlib warns on a legend without labels
+        assert isinstance(F.legend_or_note(a, title="alpha"), matplotlib.legend.Legend)
+        note = F.legend_or_note(b)
+    assert isinstance(note, matplotlib.text.Text) and note.get_text() == "no runs in the store"
+    assert b.get_legend() is None
+    plt.close(fig)
