@@ -94,11 +94,15 @@ def shear_study(spec, shapes=("ellipse", "dimer"), alphas=None, dphis=None, **op
 
     Dimer runs record the Love stress too (Fig. 13). ``options``: further
     :func:`pyjam.ensemble.shear_tasks` options (e.g. ``minimize={"rule": "energy"}``).
+    The jams are those of ``pyjam jam`` (:data:`JAM_OPTIONS`) and the runs those of ``pyjam shear``
+    (``--love`` for dimers), so the tasks have the command line's keys.
     """
     from .ensemble import shear_study_tasks
+    options = dict(options)
+    jam = options.pop("jam", JAM_OPTIONS)
     return shear_study_tasks(list(shapes), list(alphas or spec.alphas), {"ellipse": spec.n_ellipse,
                                                                        "dimer": spec.n_dimer},
-                             list(spec.seeds), list(dphis or spec.dphis),
+                             list(spec.seeds), list(dphis or spec.dphis), jam=jam,
                              **dict(spec.shear_params(), **options))
 
 
@@ -451,12 +455,15 @@ def shear_runs(store, spec=None, **match):
     ``alpha``, ``n``, ``dphi``, ``seed``, ``method``, ...). Runs longer than
     ``spec.gamma_max`` are not included (they are other tasks). ``counts``:
     ``{"ok", "failed", "unfinished"}`` over the selected runs; runs whose
-    relaxations did not all converge are failed tasks and are left out.
+    relaxations did not all converge are failed tasks and are left out. The same run stored under
+    two keys (the same labels apart from ``love``: e.g. a store begun before the figure scripts keyed
+    their jams and runs as ``pyjam jam`` / ``pyjam shear`` do) counts once.
     """
     recs = records_by_key(store)
     want = dict(spec.shear_params() if spec is not None else {}, **match)
     out, counts = {}, {"ok": 0, "failed": 0, "unfinished": 0}
-    for r in recs.values():
+    seen = set()
+    for r in sorted(recs.values(), key=lambda rec: rec.key):
         if r.kind != "shear":
             continue
         lab = labels_of(recs, r)
@@ -467,6 +474,10 @@ def shear_runs(store, spec=None, **match):
         if r.status != "ok":
             counts["failed" if r.status == "failed" else "unfinished"] += 1
             continue
+        ident = tuple(sorted((k, v) for k, v in lab.items() if k != "love"))
+        if ident in seen:
+            continue
+        seen.add(ident)
         counts["ok"] += 1
         run = r.shear_run()
         run.seed = lab.get("seed")

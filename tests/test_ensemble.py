@@ -674,8 +674,8 @@ def test_shear_study_grid():
     ladders = {t.key: t for t in tasks if t.kind == "ladder"}
     for t in tasks:
         if t.kind == "shear":
-            lad = ladders[t.source.split("/")[0]]
-            assert t.params["love"] == (jams[lad.source].params["shape"] == "dimer")
+            lad = ladders[t.source.split("/")[0]]   # love only when asked, as `pyjam shear --love`
+            assert t.params.get("love", False) == (jams[lad.source].params["shape"] == "dimer")
     assert len({t.key for t in tasks}) == len(tasks)
 
 

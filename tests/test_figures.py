@@ -574,3 +574,39 @@ def test_an_empty_panel_says_so_instead_of_an_empty_legend():
     assert isinstance(note, matplotlib.text.Text) and note.get_text() == "no runs in the store"
     assert b.get_legend() is None
     plt.close(fig)
+
+
+def test_shear_scripts_share_the_command_lines_tasks(tmp_path, capsys):
+    """`pyjam jam` + `pyjam shear` (--love for dimers) make the tasks of the shear scripts: fig7 on that
+    store computes nothing and plots the command line's runs."""
+    from pyjam.cli import main
+    store = tmp_path / "s.h5"
+    for shape, alpha in (("disk", "1"), ("ellipse", "1.5"), ("dimer", "1.5")):
+        assert main(["jam", "--shape", shape, "--alpha", alpha, "-n", "12", "--seeds", "1-2", "--serial", "-q",
+                     "-o", str(store)]) == 0
+        assert main(["shear", str(store), "--shape", shape, "--dphi", "0.1", "--gamma-max", "0.004", "--serial",
+                     "-q", *(["--love"] if shape == "dimer" else [])]) == 0
+    capsys.readouterr()
+    args = ["--store", str(store), "--out", str(tmp_path), "--serial", "--n-ellipse", "12", "--n-dimer", "12",
+            "--seeds", "2", "--alphas", "1,1.5", "--gamma-max", "0.004", "-q"]
+    assert _script("fig7_stress_strain").main(args) == 0
+    out = capsys.readouterr().out
+    assert "fig7 shear runs: 0 task(s) run, 18 already in" in out
+    assert "runs: {'ok': 6, 'failed': 0, 'unfinished': 0}" in out
+
+
+def test_the_same_run_under_two_keys_counts_once(tmp_path):
+    """Runs keyed the old way (jams without their method, love = False spelled out) and the new way are
+    the same computations: shear_runs counts each once."""
+    spec = F.ShearSpec(n_ellipse=12, n_dimer=12, seeds=(1, 2), alphas=(1.5,), dphis=(0.1,), gamma_max=0.004)
+    new = F.shear_study(spec, shapes=("ellipse",))
+    old = ens.shear_study_tasks(["ellipse"], [1.5], 12, [1, 2], [0.1], love=False, jam={"vtol": 1e-12},
+                                **spec.shear_params())
+    assert not {t.key for t in new} & {t.key for t in old}
+    store = tmp_path / "two.h5"
+    ens.run(new + old, store, executor="serial")
+    with ens.Store(store) as s:
+        runs, counts = F.shear_runs(s, spec)
+        all_shear = list(s.records(kind="shear", status="ok"))
+    assert len(all_shear) == 4
+    assert counts["ok"] == 2 and [r.seed for r in runs[("ellipse", 1.5, 12, 0.1)]] == [1, 2]

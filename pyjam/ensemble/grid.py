@@ -287,7 +287,9 @@ def shear_study_tasks(shapes, alphas, n, seeds, dphis, *, dgamma=1e-3, gamma_max
             jams = jam_tasks(s, [alpha], size, seeds, **(jam or {}))
             with_love = (s == "dimer") if love == "dimer" else bool(love)
             comp = compress_tasks(jams, dphis, **(compress or {}))
-            out += jams + comp + shear_tasks(comp, dgamma=dgamma, gamma_max=gamma_max, love=with_love, **options)
+            # love only when asked, as `pyjam shear --love` does: the same runs have the same keys
+            out += jams + comp + shear_tasks(comp, dgamma=dgamma, gamma_max=gamma_max,
+                                             **({"love": True} if with_love else {}), **options)
     return out
 
 
