@@ -73,7 +73,7 @@ def main(argv=None):
     for (shape, alpha), r in sorted(last.items()):
         print(f"{shape:7s} alpha={alpha:<5g} at gamma = {r[3]:.3g}: f_r = {r[4]:.3f}"
               + (f" (monomer pairs {r[5]:.3f})" if shape == "dimer" else "") + f", S = {r[6]:.3f}")
-    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig10_contact_changes', 'png', args.tag)} and its CSV")
+    print(f"runs: {counts}; wrote {F.out_path(args, 'fig10_contact_changes', 'png')} and its CSV")
     return 0
 
 

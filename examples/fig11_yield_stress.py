@@ -72,7 +72,7 @@ def main(argv=None):
     for r in rows:
         print(f"{r[0]:7s} {r[1]:5g}  {r[2]:<6g}  {r[3]:3d}   {r[4]:.3e} +- {r[5]:.1e}  {r[6]:.1e}     {r[7]:3d}      "
               f"{r[8]:3d}    {r[9]:.2f}      {r[10]:.3f}   {r[11]:.2f}")
-    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig11_yield_stress', 'png', args.tag)} and its CSV")
+    print(f"runs: {counts}; wrote {F.out_path(args, 'fig11_yield_stress', 'png')} and its CSV")
     return 0
 
 

@@ -79,7 +79,7 @@ def main(argv=None):
     print("alpha  runs  Sigma^y (V)   Sigma^y (M)   M/V plateau  M/V gamma<0.2  max|L - V|")
     for s in summary:
         print(f"{s[0]:5g}  {s[1]:3d}   {s[2]:.3e}     {s[3]:.3e}     {s[4]:.3f}        {s[5]:.3f}          {s[6]:.1e}")
-    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig13_love_virial', 'png', args.tag)} and its CSV")
+    print(f"runs: {counts}; wrote {F.out_path(args, 'fig13_love_virial', 'png')} and its CSV")
     return 0
 
 

@@ -67,7 +67,7 @@ def main(argv=None):
         y = F.ensemble_yield_stress(rs)
         print(f"{shape:7s} alpha={alpha:<5g} N={n}: Sigma^y = {y['value']:.4e} +- {y['stderr']:.1e} ({y['runs']} runs, "
               f"plateau in {y['plateau']}); G = {np.nanmean([r.modulus for r in rs]):.4e}")
-    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig7_stress_strain', 'png', args.tag)} and its CSV")
+    print(f"runs: {counts}; wrote {F.out_path(args, 'fig7_stress_strain', 'png')} and its CSV")
     return 0
 
 

@@ -99,7 +99,7 @@ def main(argv=None):
     for r in rows:
         print(f"{r[0]:7s} {r[1]:5g}  {r[3]:.3e}  {r[4]:.3e}  {r[6]:.4f}    {r[7]:.3f}               "
               f"{r[8]:.3f} +- {r[9]:.3f}")
-    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig8_scaled_stress_strain', 'png', args.tag)} and its CSV")
+    print(f"runs: {counts}; wrote {F.out_path(args, 'fig8_scaled_stress_strain', 'png')} and its CSV")
     return 0
 
 

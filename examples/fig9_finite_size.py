@@ -191,14 +191,14 @@ def main(argv=None):
     if args.paper_rule and paper_by_n:
         fig9_paper_rule(runs_by_n, paper_by_n, args.out, tag=args.tag)
     if args.onset:
-        F.write_csv(F.tagged(args.out, "fig9_sheared_onset", "csv", args.tag),
+        F.write_csv(F.out_path(args, "fig9_sheared_onset", "csv"),
                     ["n", "seed", "phi_J_start", "gamma_end", "phi_J_sheared", "difference", "jammed_at_end"], orows)
         for n in sizes:
             d = [r[5] for r in orows if r[0] == n and np.isfinite(r[5])]
             if d:
                 print(f"N={n}: phi_J(sheared) - phi_J(start) = {np.mean(d):+.5f} +- "
                       f"{np.std(d, ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float('nan'):.5f} ({len(d)} runs)")
-    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig9_finite_size', 'png', args.tag)} and its CSV")
+    print(f"runs: {counts}; wrote {F.out_path(args, 'fig9_finite_size', 'png')} and its CSV")
     return 0
 
 

@@ -96,7 +96,7 @@ def main(argv=None):
     for r in prow:
         print(f"{r[0]:7s} {r[1]:5g}  {r[3]:.3e} +- {r[4]:.1e}  {r[5]:.4f}    {r[6]:.4f}    {r[7]:+.2e}      "
               f"{r[9]:.2f}")
-    print(f"runs: {counts}; wrote {F.tagged(args.out, 'fig9_stress_strain', 'png', args.tag)} and its CSV")
+    print(f"runs: {counts}; wrote {F.out_path(args, 'fig9_stress_strain', 'png')} and its CSV")
     return 0
 
 

@@ -89,20 +89,18 @@ SHEAR_FULL = ShearSpec(n_ellipse=480, n_dimer=240, seeds=tuple(range(1, 11)),
                        alphas=(1.0, 1.05, 1.1, 1.2, 1.3, 1.4, 1.5), dphis=(1e-1, 1e-2, 1e-3), gamma_max=1.0)
 
 
-def shear_study(spec, shapes=("ellipse", "dimer"), alphas=None, dphis=None, **options) -> list:
+def shear_study(spec, shapes=("ellipse", "dimer"), alphas=None, dphis=None, jam=None, **options) -> list:
     """The tasks of (part of) a shear study: jam -> compress to phi_J + dphi -> shear_run.
 
     Dimer runs record the Love stress too (Fig. 13). ``options``: further
     :func:`pyjam.ensemble.shear_tasks` options (e.g. ``minimize={"rule": "energy"}``).
     The jams are those of ``pyjam jam`` (:data:`JAM_OPTIONS`) and the runs those of ``pyjam shear``
-    (``--love`` for dimers), so the tasks have the command line's keys.
+    (``--love`` for dimers), so the tasks have the command line's keys; ``jam``: other jam options.
     """
     from .ensemble import shear_study_tasks
-    options = dict(options)
-    jam = options.pop("jam", JAM_OPTIONS)
     return shear_study_tasks(list(shapes), list(alphas or spec.alphas), {"ellipse": spec.n_ellipse,
                                                                        "dimer": spec.n_dimer},
-                             list(spec.seeds), list(dphis or spec.dphis), jam=jam,
+                             list(spec.seeds), list(dphis or spec.dphis), jam=JAM_OPTIONS if jam is None else jam,
                              **dict(spec.shear_params(), **options))
 
 

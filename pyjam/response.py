@@ -135,18 +135,6 @@ def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1
     return _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure)
 
 
-def _relax(p, method, ftol, max_steps):
-    """Relax in place; one retry from where it stopped with 10x the step cap (as the jam protocol does).
-
-    Near an instability of the branch (a rearrangement under compression) the relaxation
-    can need far more than the default cap: 571,596 FIRE steps for 240 dimers at
-    alpha = 1.01 going from dphi = 5.6e-4 to 1e-3 (cap 124,000), where one retry converges.
-    Returns ``(packing, result, evaluations)`` with the evaluations of both attempts.
-    """
-    p, res = minimize_with_retry(p, method, ftol=ftol, max_steps=max_steps, copy=False)
-    return p, res, res.evaluations
-
-
 def _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure):
     p = packing.copy()
     p.compression_result = None
@@ -158,8 +146,10 @@ def _ladder(packing, dphis, phi0, method, ftol, max_ratio, max_steps, on_failure
             if current <= 0 and target > 1e-7:
                 nxt = min(target, 1e-7)
             p.rescale_to(phi0 + nxt)
-            p, res, n_evals = _relax(p, method, ftol, max_steps)
-            evals += n_evals
+            # one retry from where it stopped with 10x the cap: near an instability of the branch a rung
+            # can need far more (571,596 FIRE steps for 240 dimers at alpha = 1.01, cap 124,000)
+            p, res = minimize_with_retry(p, method, ftol=ftol, max_steps=max_steps, copy=False)
+            evals += res.evaluations
             current = nxt
             if not res.converged:
                 converged = False
@@ -232,9 +222,9 @@ def _branch_step(p, phi0, a, b, ftol, max_steps, resolution, tally, keys0):
     trial = p.copy()
     dq = _predict(trial, phi0 + b)
     pred = trial.coordinates()
-    trial, res, n_evals = _relax(trial, "newton", ftol, max_steps)
+    trial, res = minimize_with_retry(trial, "newton", ftol=ftol, max_steps=max_steps, copy=False)
     tally.substeps += 1
-    tally.evaluations += n_evals
+    tally.evaluations += res.evaluations
     if not res.converged:
         tally.failure = (f"the Newton corrector after compressing to dphi = {b:g} did not converge, also "
                          f"after a retry with 10x the step cap ({res.message}); the ladder stops here")
