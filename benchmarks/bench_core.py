@@ -69,7 +69,7 @@ from pathlib import Path
 import numpy as np
 
 import pyjam
-from pyjam.geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL
+from pyjam.geometry import DEFAULT_PW_MAXIT, DEFAULT_PW_TOL
 
 _api = pyjam._core.pyjam_api
 
@@ -234,8 +234,8 @@ def environment(args):
         "git": git_state(),
         "build_options": build_options(),
         "quick": bool(args.quick),
-        "default_newton_tol": DEFAULT_NEWTON_TOL,
-        "default_newton_maxit": DEFAULT_NEWTON_MAXIT,
+        "default_pw_tol": DEFAULT_PW_TOL,
+        "default_pw_maxit": DEFAULT_PW_MAXIT,
     }
 
 
@@ -419,7 +419,7 @@ def section_overhead(cfg):
     cases["contact_distance_public_1pair"] = lambda: pyjam.contact_distance(r1, 0.1, 0.7, 1.5, 1.0, 2.1, 1.4)
     labels["contact_distance_public_1pair"] = "pyjam.contact_distance, 1 pair"
     cases["contact_distance_raw_1pair"] = lambda: _api.contact_distance(
-        r1t, 0.1 * one, 0.7 * one, 1.5 * one, one, 2.1 * one, 1.4 * one, DEFAULT_NEWTON_TOL, DEFAULT_NEWTON_MAXIT)
+        r1t, 0.1 * one, 0.7 * one, 1.5 * one, one, 2.1 * one, 1.4 * one, DEFAULT_PW_TOL, DEFAULT_PW_MAXIT)
     labels["contact_distance_raw_1pair"] = "_api.contact_distance (raw f2py), 1 pair (incl. 6 tiny array ops)"
     res = bench_set(cases, **kw)
     rows = [[labels[k], f"{t['median'] * 1e9:.0f}", f"{t['min'] * 1e9:.0f}"] for k, t in res.items()]
@@ -576,7 +576,7 @@ def section_tolerance(cfg):
     m = cfg["pw_pairs"]
     pr = random_pairs(m, rng)
     pr["rT"] = np.ascontiguousarray(pr["r"].T)
-    tols = sorted(set(TOLS) | {DEFAULT_NEWTON_TOL}, key=lambda t: -t if t > 0 else 1.0)
+    tols = sorted(set(TOLS) | {DEFAULT_PW_TOL}, key=lambda t: -t if t > 0 else 1.0)
 
     t0 = time.perf_counter()
     ld = reference_longdouble(pr)
@@ -608,7 +608,7 @@ def section_tolerance(cfg):
     rl480 = np.ones(480)
 
     def model_at(tol):
-        return pyjam.random_packing("ellipse", 1.5, 480, PHI, cfg["seed"], newton_tol=tol).model()
+        return pyjam.random_packing("ellipse", 1.5, 480, PHI, cfg["seed"], pw_tol=tol).model()
 
     e_ref, g_ref = model_at(REF_TOL).energy_gradient(q480, rl480)
 
@@ -645,7 +645,7 @@ def section_tolerance(cfg):
                                   "median_rel_err_sigma": float(np.median(e_s[k])),
                                   "max_rel_err_dsdti": float(e_g[kg].max()) if kg.any() else None,
                                   "mean_iters": float(np.minimum(it[k], PW_MAXIT).mean())}
-        rec = {"tol": tol, "is_default": tol == DEFAULT_NEWTON_TOL,
+        rec = {"tol": tol, "is_default": tol == DEFAULT_PW_TOL,
                "mean_iters": float(np.minimum(it, PW_MAXIT).mean()), "max_iters": int(it.max()),
                "frac_not_converged": float(np.mean(it > PW_MAXIT)),
                "frac_iters_gt_10": float(np.mean(it > 10)),
@@ -685,7 +685,7 @@ def section_tolerance(cfg):
            "dsdti max ld", "dsdti med ld", "dsdti max t15", "ns/pair", "ns/pair pub", "E+G us",
            "newt/solve", "cpu/wall", "dE", "dG"], rows)
     d = [r for r in res if r["is_default"]][0]
-    print(f"   * = default DEFAULT_NEWTON_TOL = {DEFAULT_NEWTON_TOL:g}: sigma max rel err "
+    print(f"   * = default DEFAULT_PW_TOL = {DEFAULT_PW_TOL:g}: sigma max rel err "
           f"{d['sigma_rel_err_vs_longdouble']['max']:.1e}, dsdti max rel err "
           f"{d['dsdti_rel_err_vs_longdouble']['max']:.1e}, {d['mean_iters']:.2f} Newton updates/pair, "
           f"{d['ns_per_pair_raw']:.0f} ns/pair")

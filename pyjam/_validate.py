@@ -7,6 +7,7 @@ number or a crash).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -142,3 +143,56 @@ def check_phi(phi) -> float:
     if not 0.0 < p < 1.0:
         raise ValueError(f"phi must be in (0, 1), got {p}")
     return p
+
+
+#: Keyword arguments renamed in 0.2: the Perram-Wertheim solve's knobs were called
+#: ``newton_tol``/``newton_maxit``, which read as the Newton *minimizer*'s.
+RENAMED_KEYWORDS = {"newton_tol": "pw_tol", "newton_maxit": "pw_maxit"}
+
+
+def renamed_keywords(where: str, old: dict, new: dict, *, stacklevel: int = 3) -> dict:
+    """Accept the old names of :data:`RENAMED_KEYWORDS` for one release, with a DeprecationWarning.
+
+    ``old`` holds the keyword arguments a function received besides its own
+    (its ``**kwargs``); ``new`` maps the new names to the values given for
+    them (``None`` when not given). Returns ``new`` updated with the old
+    names' values. An unknown keyword raises ``TypeError`` as Python would; an
+    old and a new name given together raise ``ValueError``.
+    """
+    out = dict(new)
+    for key, value in old.items():
+        if key not in RENAMED_KEYWORDS:
+            raise TypeError(f"{where}() got an unexpected keyword argument {key!r}")
+        name = RENAMED_KEYWORDS[key]
+        if out.get(name) is not None:
+            raise ValueError(f"{where}: give {name} only ({key} is its deprecated name)")
+        warnings.warn(f"{where}: {key!r} is deprecated and will be removed in the next release; use {name!r} "
+                      "(the Perram-Wertheim contact solve's knob, not the Newton minimizer's)",
+                      DeprecationWarning, stacklevel=stacklevel)
+        out[name] = value
+    return out
+
+
+class DeprecatedAlias:
+    """Class attribute under a former name that reads and writes the new one, with a DeprecationWarning."""
+
+    def __init__(self, new: str):
+        self.new = new
+
+    def __set_name__(self, owner, name):
+        self.old = name
+        self.owner = owner.__name__
+
+    def _warn(self):
+        warnings.warn(f"{self.owner}.{self.old} is deprecated and will be removed in the next release; use "
+                      f"{self.owner}.{self.new}", DeprecationWarning, stacklevel=3)
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        self._warn()
+        return getattr(obj, self.new)
+
+    def __set__(self, obj, value):
+        self._warn()
+        setattr(obj, self.new, value)

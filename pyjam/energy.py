@@ -45,10 +45,11 @@ import warnings
 import numpy as np
 
 from . import _core
-from ._validate import SHAPE_ID, check_finite_scalar, check_positive_scalar, check_shape
+from ._validate import (SHAPE_ID, DeprecatedAlias, check_finite_scalar, check_int, check_positive_scalar,
+                        check_shape, renamed_keywords)
 from .errors import ConvergenceWarning
 from .fire import FIRE_REASONS, FireParams, FireResult, FireState
-from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL
+from .geometry import DEFAULT_PW_MAXIT, DEFAULT_PW_TOL
 from .space import wrap_strain   # re-exported: the strain modulo 1 (one definition, in pyjam.space)
 
 __all__ = ["EnergyModel", "DEFAULT_SKIN", "wrap_strain", "status_message", "workspace_bytes",
@@ -194,8 +195,11 @@ class EnergyModel:
     strain : float
         Accumulated Lees-Edwards strain gamma (unwrapped; only gamma mod 1
         enters the geometry).
-    newton_tol, newton_maxit : float, int
-        Perram-Wertheim Newton knobs (ellipses only).
+    pw_tol, pw_maxit : float, int
+        Knobs of the Perram-Wertheim contact solve (ellipses only): stop the
+        Newton iteration on lambda once its update is below ``pw_tol``, after at
+        most ``pw_maxit`` updates. (``newton_tol`` / ``newton_maxit``, their
+        former names, are accepted with a DeprecationWarning.)
     skin : float
         Verlet-list skin (>= 0). Reduced automatically if the box is small; a
         box smaller than twice the largest particle is refused.
@@ -215,9 +219,11 @@ class EnergyModel:
         that cannot fit in memory (see :func:`check_size`).
     """
 
-    def __init__(self, shape, a, b, box, strain=0.0, *, newton_tol=DEFAULT_NEWTON_TOL,
-                 newton_maxit=DEFAULT_NEWTON_MAXIT, skin=DEFAULT_SKIN, pair_capacity=None,
-                 pair_margin=0.25):
+    def __init__(self, shape, a, b, box, strain=0.0, *, pw_tol=None, pw_maxit=None, skin=DEFAULT_SKIN,
+                 pair_capacity=None, pair_margin=0.25, **deprecated):
+        if deprecated:
+            given = renamed_keywords("EnergyModel", deprecated, {"pw_tol": pw_tol, "pw_maxit": pw_maxit})
+            pw_tol, pw_maxit = given["pw_tol"], given["pw_maxit"]
         self.shape = check_shape(shape)
         self.shape_id = SHAPE_ID[shape]
         self.nd = 2 if shape == "disk" else 3
@@ -226,12 +232,10 @@ class EnergyModel:
         self.b = self._axes("b", b, self.n)
         if not np.all(self.a >= self.b):
             raise ValueError("a must be >= b (a is the FULL major axis, b the minor)")
-        self.newton_tol = check_positive_scalar("newton_tol", newton_tol)
-        if isinstance(newton_maxit, bool) or not isinstance(newton_maxit, (int, np.integer)):
-            raise ValueError(f"newton_maxit must be an integer, got {newton_maxit!r}")
-        self.newton_maxit = int(newton_maxit)
-        if not 1 <= self.newton_maxit <= _INT32_MAX:
-            raise ValueError(f"newton_maxit must be >= 1, got {newton_maxit!r}")
+        self.pw_tol = check_positive_scalar("pw_tol", DEFAULT_PW_TOL if pw_tol is None else pw_tol)
+        self.pw_maxit = check_int("pw_maxit", DEFAULT_PW_MAXIT if pw_maxit is None else pw_maxit, minimum=1)
+        if self.pw_maxit > _INT32_MAX:
+            raise ValueError(f"pw_maxit must lie in [1, 2^31 - 1], got {self.pw_maxit}")
         skin = check_finite_scalar("skin", skin)
         if skin < 0:
             raise ValueError(f"skin must be >= 0, got {skin!r}")
@@ -249,6 +253,9 @@ class EnergyModel:
         #: number of times the pair list was enlarged
         self.pair_list_growths = 0
         self._alloc(pair_capacity)
+
+    newton_tol = DeprecatedAlias("pw_tol")
+    newton_maxit = DeprecatedAlias("pw_maxit")
 
     @staticmethod
     def _axes(name, value, n=None):
@@ -329,7 +336,7 @@ class EnergyModel:
         self._state = np.array([-1, 0, 0], dtype=np.int64)
         self._work = np.zeros((self._nwork, 2))
         self._maxc = 3 * self.n + 64
-        #: accumulated Newton updates, PW solves, solves that hit newton_maxit (ellipses)
+        #: accumulated PW Newton updates, PW solves, solves that hit pw_maxit (ellipses)
         self.stats = np.zeros(3, dtype=np.int64)
 
     def __getstate__(self):
@@ -380,7 +387,7 @@ class EnergyModel:
 
     def _args(self, q, rot_len):
         return (self.shape_id, q.T, rot_len, self.a, self.b, self._box, self.g, self.skin,
-                self.newton_tol, self.newton_maxit, self._ref.T, self._gref, self._pairs.T,
+                self.pw_tol, self.pw_maxit, self._ref.T, self._gref, self._pairs.T,
                 self._state, self._work.T)
 
     # -- evaluation ------------------------------------------------------
@@ -555,8 +562,8 @@ class EnergyModel:
             cols = np.empty(maxnnz, dtype=np.int32)
             vals = np.empty(maxnnz)
             nnz, xi, xi_c, e_gg, e_ss, nsing, nfail, info = _api.hessian_coo(
-                self.shape_id, q.T, self.a, self.b, self._box, self.g, self.skin, self.newton_tol,
-                self.newton_maxit, self._ref.T, self._gref, self._pairs.T, self._state, self._work.T,
+                self.shape_id, q.T, self.a, self.b, self._box, self.g, self.skin, self.pw_tol,
+                self.pw_maxit, self._ref.T, self._gref, self._pairs.T, self._state, self._work.T,
                 rows, cols, vals)
             if info == STATUS_OK:
                 break
@@ -569,6 +576,6 @@ class EnergyModel:
             raise ValueError(f"hessian_coo: {nsing} overlapping pair(s) with coincident centres: the Hessian "
                              f"is undefined there")
         if nfail:
-            warnings.warn(f"hessian_coo: {nfail} Perram-Wertheim solve(s) did not meet newton_tol = "
-                          f"{self.newton_tol:g} in {self.newton_maxit} updates", ConvergenceWarning, stacklevel=2)
+            warnings.warn(f"hessian_coo: {nfail} Perram-Wertheim solve(s) did not meet pw_tol = "
+                          f"{self.pw_tol:g} in {self.pw_maxit} updates", ConvergenceWarning, stacklevel=2)
         return (rows[:nnz], cols[:nnz], vals[:nnz], xi.T.ravel(), xi_c.T.ravel(), float(e_gg), float(e_ss))

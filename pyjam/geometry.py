@@ -15,13 +15,14 @@ from ._validate import SHAPES, check_int, check_positive_scalar
 from .errors import check_on_failure, report_failure
 
 __all__ = ["contact_distance", "particle_area", "minimum_image", "squared_distance_ratios", "SHAPES",
-           "DEFAULT_NEWTON_TOL", "DEFAULT_NEWTON_MAXIT", "MAX_LENGTH_RATIO"]
+           "DEFAULT_PW_TOL", "DEFAULT_PW_MAXIT", "MAX_LENGTH_RATIO"]
 
-#: Default convergence criterion of the Perram-Wertheim Newton iteration:
-#: stop when the last update of lambda is below this (see benchmarks/).
-DEFAULT_NEWTON_TOL = 1e-10
-#: Default cap on Newton updates; the bracketed iteration needs about 3-6.
-DEFAULT_NEWTON_MAXIT = 60
+#: Default convergence criterion of the Perram-Wertheim solve (a bracketed Newton
+#: iteration on lambda): stop when the last update of lambda is below this
+#: (error against time: benchmarks/results/core.json).
+DEFAULT_PW_TOL = 1e-10
+#: Default cap on the Perram-Wertheim solve's Newton updates.
+DEFAULT_PW_MAXIT = 60
 #: Largest accepted ratio of a major axis to the smaller minor axis of a pair,
 #: the core's limit (pyjam_checks::check_pair): within it, every product of the
 #: scaled Perram-Wertheim solve (up to eighth powers) stays a normal number.
@@ -88,7 +89,7 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
 
 
 def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
-                     tol: float = DEFAULT_NEWTON_TOL, maxit: int = DEFAULT_NEWTON_MAXIT,
+                     tol: float = DEFAULT_PW_TOL, maxit: int = DEFAULT_PW_MAXIT,
                      return_derivatives: bool = False, on_failure: str = "warn"):
     r"""Contact distance :math:`\sigma_{ij}` of two ellipses (Perram-Wertheim).
 

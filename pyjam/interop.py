@@ -66,8 +66,9 @@ Exactness
     properties ``pyjam_positions``, ...) ``pyjam/positions`` (N, 2),
     ``pyjam/angles`` (N,), ``pyjam/sizes`` (N,); per frame (``log/...``,
     OVITO's global attributes) ``pyjam/box``, ``pyjam/strain`` (unwrapped),
-    ``pyjam/alpha``, ``pyjam/shape`` (UTF-8 bytes), ``pyjam/newton_tol``,
-    ``pyjam/newton_maxit`` (int64), ``pyjam/skin``, ``pyjam/info_json`` (the
+    ``pyjam/alpha``, ``pyjam/shape`` (UTF-8 bytes), ``pyjam/pw_tol``,
+    ``pyjam/pw_maxit`` (int64; files of pyjam 0.1 have ``newton_tol`` /
+    ``newton_maxit``), ``pyjam/skin``, ``pyjam/info_json`` (the
     packing's ``info`` without its ``history``, UTF-8 JSON bytes) and, for
     shear runs, ``pyjam/record_type`` and ``pyjam/record/<field>`` for every
     :class:`~pyjam.shear.ShearRecord` field (bool as uint8, int as int64).
@@ -286,8 +287,8 @@ def _frame(gsd_hoomd, packing, record, step, forces):
         "particles/pyjam/sizes": np.ascontiguousarray(sizes, dtype=np.float64),
         "pyjam/box": np.array([p.box], dtype=np.float64),
         "pyjam/strain": np.array([p.strain], dtype=np.float64),
-        "pyjam/newton_tol": np.array([p.newton_tol], dtype=np.float64),
-        "pyjam/newton_maxit": np.array([p.newton_maxit], dtype=np.int64),
+        "pyjam/pw_tol": np.array([p.pw_tol], dtype=np.float64),
+        "pyjam/pw_maxit": np.array([p.pw_maxit], dtype=np.int64),
         "pyjam/skin": np.array([p.skin], dtype=np.float64),
         "pyjam/info_json": _bytes(json.dumps(_jsonable({k: v for k, v in p.info.items() if k != "history"}))),
     }
@@ -416,8 +417,14 @@ def _packing_from_pyjam_log(log):
     return Packing(_text(log["pyjam/shape"]), float(log["pyjam/alpha"][0]), np.array(log["particles/pyjam/positions"]),
                    np.array(log["particles/pyjam/angles"]), np.array(log["particles/pyjam/sizes"]),
                    float(log["pyjam/box"][0]),
-                   float(log["pyjam/strain"][0]), newton_tol=float(log["pyjam/newton_tol"][0]),
-                   newton_maxit=int(log["pyjam/newton_maxit"][0]), skin=float(log["pyjam/skin"][0]), info=info)
+                   float(log["pyjam/strain"][0]), pw_tol=float(_logged(log, "pw_tol", "newton_tol")),
+                   pw_maxit=int(_logged(log, "pw_maxit", "newton_maxit")), skin=float(log["pyjam/skin"][0]), info=info)
+
+
+def _logged(log, name, former):
+    """The logged value ``pyjam/<name>``, or under its pyjam-0.1 name ``pyjam/<former>``."""
+    key = f"pyjam/{name}" if f"pyjam/{name}" in log else f"pyjam/{former}"
+    return log[key][0]
 
 
 def _packing_from_hoomd(frame):

@@ -39,7 +39,9 @@ __all__ = ["save", "load", "write_packing", "read_packing", "encode_packing", "E
            "STORE_FORMAT_NAME"]
 
 FORMAT_NAME = "pyjam"
-FORMAT_VERSION = 1
+#: 2: the Perram-Wertheim knobs are stored as ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``;
+#: both are read).
+FORMAT_VERSION = 2
 #: ``format`` attribute of a result store (:mod:`pyjam.ensemble`).
 STORE_FORMAT_NAME = "pyjam-store"
 _SCALARS = ("phi_J", "z_J", "n_rattlers", "n_contacts", "v_per_n", "converged", "seed")
@@ -134,8 +136,8 @@ def encode_packing(packing, *, history=True, scalars=True) -> EncodedPacking:
     """The datasets and attributes of ``packing``'s group (see :func:`write_packing`)."""
     from . import __version__
     attrs = {"shape": packing.shape, "alpha": float(packing.alpha), "n": int(packing.n), "box": float(packing.box),
-             "strain": float(packing.strain), "newton_tol": float(packing.newton_tol),
-             "newton_maxit": int(packing.newton_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
+             "strain": float(packing.strain), "pw_tol": float(packing.pw_tol),
+             "pw_maxit": int(packing.pw_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
              "packing_fraction": float(packing.packing_fraction())}
     datasets = {"positions": np.ascontiguousarray(packing.positions), "angles": np.ascontiguousarray(packing.angles),
                 "sizes": np.asarray(packing.sizes, dtype=float)}
@@ -173,6 +175,20 @@ def write_packing(g, packing, *, history=True, scalars=True):
     set_attrs(g, enc["attrs"])
 
 
+#: Former names of stored attributes (format_version 1).
+_FORMER_NAMES = {"pw_tol": "newton_tol", "pw_maxit": "newton_maxit"}
+
+
+def _renamed_attr(attrs, name):
+    """``attrs[name]``, or its format_version-1 name (KeyError naming the new one if neither is there)."""
+    if name in attrs:
+        return attrs[name]
+    old = _FORMER_NAMES.get(name)
+    if old is not None and old in attrs:
+        return attrs[old]
+    raise KeyError(name)
+
+
 def _read_json(g, name):
     return json.loads(_text(g[name][()]))
 
@@ -196,7 +212,7 @@ def read_packing(g):
                        if "compression_result_json" in g else None)
         p = Packing(_text(g.attrs["shape"]), float(g.attrs["alpha"]), g["positions"][()], g["angles"][()],
                     g["sizes"][()], float(g.attrs["box"]), float(g.attrs["strain"]),
-                    newton_tol=float(g.attrs["newton_tol"]), newton_maxit=int(g.attrs["newton_maxit"]),
+                    pw_tol=float(_renamed_attr(g.attrs, "pw_tol")), pw_maxit=int(_renamed_attr(g.attrs, "pw_maxit")),
                     skin=float(g.attrs["skin"]), info=info, jam_result=jam_result, compression_result=compression)
         if p.n != int(g.attrs["n"]):
             raise ValueError(f"n = {int(g.attrs['n'])} but positions hold {p.n}")

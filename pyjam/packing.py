@@ -17,10 +17,10 @@ import dataclasses
 import numpy as np
 
 from . import shapes, space
-from ._validate import (as_array, check_alpha, check_bool, check_finite_scalar, check_int, check_n, check_phi,
-                        check_positive_scalar, check_seed, check_shape)
+from ._validate import (DeprecatedAlias, as_array, check_alpha, check_bool, check_finite_scalar, check_int,
+                        check_n, check_phi, check_positive_scalar, check_seed, check_shape, renamed_keywords)
 from .energy import DEFAULT_SKIN, EnergyModel, check_size
-from .geometry import DEFAULT_NEWTON_MAXIT, DEFAULT_NEWTON_TOL, squared_distance_ratios
+from .geometry import DEFAULT_PW_MAXIT, DEFAULT_PW_TOL, squared_distance_ratios
 from .results import CompressionResult, ContactStatistics, JamResult
 
 __all__ = ["Packing", "Contacts", "random_packing", "bidisperse_sizes", "rescale_to", "affine_shear",
@@ -93,8 +93,10 @@ class Packing:
         Box side L.
     strain : float, optional
         Accumulated Lees-Edwards strain gamma (unwrapped).
-    newton_tol, newton_maxit : optional
-        Perram-Wertheim Newton knobs (ellipses).
+    pw_tol, pw_maxit : optional
+        Knobs of the Perram-Wertheim contact solve (ellipses; see
+        :class:`pyjam.energy.EnergyModel`). Their former names ``newton_tol`` /
+        ``newton_maxit`` are accepted with a DeprecationWarning.
     skin : float, optional
         Verlet-list skin.
     info : dict, optional
@@ -105,9 +107,14 @@ class Packing:
         The record of the compression rung that made it (set by :func:`pyjam.compression_ladder`).
     """
 
-    def __init__(self, shape, alpha, positions, angles, sizes, box, strain=0.0, *,
-                 newton_tol=DEFAULT_NEWTON_TOL, newton_maxit=DEFAULT_NEWTON_MAXIT,
-                 skin=DEFAULT_SKIN, info=None, jam_result=None, compression_result=None):
+    newton_tol = DeprecatedAlias("pw_tol")
+    newton_maxit = DeprecatedAlias("pw_maxit")
+
+    def __init__(self, shape, alpha, positions, angles, sizes, box, strain=0.0, *, pw_tol=None, pw_maxit=None,
+                 skin=DEFAULT_SKIN, info=None, jam_result=None, compression_result=None, **deprecated):
+        if deprecated:
+            given = renamed_keywords("Packing", deprecated, {"pw_tol": pw_tol, "pw_maxit": pw_maxit})
+            pw_tol, pw_maxit = given["pw_tol"], given["pw_maxit"]
         self.shape = check_shape(shape)
         self.alpha = check_alpha(self.shape, alpha)
         self.positions = as_array("positions", positions, (None, 2))
@@ -120,8 +127,8 @@ class Packing:
         self._sizes = sizes
         self._box = check_positive_scalar("box", box)
         self._strain = check_finite_scalar("strain", strain)
-        self.newton_tol = check_positive_scalar("newton_tol", newton_tol)
-        self.newton_maxit = check_int("newton_maxit", newton_maxit, minimum=1)
+        self.pw_tol = check_positive_scalar("pw_tol", DEFAULT_PW_TOL if pw_tol is None else pw_tol)
+        self.pw_maxit = check_int("pw_maxit", DEFAULT_PW_MAXIT if pw_maxit is None else pw_maxit, minimum=1)
         self.skin = check_positive_scalar("skin", skin)
         if info is not None and not isinstance(info, dict):
             raise ValueError(f"info must be a dict, got {type(info).__name__}")
@@ -218,7 +225,7 @@ class Packing:
         """The :class:`~pyjam.energy.EnergyModel` (created on first use)."""
         if self._model is None:
             self._model = EnergyModel(self.shape, self.major_axes, self._sizes, self._box, self._strain,
-                                      newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,
+                                      pw_tol=self.pw_tol, pw_maxit=self.pw_maxit,
                                       skin=self.skin)
         return self._model
 
@@ -439,7 +446,7 @@ class Packing:
     def copy(self) -> Packing:
         """Deep copy (shares no arrays and no workspace; the frozen result records are shared)."""
         p = Packing(self.shape, self.alpha, self.positions.copy(), self.angles.copy(), self._sizes.copy(),
-                    self._box, self._strain, newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,
+                    self._box, self._strain, pw_tol=self.pw_tol, pw_maxit=self.pw_maxit,
                     skin=self.skin, info=copy.deepcopy(self.info), jam_result=self._jam_result,
                     compression_result=self._compression_result)
         return p
@@ -451,7 +458,7 @@ class Packing:
         """
         keep = np.arange(self.n)[np.asarray(keep)]
         return Packing(self.shape, self.alpha, self.positions[keep], self.angles[keep], self._sizes[keep],
-                       self._box, self._strain, newton_tol=self.newton_tol, newton_maxit=self.newton_maxit,
+                       self._box, self._strain, pw_tol=self.pw_tol, pw_maxit=self.pw_maxit,
                        skin=self.skin)
 
     def wrapped_positions(self) -> np.ndarray:
@@ -528,7 +535,7 @@ def random_packing(shape, alpha, n, phi, seed, *, sizes=None, overlap_free=False
     max_attempts : int
         Trials per particle before giving up (ValueError) with ``overlap_free``.
     **kwargs
-        Passed to :class:`Packing` (newton_tol, skin, ...).
+        Passed to :class:`Packing` (pw_tol, skin, ...).
     """
     shape = check_shape(shape)
     alpha = check_alpha(shape, alpha)

@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from . import shapes
-from ._validate import check_alpha, check_callable, check_n, check_seed, check_shape
+from ._validate import RENAMED_KEYWORDS, check_alpha, check_callable, check_n, check_seed, check_shape, renamed_keywords
 from .band import BandSearch
 from .energy import check_size
 from .errors import report_failure
@@ -40,7 +40,7 @@ from .results import JamResult
 __all__ = ["jam", "rescale_to", "affine_shear", "JamOptions", "JamResult"]
 
 _OPTION_NAMES = frozenset(f.name for f in dataclasses.fields(JamOptions))
-_PACKING_OPTION_NAMES = frozenset(("newton_tol", "newton_maxit", "skin"))
+_PACKING_OPTION_NAMES = frozenset(("pw_tol", "pw_maxit", "skin"))
 #: Compression of the probe behind ``phi_J_extrapolated``.
 ONSET_PROBE_DPHI = 1e-6
 #: ``method="newton"``: steps are relaxed by FIRE (early exit) until the onset is near, i.e. until a
@@ -150,7 +150,7 @@ def jam(shape, alpha, n, seed, vtol=None, *, options=None, sizes=None, packing=N
         ``ftol_factor``, ``early_exit``, ``accelerate``, ``max_protocol_steps``,
         ``min_dphi``, ``verify``, ``verify_factor``, ``initial``,
         ``minimize_options``, ``on_failure``), overriding ``options``; and the
-        :class:`Packing` options ``newton_tol``, ``newton_maxit``, ``skin`` of a
+        :class:`Packing` options ``pw_tol``, ``pw_maxit``, ``skin`` of a
         new random packing.
 
     Returns
@@ -161,6 +161,10 @@ def jam(shape, alpha, n, seed, vtol=None, *, options=None, sizes=None, packing=N
         message, bracket, history, options, ...). A run that does not reach the
         band is reported according to ``on_failure``.
     """
+    old = {k: kwargs.pop(k) for k in list(kwargs) if k in RENAMED_KEYWORDS}
+    if old:
+        kwargs.update({k: v for k, v in renamed_keywords("jam", old, {k: kwargs.get(k) for k in ("pw_tol", "pw_maxit")})
+                       .items() if v is not None})
     opts = _split_options(options, vtol, kwargs)
     packing_options = {k: v for k, v in kwargs.items() if k in _PACKING_OPTION_NAMES}
     check_callable("progress", progress)

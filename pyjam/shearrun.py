@@ -39,7 +39,8 @@ from .measure import (changed_fraction, contact_codes, is_jammed, love_stress, m
 __all__ = ["ShearRun", "shear_run", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
 
 FORMAT_NAME = "pyjam-shear-run"
-FORMAT_VERSION = 1
+#: 2: packings store ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``; both are read).
+FORMAT_VERSION = 2
 
 #: Per-step arrays of a :class:`ShearRun`: name -> (dtype, present when, meaning).
 STEP_FIELDS = {
@@ -99,10 +100,16 @@ def _packing_dict(p, prefix):
         f"{prefix}/angles": np.array(p.angles, dtype=float),
         f"{prefix}/sizes": np.array(p.sizes, dtype=float),
         f"{prefix}/shape": p.shape, f"{prefix}/alpha": float(p.alpha), f"{prefix}/box": float(p.box),
-        f"{prefix}/strain": float(p.strain), f"{prefix}/newton_tol": float(p.newton_tol),
-        f"{prefix}/newton_maxit": int(p.newton_maxit), f"{prefix}/skin": float(p.skin),
+        f"{prefix}/strain": float(p.strain), f"{prefix}/pw_tol": float(p.pw_tol),
+        f"{prefix}/pw_maxit": int(p.pw_maxit), f"{prefix}/skin": float(p.skin),
         f"{prefix}/info_json": json.dumps(info, default=_json_default),
     }
+
+
+def _renamed(d, prefix, name, former):
+    """``d[prefix/name]``, or the entry's name before version 2 (``newton_tol`` / ``newton_maxit``)."""
+    key = f"{prefix}/{name}"
+    return d[key] if key in d else d[f"{prefix}/{former}"]
 
 
 def _packing_from(d, prefix):
@@ -114,7 +121,8 @@ def _packing_from(d, prefix):
         return Packing(str(d[f"{prefix}/shape"]), float(d[f"{prefix}/alpha"]), np.asarray(d[f"{prefix}/positions"]),
                        np.asarray(d[f"{prefix}/angles"]), np.asarray(d[f"{prefix}/sizes"]),
                        float(d[f"{prefix}/box"]), float(d[f"{prefix}/strain"]),
-                       newton_tol=float(d[f"{prefix}/newton_tol"]), newton_maxit=int(d[f"{prefix}/newton_maxit"]),
+                       pw_tol=float(_renamed(d, prefix, "pw_tol", "newton_tol")),
+                       pw_maxit=int(_renamed(d, prefix, "pw_maxit", "newton_maxit")),
                        skin=float(d[f"{prefix}/skin"]), info=json.loads(str(d[f"{prefix}/info_json"])),
                        jam_result=None if jr is None else JamResult.from_dict(jr),
                        compression_result=None if cr is None else CompressionResult.from_dict(cr))
@@ -231,7 +239,7 @@ class ShearRun:
                                        self.snapshots["angles"]):
             k = int(k)
             p = Packing(s0.shape, s0.alpha, pos, ang, s0.sizes.copy(), s0.box, float(strain),
-                        newton_tol=s0.newton_tol, newton_maxit=s0.newton_maxit, skin=s0.skin)
+                        pw_tol=s0.pw_tol, pw_maxit=s0.pw_maxit, skin=s0.skin)
             rec = ShearRecord(float(st["gamma"][k]), float(st["sigma_xy"][k]), float(st["pressure"][k]),
                               float(st["energy"][k]) / s0.n, float(st["z"][k]), float(st["f_r"][k]),
                               float(st["nematic"][k]), bool(st["converged"][k]), int(st["evaluations"][k]))

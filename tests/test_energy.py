@@ -42,8 +42,8 @@ FD_STEP = 1e-6
 FD_RTOL = 1e-7          # of max |grad|; measured error ~1e-9
 ROUND_RTOL = 1e-12      # exact identities, relative to the natural scale
 # Perram-Wertheim Newton tolerance used where a test checks an exact symmetry of
-# the *model* rather than the solver (see test_default_newton_tol_gives_converged_gradient).
-TIGHT_NEWTON_TOL = 1e-14
+# the *model* rather than the solver (see test_default_pw_tol_gives_converged_gradient).
+TIGHT_PW_TOL = 1e-14
 
 
 def case_id(case):
@@ -60,7 +60,7 @@ def dense(shape, alpha, strain=0.37, seed=7, n=30, phi=0.9, **kw):
 
 def exact_kw(shape):
     """Packing kwargs for exact-symmetry tests: a converged PW solve for ellipses."""
-    return {"newton_tol": TIGHT_NEWTON_TOL} if shape == "ellipse" else {}
+    return {"pw_tol": TIGHT_PW_TOL} if shape == "ellipse" else {}
 
 
 def fd_gradient(p, h=FD_STEP):
@@ -169,7 +169,7 @@ def test_gradient_matches_central_differences(case, strain):
 
 
 @pytest.mark.parametrize("alpha", [1.5, 2.0, 3.0])
-def test_default_newton_tol_gives_converged_gradient(alpha):
+def test_default_pw_tol_gives_converged_gradient(alpha):
     """The PW solve at the default tolerance must give the gradient to rounding.
 
     The docs promise quadratic convergence (remaining lambda error ~ tol^2),
@@ -177,7 +177,7 @@ def test_default_newton_tol_gives_converged_gradient(alpha):
     the gradient is first order in the lambda error.
     """
     p = dense("ellipse", alpha, 0.37, seed=5)
-    q = dense("ellipse", alpha, 0.37, seed=5, newton_tol=TIGHT_NEWTON_TOL)
+    q = dense("ellipse", alpha, 0.37, seed=5, pw_tol=TIGHT_PW_TOL)
     gq = q.gradient()
     assert q.model().stats[2] == 0  # no tight solve hit maxit
     np.testing.assert_allclose(p.energy(), q.energy(), rtol=1e-14)
@@ -1023,9 +1023,9 @@ def test_energy_model_refuses_nan_coordinates_by_name():
     (dict(box=float("nan")), "box"),
     (dict(box=1.5), "box = 1.5 is too small"),
     (dict(strain=float("inf")), "strain"),
-    (dict(newton_tol=0.0), "newton_tol"),
-    (dict(newton_maxit=0), "newton_maxit"),
-    (dict(newton_maxit=2.5), "newton_maxit"),
+    (dict(pw_tol=0.0), "pw_tol"),
+    (dict(pw_maxit=0), "pw_maxit"),
+    (dict(pw_maxit=2.5), "pw_maxit"),
     (dict(skin=-1.0), "skin"),
     (dict(pair_capacity=0), "pair_capacity"),
     (dict(pair_margin=-0.5), "pair_margin"),

@@ -164,7 +164,7 @@ def _assert_same_packing(q, p):
     assert q.angles.tobytes() == p.angles.tobytes()
     assert np.asarray(q.sizes).tobytes() == np.asarray(p.sizes).tobytes()
     assert q.box == p.box and q.strain == p.strain
-    assert (q.newton_tol, q.newton_maxit, q.skin) == (p.newton_tol, p.newton_maxit, p.skin)
+    assert (q.pw_tol, q.pw_maxit, q.skin) == (p.pw_tol, p.pw_maxit, p.skin)
     assert q.info == {k: v for k, v in p.info.items() if k != "history"}
 
 
@@ -174,7 +174,7 @@ def test_gsd_round_trip_is_bit_exact(tmp_path, shape, alpha, strain):
     p = _packing(shape, alpha, strain)
     p.positions[0] += 1e-13                          # last bits that float32 would lose
     p.angles[1] = -2.0 * math.pi + 1e-9              # an unwrapped angle
-    p.newton_tol, p.skin = 3e-11, 0.25
+    p.pw_tol, p.skin = 3e-11, 0.25
     p.info["history"] = [{"step": 1}]                # not exported
     path = save_gsd(tmp_path / "p.gsd", p)
     (q,) = load_gsd(path)
@@ -193,7 +193,7 @@ def test_every_exported_field_reads_back_with_gsd_hoomd(tmp_path, shape, alpha, 
     ftype = np.float32 if precision == "single" else np.float64
     with gsd.fl.open(str(path), "r") as f:
         names = set(f.find_matching_chunk_names(""))
-    pyjam_logs = {"log/pyjam/" + k for k in ("shape", "alpha", "box", "strain", "newton_tol", "newton_maxit",
+    pyjam_logs = {"log/pyjam/" + k for k in ("shape", "alpha", "box", "strain", "pw_tol", "pw_maxit",
                                              "skin", "info_json")}
     particle_logs = {"log/particles/pyjam/" + k for k in ("positions", "angles", "sizes")}
     hoomd = {"configuration/dimensions", "configuration/box", "particles/N", "particles/types",
@@ -244,8 +244,8 @@ def test_every_exported_field_reads_back_with_gsd_hoomd(tmp_path, shape, alpha, 
     assert fr.log["pyjam/box"].tolist() == [L] and fr.log["pyjam/strain"].tolist() == [1.3]
     assert fr.log["pyjam/alpha"].tolist() == [alpha]
     assert bytes(fr.log["pyjam/shape"]).decode() == shape
-    assert fr.log["pyjam/newton_tol"].tolist() == [p.newton_tol]
-    assert fr.log["pyjam/newton_maxit"].tolist() == [p.newton_maxit]
+    assert fr.log["pyjam/pw_tol"].tolist() == [p.pw_tol]
+    assert fr.log["pyjam/pw_maxit"].tolist() == [p.pw_maxit]
     assert fr.log["pyjam/skin"].tolist() == [p.skin]
     import json
     assert json.loads(bytes(fr.log["pyjam/info_json"]).decode()) == p.info

@@ -43,7 +43,7 @@ def assert_same_packing(a, b):
         x, y = getattr(a, name), getattr(b, name)
         assert y.dtype == np.float64 and y.shape == x.shape
         np.testing.assert_array_equal(x, y)
-    assert (a.newton_tol, a.newton_maxit, a.skin) == (b.newton_tol, b.newton_maxit, b.skin)
+    assert (a.pw_tol, a.pw_maxit, a.skin) == (b.pw_tol, b.pw_maxit, b.skin)
     assert a.energy() == b.energy()
     assert a.packing_fraction() == b.packing_fraction()
     assert a.info == b.info
@@ -92,7 +92,7 @@ def test_single_packing_and_file_attrs(tmp_path):
     pyjam.save(path, p, attrs={"command": "pyjam jam -n 24", "params": {"x": [1, 2]}})
     with h5py.File(path, "r") as f:
         assert f.attrs["format"] == FORMAT_NAME == "pyjam"
-        assert int(f.attrs["format_version"]) == FORMAT_VERSION == 1
+        assert int(f.attrs["format_version"]) == FORMAT_VERSION == 2
         assert f.attrs["pyjam_version"] == pyjam.__version__
         assert "created" in f.attrs
         assert f.attrs["command"] == "pyjam jam -n 24"
@@ -379,3 +379,19 @@ def test_store_is_read_by_load(tmp_path):
     direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
     np.testing.assert_array_equal(back[0].positions, direct.positions)
     assert pyjam.io.file_kind(tmp_path / "s.h5") == "store"
+
+
+def test_format_version_1_files_with_the_former_pw_names_still_load(tmp_path):
+    """Version 1 stored the Perram-Wertheim knobs as newton_tol / newton_maxit."""
+    path = tmp_path / "v1.h5"
+    ps = write_real_file(path)
+    ps[2].pw_tol = 3e-11
+    pyjam.save(path, ps)
+    with h5py.File(path, "r+") as f:
+        f.attrs["format_version"] = 1
+        for g in f["packings"].values():
+            for new, old in (("pw_tol", "newton_tol"), ("pw_maxit", "newton_maxit")):
+                g.attrs[old] = g.attrs[new]
+                del g.attrs[new]
+    for a, b in zip(ps, pyjam.load(path)):
+        assert_same_packing(a, b)

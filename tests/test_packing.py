@@ -545,8 +545,8 @@ def test_bad_seed_is_refused_by_name(seed):
 
 
 @pytest.mark.parametrize("kwargs, name", [
-    ({"newton_maxit": 2.5}, "newton_maxit"), ({"newton_maxit": 0}, "newton_maxit"), ({"skin": -1.0}, "skin"),
-    ({"newton_tol": "a"}, "newton_tol"), ({"info": [1, 2]}, "info"), ({"jam_result": {}}, "jam_result"),
+    ({"pw_maxit": 2.5}, "pw_maxit"), ({"pw_maxit": 0}, "pw_maxit"), ({"skin": -1.0}, "skin"),
+    ({"pw_tol": "a"}, "pw_tol"), ({"info": [1, 2]}, "info"), ({"jam_result": {}}, "jam_result"),
 ])
 def test_bad_packing_options(kwargs, name):
     with pytest.raises(ValueError, match=name):
@@ -597,3 +597,26 @@ def test_subset_keeps_box_and_strain():
     mask = np.zeros(p.n, dtype=bool)
     mask[[1, 2]] = True
     np.testing.assert_array_equal(p.subset(mask).sizes, p.sizes[[1, 2]])
+
+
+@pytest.mark.parametrize("make", [
+    lambda **kw: pyjam.random_packing("ellipse", 1.5, 12, 0.3, 1, **kw),
+    lambda **kw: pyjam.energy.EnergyModel("ellipse", np.full(3, 1.5), np.ones(3), 10.0, **kw),
+])
+def test_former_pw_keyword_names_warn_and_still_work(make):
+    """newton_tol / newton_maxit were renamed pw_tol / pw_maxit (the contact solve, not the minimizer)."""
+    with pytest.warns(DeprecationWarning, match="pw_tol"):
+        obj = make(newton_tol=3e-11)
+    assert obj.pw_tol == 3e-11
+    with pytest.warns(DeprecationWarning, match="pw_maxit"):
+        assert obj.newton_maxit == obj.pw_maxit
+    with pytest.raises(ValueError, match="pw_tol only"):
+        make(newton_tol=3e-11, pw_tol=1e-10)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        make(newton_tolerance=1.0)
+
+
+def test_jam_accepts_the_former_pw_keyword_with_a_warning():
+    with pytest.warns(DeprecationWarning, match="pw_tol"):
+        p = pyjam.jam("ellipse", 1.5, 12, seed=1, vtol=1e-6, newton_tol=2e-10)
+    assert p.pw_tol == 2e-10
