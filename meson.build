@@ -76,6 +76,7 @@ py.install_sources([
     'pyjam/cli.py',
     'pyjam/minimize.py',
     'pyjam/newton.py',
+    'pyjam/policy.py',
     'pyjam/protocol.py',
     'pyjam/io.py',
     'pyjam/interop.py',

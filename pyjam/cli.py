@@ -200,7 +200,7 @@ def _cmd_shear(args):
     dphis = parse_floats(args.dphi, "--dphi")
     labels = _sources(args)
     opts = {"ftol": args.ftol}
-    if args.method is not None:                      # else the shape's default (pyjam.newton.quasistatic_method)
+    if args.method is not None:                      # else the shape's default (pyjam.policy.quasistatic_method)
         opts["method"] = args.method
     if args.love:
         opts["love"] = True
@@ -414,7 +414,7 @@ def build_parser():
     sh.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
     sh.add_argument("--method", default=None,
                     help="relaxation method of pyjam.minimize (default: the shape's, "
-                         "pyjam.newton.quasistatic_method: newton for ellipses, fire for dimers and disks)")
+                         "pyjam.policy.quasistatic_method: newton for ellipses, fire for dimers and disks)")
     sh.add_argument("--love", action="store_true", help="also record the Love stress")
     sh.add_argument("--snapshot-every", type=_positive_int("--snapshot-every"), default=None,
                     help="keep every k-th relaxed configuration (for `pyjam export --task KEY`)")

@@ -61,7 +61,7 @@ class ShearSpec:
     dphis: tuple
     gamma_max: float
     dgamma: float = 1e-3
-    method: str | None = None             # None: the shape's default (pyjam.newton.quasistatic_method)
+    method: str | None = None             # None: the shape's default (pyjam.policy.quasistatic_method)
     ftol: float = 1e-13
     chunk_steps: int = 100
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -94,6 +95,23 @@ class FireParams:
             raise ValueError(f"alpha_start must lie in [0, 1], got {self.alpha_start!r}")
         if not 0 < self.f_alpha <= 1:
             raise ValueError(f"f_alpha must lie in (0, 1], got {self.f_alpha!r}")
+
+    @classmethod
+    def coerce(cls, value) -> FireParams:
+        """``None`` (defaults), a FireParams, or a mapping of its fields (JSON-able option dicts)."""
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            names = {f.name for f in dataclasses.fields(cls)}
+            unknown = sorted(map(str, set(value) - names))
+            if unknown:
+                raise ValueError(f"fire_params: unknown field(s) {', '.join(unknown)} "
+                                 f"(fields: {', '.join(sorted(names))})")
+            return cls(**dict(value))
+        raise ValueError(f"fire_params must be a pyjam.FireParams, a mapping of its fields or None, "
+                         f"got {type(value).__name__}")
 
 
 @dataclasses.dataclass

@@ -67,16 +67,20 @@ the plain behaviour. The energy rule (``rule="energy"``) tests V itself.
 from __future__ import annotations
 
 import dataclasses
+import inspect
+import json
 import time
+from collections.abc import Mapping
 
 import numpy as np
 import scipy.optimize
 
 from . import newton as _newton
-from . import shapes
+from . import policy, shapes
 from .fire import FireParams, FireState
 
-__all__ = ["minimize", "minimize_with_retry", "MinimizeResult", "rotation_lengths", "METHODS", "FireParams"]
+__all__ = ["minimize", "minimize_with_retry", "MinimizeResult", "rotation_lengths", "METHODS", "FireParams",
+           "check_minimize_options"]
 
 
 @dataclasses.dataclass
@@ -155,19 +159,6 @@ def rotation_lengths(packing, rot_len="auto") -> np.ndarray:
     return arr
 
 
-def _check_max_steps(max_steps, method, n):
-    if max_steps is None:
-        return 100 * n + 100000 if method in ("fire", "newton") else 20 * n + 10000
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)):
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    max_steps = int(max_steps)
-    if max_steps < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
-    if max_steps > 2**63 - 1:
-        raise ValueError(f"max_steps = {max_steps} does not fit the core's 64-bit step counter")
-    return max_steps
-
-
 #: FireParams() made once (frozen, validated): the protocols call minimize thousands of times.
 _DEFAULT_FIRE = FireParams()
 
@@ -190,12 +181,7 @@ class _Run:
 def _measure(model, q, rl):
     """V, max |F|, max |tau|, max generalized force of coordinates q."""
     e, g = model.energy_gradient(q, rl)
-    fmag = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2)
-    fmax = float(fmag.max()) if fmag.size else 0.0
-    if g.shape[1] == 3:
-        tq = np.abs(g[:, 2])
-        return e, fmax, float((tq * rl).max()), float(max(fmax, tq.max()))
-    return e, fmax, 0.0, fmax
+    return (e, *policy.generalized_force(g, rl))
 
 
 def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max_steps=None,
@@ -225,9 +211,10 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     dt_start, dt_max : float, optional
         FIRE time steps (unit masses in the scaled coordinates); shortcuts
         that override the same fields of ``fire_params``.
-    fire_params : FireParams, optional
-        All FIRE parameters (default :class:`pyjam.fire.FireParams()`); also
-        those of the FIRE fallback of ``method="newton"``.
+    fire_params : FireParams or mapping, optional
+        All FIRE parameters (default :class:`pyjam.fire.FireParams()`, or a
+        mapping of its fields); also those of the FIRE fallback of
+        ``method="newton"``.
     newton_params : pyjam.newton.NewtonParams or mapping, optional
         Knobs of ``method="newton"`` (defaults: :class:`pyjam.newton.NewtonParams`).
     objective : {"trapezoid", "energy"}
@@ -261,16 +248,14 @@ def minimize(packing, method="fire", *, ftol=1e-12, etol=None, rule="force", max
     for name, val in (("de_tol", de_tol), ("e_min", e_min)):
         if not (np.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be positive and finite, got {val!r}")
-    fp = _DEFAULT_FIRE if fire_params is None else fire_params
-    if not isinstance(fp, FireParams):
-        raise ValueError(f"fire_params must be a pyjam.fire.FireParams, got {type(fp).__name__}")
+    fp = _DEFAULT_FIRE if fire_params is None else FireParams.coerce(fire_params)
     over = {k: v for k, v in (("dt_start", dt_start), ("dt_max", dt_max)) if v is not None}
     if over:
         fp = dataclasses.replace(fp, **over)    # validated by FireParams
     p = packing.copy() if copy else packing
     n = p.n
     run = _Run(method, float(ftol), None if etol is None else float(etol), rule,
-               _check_max_steps(max_steps, method, n), float(de_tol), float(e_min), fp,
+               policy.check_max_steps(max_steps, method, n), float(de_tol), float(e_min), fp,
                _newton.NewtonParams.coerce(newton_params), objective)
     rl = rotation_lengths(p, rot_len) if p.rotational else np.ones(n)
     model = p.model()
@@ -311,7 +296,8 @@ def minimize_with_retry(packing, method="fire", *, retry_max_steps=None, **optio
     packing, method, **options
         As :func:`minimize` (``max_steps`` is the first attempt's cap).
     retry_max_steps : int, optional
-        The retry's cap (default: 10 x the first attempt's, i.e. 10 x ``max_steps`` or its default).
+        The retry's cap (default :func:`pyjam.policy.retry_max_steps`: 10 x the first attempt's cap,
+        ``max_steps`` or the method's default).
 
     Returns
     -------
@@ -323,7 +309,7 @@ def minimize_with_retry(packing, method="fire", *, retry_max_steps=None, **optio
     if res.converged:
         return p, res
     cap = retry_max_steps if retry_max_steps is not None else \
-        10 * _check_max_steps(options.get("max_steps"), method, packing.n)
+        policy.retry_max_steps(method, packing.n, options.get("max_steps"))
     q, res2 = minimize(p, method, **dict(options, max_steps=cap, copy=False))
     res2.iterations += res.iterations
     res2.evaluations += res.evaluations
@@ -397,10 +383,7 @@ def _run_scipy(model, q, rl, run):
             state["stop"] = "energy_below"
             raise StopIteration
         if rule == "force":
-            fm = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2).max()
-            if nd == 3:
-                fm = max(fm, np.abs(g[:, 2]).max())
-            if fm < ftol:
+            if gmax(g) < ftol:
                 state["stop"] = "force"
                 raise StopIteration
         else:
@@ -411,8 +394,7 @@ def _run_scipy(model, q, rl, run):
                 raise StopIteration
 
     def gmax(g):
-        fm = float(np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2).max())
-        return max(fm, float(np.abs(g[:, 2]).max())) if nd == 3 else fm
+        return policy.generalized_force(g)[2]
 
     # scipy's own gradient tests use the max component; ours (per particle
     # magnitude) is stricter, so scipy's is set just below and ours decides.
@@ -456,6 +438,54 @@ def _run_scipy(model, q, rl, run):
     why = "max_steps" if nit >= max_steps else "line_search"
     return why, nit, state["evals"], (
         f"scipy {sm} stopped without meeting the rule ({r.message}); max generalized force {fm:.3e}{note}")
+
+
+def check_minimize_options(options, *, reserved, owner) -> dict:
+    """The one validator of option dicts that a caller passes on to :func:`minimize`.
+
+    Parameters
+    ----------
+    options : mapping or None
+        Keyword arguments of :func:`minimize` (``max_steps``, ``rot_len``,
+        ``fire_params``, ``newton_params``, ``rule``, ...).
+    reserved : iterable of str
+        Keywords the caller sets itself (e.g. ``method`` and ``ftol``); giving
+        one is a ValueError.
+    owner : str
+        The caller's name, for the messages ("jam", "the shear functions").
+
+    Returns
+    -------
+    dict
+        Sorted by keyword, every value JSON-able (NumPy values as Python ones,
+        :class:`FireParams` / :class:`pyjam.newton.NewtonParams` as dicts of their
+        fields, which :func:`minimize` accepts), so that the options can be
+        stored in files and task keys and compared when a run is resumed.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(f"minimize_options must be a mapping of pyjam.minimize keyword arguments, got {options!r}")
+    reserved = set(reserved) | {"packing"}
+    known = set(inspect.signature(minimize).parameters) - reserved
+    out = {}
+    for key in sorted(options, key=str):
+        if key in reserved:
+            raise ValueError(f"minimize_options: {key!r} is a parameter of {owner} itself")
+        if key not in known:
+            raise ValueError(f"minimize_options: unknown minimize option {key!r}; known: {', '.join(sorted(known))}")
+        value = options[key]
+        if isinstance(value, (FireParams, _newton.NewtonParams)):
+            value = dataclasses.asdict(value)
+        elif hasattr(value, "tolist"):
+            value = value.tolist()
+        try:
+            value = json.loads(json.dumps(value, allow_nan=False))
+        except (TypeError, ValueError):
+            raise ValueError(f"minimize_options[{key!r}] = {value!r}: values must be JSON-able (finite numbers, "
+                             "strings, booleans, None, lists, dicts)") from None
+        out[key] = value
+    return out
 
 
 #: Restarts of scipy's CG / L-BFGS-B with the trapezoid objective re-zeroed (each must halve the force).

@@ -79,29 +79,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["NewtonParams", "NewtonOutcome", "relax", "MATRICES", "QUASISTATIC_METHODS", "quasistatic_method"]
+from .policy import generalized_force
+
+__all__ = ["NewtonParams", "NewtonOutcome", "relax", "MATRICES"]
 
 #: Accepted ``NewtonParams.matrix`` values.
 MATRICES = ("full", "gauss-newton")
 #: Accepted ``NewtonParams.indefinite`` values.
 INDEFINITE = ("gauss-newton", "shift")
 _U = float(np.finfo(float).eps)
-
-#: Default relaxation of one quasistatic shear step (``pyjam.shear_run``, ``pyjam.quasistatic_shear``), by
-#: shape, chosen by measurement (``benchmarks/bench_newton.py`` part (c): N = 480, alpha 1.5, dphi = 1e-2,
-#: dgamma = 1e-3, ftol 1e-13; median step, both methods interleaved in one run; two runs): ellipses Newton
-#: 4.1-5.0x faster than FIRE, dimers Newton 2.4-4x SLOWER (FIRE relaxes a dimer step in ~100 ms; Newton's
-#: steps keep closing contacts); disks not measured (FIRE kept). Same stresses to 2e-9 relative (15 steps).
-QUASISTATIC_METHODS = {"ellipse": "newton", "dimer": "fire", "disk": "fire"}
-
-
-def quasistatic_method(shape) -> str:
-    """The default relaxation method of a quasistatic shear step for ``shape`` (see ``QUASISTATIC_METHODS``)."""
-    try:
-        return QUASISTATIC_METHODS[shape]
-    except (KeyError, TypeError):
-        raise ValueError(f"shape must be one of {tuple(QUASISTATIC_METHODS)}, got {shape!r}") from None
-
 
 @dataclasses.dataclass(frozen=True)
 class NewtonParams:
@@ -213,10 +199,7 @@ class NewtonOutcome:
 
 
 def _generalized_max(g):
-    f = float(np.max(np.hypot(g[:, 0], g[:, 1]))) if g.size else 0.0
-    if g.shape[1] == 3 and g.size:
-        f = max(f, float(np.max(np.abs(g[:, 2]))))
-    return f
+    return generalized_force(g)[2]
 
 
 def _coordinate_scale(n, nd, rl):

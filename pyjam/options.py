@@ -10,15 +10,13 @@ validated on construction and a bad value raises ``ValueError`` naming it.
 from __future__ import annotations
 
 import dataclasses
-import inspect
-import json
 import math
 import types
 from collections.abc import Mapping
 
 from ._validate import check_bool, check_int, check_positive_scalar, check_shape
 from .errors import check_on_failure
-from .minimize import METHODS, minimize
+from .minimize import METHODS, check_minimize_options
 
 __all__ = ["JamOptions", "INITIAL_STATES", "MAX_VTOL", "FTOL_FLOOR"]
 
@@ -29,15 +27,7 @@ MAX_VTOL = 1e-3
 #: Floor of every force threshold: the double-precision floor of per-particle force sums (eps / b).
 FTOL_FLOOR = 1e-14
 # arguments of pyjam.minimize that jam sets itself
-_MINIMIZE_OWN = {"packing", "method", "ftol", "etol", "copy"}
-
-
-def _jsonable(name, value):
-    try:
-        return json.loads(json.dumps(value))
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must hold JSON-able values (numbers, strings, booleans, None, lists), "
-                         f"got {value!r}") from None
+_MINIMIZE_OWN = ("method", "ftol", "etol", "copy")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,7 +138,8 @@ class JamOptions:
         put("verify_factor", vf)
         if self.initial is not None and (not isinstance(self.initial, str) or self.initial not in INITIAL_STATES):
             raise ValueError(f"initial must be one of {INITIAL_STATES} or None, got {self.initial!r}")
-        put("minimize_options", types.MappingProxyType(_check_minimize_options(self.minimize_options)))
+        put("minimize_options", types.MappingProxyType(
+            check_minimize_options(self.minimize_options, reserved=_MINIMIZE_OWN, owner="jam")))
         put("on_failure", check_on_failure(self.on_failure))
 
     # -- derived values ---------------------------------------------------------
@@ -193,23 +184,3 @@ class JamOptions:
         if unknown:
             raise ValueError(f"unknown JamOptions field(s): {', '.join(unknown)}")
         return cls(**dict(d))
-
-
-def _check_minimize_options(opts) -> dict:
-    if opts is None:
-        return {}
-    if not isinstance(opts, Mapping):
-        raise ValueError(f"minimize_options must be a mapping of pyjam.minimize keyword arguments, got {opts!r}")
-    allowed = set(inspect.signature(minimize).parameters) - _MINIMIZE_OWN
-    out = {}
-    for key, value in opts.items():
-        if key in _MINIMIZE_OWN:
-            raise ValueError(f"minimize_options may not set {key!r}: jam sets it itself (use JamOptions.{key} "
-                             "where there is one)")
-        if key not in allowed:
-            raise ValueError(f"minimize_options: {key!r} is not a keyword of pyjam.minimize "
-                             f"(accepted: {', '.join(sorted(allowed))})")
-        if hasattr(value, "tolist"):
-            value = value.tolist()
-        out[key] = _jsonable(f"minimize_options[{key!r}]", value)
-    return out

@@ -21,6 +21,7 @@ from ._validate import (DeprecatedAlias, as_array, check_alpha, check_bool, chec
                         check_n, check_phi, check_positive_scalar, check_seed, check_shape, renamed_keywords)
 from .energy import DEFAULT_SKIN, EnergyModel, check_size
 from .geometry import DEFAULT_PW_MAXIT, DEFAULT_PW_TOL, squared_distance_ratios
+from .policy import generalized_force
 from .results import CompressionResult, ContactStatistics, JamResult
 
 __all__ = ["Packing", "Contacts", "random_packing", "bidisperse_sizes", "rescale_to", "affine_shear",
@@ -302,10 +303,10 @@ class Packing:
         :func:`pyjam.minimize` with ``ftol`` has a value below ``ftol``.
         """
         g = self.gradient()
-        f = float(np.max(np.hypot(g[:, 0], g[:, 1])))
-        if self.rotational:
-            f = max(f, float(np.max(np.abs(g[:, 2]) / self.rotation_lengths())))
-        return f
+        if not self.rotational:
+            return generalized_force(g[:, :2])[2]
+        rl = self.rotation_lengths()
+        return generalized_force(np.column_stack([g[:, :2], g[:, 2] / rl]), rl)[2]
 
     def mean_contact_force(self) -> float:
         """Mean magnitude of the contact forces |F_ij| (eps / b); 0 without contacts."""

@@ -10,7 +10,7 @@ stops when ``vtol <= V/N <= 2 vtol`` (:class:`pyjam.band.BandSearch`).
 
 Every step checks the minimizer's verdict. A minimization that did not
 converge is retried once from where it stopped with ten times the step cap
-and, if it still fails, the protocol stops and says so
+(:func:`pyjam.policy.retry_max_steps`) and, if it still fails, the protocol stops and says so
 (``jam_result.converged = False`` and a :class:`pyjam.ConvergenceWarning`, or
 a :class:`pyjam.ConvergenceError` with ``on_failure="raise"``): an
 unconverged state is never read as jammed or unjammed.
@@ -272,7 +272,6 @@ def _extrapolated_onset(p, vpn, method, ftol, mopts, dphi=ONSET_PROBE_DPHI):
 
 
 def _relax(p, method, ftol, etol, mopts):
-    # one retry from where it stopped, with a larger step cap; the protocol's retry cap is
-    # 10 x (100 N + 1e5) for every method (minimize's own cg / lbfgs default cap is 20 N + 1e4)
-    cap = 10 * (mopts.get("max_steps") or (100 * p.n + 100000))
-    return minimize_with_retry(p, method, ftol=ftol, etol=etol, copy=False, retry_max_steps=cap, **mopts)
+    # a relaxation stopped at its step cap is continued once from where it stopped with
+    # pyjam.policy.retry_max_steps (10 x the first cap), as everywhere else
+    return minimize_with_retry(p, method, ftol=ftol, etol=etol, copy=False, **mopts)

@@ -16,8 +16,9 @@ import numpy as np
 
 from ._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
 from .errors import check_on_failure, report_failure
-from .minimize import METHODS, minimize, minimize_with_retry
-from .newton import quasistatic_method
+from .minimize import METHODS, minimize_with_retry
+from .minimize import check_minimize_options as _check_options
+from .policy import quasistatic_method
 
 __all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options"]
 
@@ -78,24 +79,16 @@ def _record(p, gamma, keys0, stress, converged, evals, stop="", message=""):
 
 
 #: Keyword arguments of :func:`pyjam.minimize` that the shear functions set themselves.
-_OWN_MINIMIZE_ARGS = ("packing", "method", "ftol", "max_steps", "copy")
+_OWN_MINIMIZE_ARGS = ("method", "ftol", "max_steps", "copy")
 
 
 def check_minimize_options(options) -> dict:
-    """``options`` as a dict of :func:`pyjam.minimize` keywords (ValueError naming an unknown one).
+    """``options`` as a dict of :func:`pyjam.minimize` keywords (:func:`pyjam.minimize.check_minimize_options`).
 
     ``method``, ``ftol``, ``max_steps`` and ``copy`` are the shear functions' own
     parameters and cannot be given here.
     """
-    import inspect
-    options = dict(options or {})
-    known = set(inspect.signature(minimize).parameters) - set(_OWN_MINIMIZE_ARGS)
-    for k in options:
-        if k in _OWN_MINIMIZE_ARGS:
-            raise ValueError(f"minimize option {k!r} is a parameter of the shear function itself")
-        if k not in known:
-            raise ValueError(f"unknown minimize option {k!r}; known: {sorted(known)}")
-    return options
+    return _check_options(options, reserved=_OWN_MINIMIZE_ARGS, owner="the shear function")
 
 
 def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy=True, **minimize_options):
@@ -110,7 +103,7 @@ def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy
     method, ftol, max_steps, **minimize_options
         The relaxation (:func:`pyjam.minimize`), e.g. ``method="cg", rule="energy"``
         for the paper's Appendix C rule. ``method=None`` (default): the shape's
-        default of :func:`quasistatic_shear` (:func:`pyjam.newton.quasistatic_method`).
+        default of :func:`quasistatic_shear` (:func:`pyjam.policy.quasistatic_method`).
     copy : bool
         Step a copy (default; the copy starts with a fresh energy model and so a
         fresh pair list, which makes the step a function of ``packing`` alone) or
@@ -153,7 +146,7 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method=None, ftol=
     method, ftol, max_steps
         Relaxation after each step (:func:`pyjam.minimize`; "newton" is the
         exact-Hessian Newton iteration, with FIRE bursts where it stalls).
-        ``method=None`` (default): :func:`pyjam.newton.quasistatic_method` of the
+        ``method=None`` (default): :func:`pyjam.policy.quasistatic_method` of the
         packing's shape ("newton" for ellipses, "fire" for dimers and disks, by
         measurement).
     stress : {"virial", "love"}

@@ -33,6 +33,7 @@ import time
 import numpy as np
 
 from .errors import ConvergenceError, check_on_failure, report_failure
+from .policy import generalized_force
 from .measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
                       nematic_order, virial_stress, yield_stress)
 
@@ -367,16 +368,14 @@ def _measure(p, codes0, love, rattler_threshold, p_min, rot_len):
     from .packing import contact_network
     c = p.contacts(points=love)
     e, grad = p.model().energy_gradient(p.coordinates(), np.ones(p.n))
-    fmax = np.sqrt(grad[:, 0] ** 2 + grad[:, 1] ** 2)
-    if grad.shape[1] == 3:
-        fmax = np.maximum(fmax, np.abs(grad[:, 2]) / rot_len)
+    scaled = grad if grad.shape[1] == 2 else np.column_stack([grad[:, :2], grad[:, 2] / rot_len])
     sv = virial_stress(c.force, c.rij, p.box)
     net = contact_network(p.n, c, p.shape, rattler_threshold)
     pressure = float(-0.5 * np.trace(sv))
     out = {"sigma_xy": float(sv[0, 1]), "pressure": pressure, "energy": float(e), "z": float(net["z"]),
            "n_contacts": int(net["n_contacts"]), "n_rattlers": int(net["n_rattlers"]),
            "f_r": changed_fraction(codes0[0], contact_codes(c.i, c.j, p.n)),
-           "max_force": float(fmax.max()) if fmax.size else 0.0,
+           "max_force": generalized_force(scaled)[2],
            "jammed": is_jammed(net["n_contacts"], pressure, p_min)}
     if p.rotational:
         out["nematic"], out["director"] = nematic_order(p.angles)
@@ -433,7 +432,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         Total strain (default 1.0, the paper's); ``round(gamma_max / |dgamma|)`` steps.
     method : str
         Relaxation method of :func:`pyjam.minimize`; any method ``minimize``
-        accepts. Default: :func:`pyjam.newton.quasistatic_method` of the
+        accepts. Default: :func:`pyjam.policy.quasistatic_method` of the
         packing's shape ("newton" for ellipses, 5x faster than FIRE per step at
         N = 480 with the same stresses; "fire" for dimers, where Newton is
         slower, and disks). ``run.params["method"]`` records the one used.
@@ -516,7 +515,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
         if given["method"] is _UNSET and isinstance(getattr(packing, "shape", None), str):
-            from .newton import quasistatic_method
+            from .policy import quasistatic_method
             given = dict(given, method=quasistatic_method(packing.shape))
         params = _new_params(given)
         run = _start_run(packing, params, modulus, phi_j, on_failure)
@@ -559,14 +558,7 @@ def _check_dgamma(dgamma):
 
 def _check_minimize_options(options):
     from .shear import check_minimize_options
-    options = check_minimize_options(options)
-    for k, v in options.items():
-        if not (v is None or isinstance(v, (bool, int, float, str, np.integer, np.floating))):
-            raise ValueError(f"minimize option {k}={v!r}: shear_run stores its options, so they must be numbers, "
-                             "strings, bools or None")
-        if isinstance(v, (np.integer, np.floating)):
-            options[k] = v.item()
-    return dict(sorted(options.items()))
+    return check_minimize_options(options)
 
 
 def _check_gamma_max(gamma_max):
@@ -644,8 +636,7 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
     rl = rotation_lengths(start) if start.rotational else np.ones(start.n)
     evals, converged = 0, True
     _, grad = start.model().energy_gradient(start.coordinates(rl), rl)
-    if np.sqrt(np.sum(grad[:, :2] ** 2, axis=1)).max() >= params["ftol"] or (
-            grad.shape[1] == 3 and np.abs(grad[:, 2]).max() >= params["ftol"]):
+    if generalized_force(grad)[2] >= params["ftol"]:
         # hold the start state to the run's own force rule (it moves only by the residual)
         start, res = minimize_with_retry(start, params["method"], ftol=params["ftol"], max_steps=params["max_steps"],
                                          **params["minimize_options"])

@@ -132,7 +132,7 @@ def test_schema_round_trip(tmp_path):
     summary = ens.run(jam + calls, path, executor="serial")          # the call waits for its source
     assert (summary.done, summary.failed, summary.skipped) == (2, 0, 0)
     with h5py.File(path, "r") as f:
-        assert f.attrs["format"] == "pyjam-store" and int(f.attrs["format_version"]) == 1
+        assert f.attrs["format"] == "pyjam-store" and int(f.attrs["format_version"]) == 2
         g = f["tasks"][jam[0].key]
         assert g.attrs["kind"] == "jam" and g.attrs["status"] == "ok" and bool(g.attrs["complete"])
         assert json.loads(g.attrs["spec_json"]) == jam[0].spec()

@@ -320,7 +320,7 @@ def test_objective_is_validated():
 # -- where Newton is the default --------------------------------------------------------------------------------------
 
 def test_quasistatic_method_by_shape():
-    from pyjam.newton import QUASISTATIC_METHODS, quasistatic_method
+    from pyjam.policy import QUASISTATIC_METHODS, quasistatic_method
     assert quasistatic_method("ellipse") == "newton"
     assert quasistatic_method("dimer") == "fire" and quasistatic_method("disk") == "fire"
     assert set(QUASISTATIC_METHODS) == {"ellipse", "dimer", "disk"}

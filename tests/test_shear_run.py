@@ -1,3 +1,4 @@
+import dataclasses
 """shear_run / ShearRun: the physics of a quasistatic shear run, the three stresses, files and resuming."""
 import math
 import warnings
@@ -464,8 +465,12 @@ def test_paper_rule_run_equals_the_loop_by_hand(states, tmp_path):
         pyjam.shear_run(resume=back, rule="force")
     with pytest.raises(ValueError, match="unknown minimize option"):
         pyjam.shear_run(p, 1e-3, 4e-3, rules="energy")
-    with pytest.raises(ValueError, match="must be numbers"):
-        pyjam.shear_run(p, 1e-3, 4e-3, fire_params=pyjam.FireParams())
+    with pytest.raises(ValueError, match="JSON-able"):
+        pyjam.shear_run(p, 1e-3, 4e-3, rot_len=object())
+    # parameter objects travel as dicts of their fields (stored, compared on resume)
+    fp = pyjam.FireParams(dt_max=0.4)
+    r = pyjam.shear_run(p, 1e-3, 2e-3, method="fire", fire_params=fp)
+    assert r.params["minimize_options"] == {"fire_params": dataclasses.asdict(fp)}
     with pytest.raises(ValueError, match="method='cg'"):
         pyjam.shear_run(p, 1e-3, 4e-3, rule="energy")
 
