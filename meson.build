@@ -81,7 +81,7 @@ py.install_sources([
     'pyjam/io.py',
     'pyjam/interop.py',
     'pyjam/plot.py',
-    'pyjam/response.py',
+    'pyjam/compression.py',
     'pyjam/shear.py',
     'pyjam/shearrun.py',
     'pyjam/measure.py',

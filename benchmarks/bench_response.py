@@ -65,7 +65,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 import pyjam  # noqa: E402
-from pyjam import response as R  # noqa: E402
+from pyjam import compression as R  # noqa: E402
 from pyjam.minimize import minimize  # noqa: E402
 
 from pyjam.testing import closed_form_shear_modulus as closed_form_G, without_rattlers  # noqa: E402
@@ -121,7 +121,7 @@ def state(shape, alpha, seed, dphi):
 def reference(q):
     if q.shape in ("disk", "dimer"):
         return closed_form_G(q), "closed form"
-    return R.shear_modulus(q, "strain", strain_step=1e-7, ftol=1e-14), "strain 1e-7, ftol 1e-14"
+    return pyjam.shear_modulus(q, "strain", strain_step=1e-7, ftol=1e-14), "strain 1e-7, ftol 1e-14"
 
 
 def rel(a, b):
@@ -137,10 +137,10 @@ def part_a(states, repeats):
         rec = {"shape": shape, "alpha": alpha, "seed": seed, "dphi": dphi, "n": q.n, "h_min": hmin,
                "G_ref": g_ref, "reference": ref_kind, "rows": []}
         if shape == "ellipse":
-            rec["G_hessian_1e-8"] = R.shear_modulus(q, step=1e-8)
+            rec["G_hessian_1e-8"] = pyjam.shear_modulus(q, step=1e-8)
         for step in [None] + FD_STEPS:
-            (g, det), wall, cpu = timed(lambda: R.shear_modulus(q, hessian_method="fd", step=step, return_details=True),
-                                        repeats)
+            (g, det), wall, cpu = timed(
+                lambda: pyjam.shear_modulus(q, hessian_method="fd", step=step, return_details=True), repeats)
             rec["rows"].append({"step": det["step"] if step is None else step, "default": step is None,
                                 "G": g, "rel_err": rel(g, g_ref), "wall": wall, "cpu": cpu,
                                 "n_zero_modes": det["n_zero_modes"], "n_negative": det["n_negative"]})
@@ -159,7 +159,7 @@ def part_b(states, repeats):
         for ftol in FTOLS:
             for ss in STRAIN_STEPS:
                 try:
-                    g, wall, cpu = timed(lambda: R.shear_modulus(q, "strain", strain_step=ss, ftol=ftol), repeats)
+                    g, wall, cpu = timed(lambda: pyjam.shear_modulus(q, "strain", strain_step=ss, ftol=ftol), repeats)
                     err = rel(g, g_ref)
                 except RuntimeError as exc:
                     g, wall, cpu, err = math.nan, math.nan, math.nan, math.nan
@@ -180,11 +180,11 @@ def part_c(sizes, repeats):
             p, res = minimize(p, "fire", ftol=1e-12)
             t_relax = time.perf_counter() - w0
             reps = repeats if n <= 240 else max(3, repeats // 2)
-            _, th, ch = timed(lambda: R.hessian(p), reps)
+            _, th, ch = timed(lambda: pyjam.hessian(p), reps)
             th_min = _mins["last"]
-            _, tg, cg = timed(lambda: R.shear_modulus(p), reps)
+            _, tg, cg = timed(lambda: pyjam.shear_modulus(p), reps)
             tg_min = _mins["last"]
-            m, tm, cm = timed(lambda: R.modes(p), reps)
+            m, tm, cm = timed(lambda: pyjam.modes(p), reps)
             tm_min = _mins["last"]
             dof = len(m.eigenvalues)
             out.append({"shape": shape, "alpha": alpha, "n": n, "phi": phi, "dof": dof,

@@ -35,7 +35,8 @@ from .fire import FireParams
 from .minimize import minimize, minimize_with_retry, MinimizeResult
 from .band import BandSearch
 from .protocol import jam
-from .response import compress, compression_ladder, hessian, shear_modulus, modes
+from .compression import compress, compression_ladder
+from .hessian import hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord
 from .shearrun import shear_run, ShearRun
 from . import measure

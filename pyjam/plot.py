@@ -322,7 +322,7 @@ def draw_displacements(packing, displacement, particles=None, ax=None, *, length
 
 
 def draw_mode(packing, modes, index, ax=None, **kwargs):
-    """:func:`draw_displacements` of eigenvector ``index`` of a :class:`~pyjam.response.Modes`.
+    """:func:`draw_displacements` of eigenvector ``index`` of a :class:`~pyjam.hessian.Modes`.
 
     ``modes`` needs ``eigenvectors`` (M, k) (columns, coordinates
     ``(x, y[, theta])`` per particle), ``particles`` and ``dof``, as

@@ -647,7 +647,7 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
     g = float("nan")
     if modulus and row["jammed"]:
         # an unjammed start (no contact network or zero pressure) has no linear response: G stays NaN
-        from .response import shear_modulus
+        from .hessian import shear_modulus
         g = float(shear_modulus(start, on_failure=on_failure))
     row["wall_time"] = time.perf_counter() - t0
     names = _fields_for(start.shape, params["love"])

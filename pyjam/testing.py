@@ -49,7 +49,7 @@ def closed_form_response(p, keep=None):
     """(H, Xi, d2E/dgamma2) in closed form for disks or dimers (rows and columns of the ``keep`` particles).
 
     Coordinates per particle: (x, y) for disks, (x, y, theta) for dimers, in
-    particle order, as in :class:`pyjam.response.Hessian`. All contacts are
+    particle order, as in :class:`pyjam.hessian.Hessian`. All contacts are
     summed; particles not in ``keep`` are held fixed.
     """
     if p.shape not in ("disk", "dimer"):

@@ -5,7 +5,7 @@ Oracles
 * A closed-form Hessian for DISKS and rigid DIMERS
   (:func:`pyjam.testing.closed_form_response`, derivation in its module
   docstring), built in numpy from ``Packing.contacts()`` and independent of the
-  finite differences of ``pyjam.response.hessian``; along the affine shear path
+  finite differences of ``pyjam.hessian``; along the affine shear path
   of Schreck, Xu and O'Hern's Eqs. 2-3 it also gives ``Xi = d(grad V)/d gamma``,
   ``d2E/dgamma2`` and hence a closed-form G.
 * Exact counting (docs/references.md, "Isostatic counting"): disks have exactly two zero modes (the global
@@ -35,7 +35,8 @@ import numpy as np
 import pytest
 
 import pyjam
-from pyjam import response as R
+from pyjam import compression as R
+from pyjam.hessian import moments_of_inertia
 from pyjam.minimize import minimize, rotation_lengths
 from pyjam.testing import (closed_form_response, closed_form_shear_modulus, find_seed, jammed_packing,
                            translation_modes, without_rattlers)
@@ -100,7 +101,7 @@ HESS_RTOL = 1e-6
 ])
 def test_fd_hessian_matches_closed_form(shape, alpha, seed, dphi):
     q = rung(shape, alpha, seed, dphi)
-    h = R.hessian(q)
+    h = pyjam.hessian(q)
     H, xi, e_gg = closed_form_response(q, h.particles)
     assert h.dof == q.dof_per_particle
     assert h.matrix.shape == H.shape
@@ -141,7 +142,7 @@ def test_fd_hessian_with_rattler_touching_within_step():
     q.positions = pos
     assert len(q.contacts()) == len(base.contacts())   # no new contact
     assert q.contact_statistics().rattlers[r]
-    h = R.hessian(q)
+    h = pyjam.hessian(q)
     H, _, _ = closed_form_response(q, h.particles)
     t = translation_modes(len(h.particles), 2)
     assert np.max(np.abs(h.matrix @ t)) < HESS_RTOL * np.max(np.abs(H))
@@ -155,7 +156,7 @@ def test_hessian_structure(shape, alpha, seed, dphi):
     """Symmetry (of the raw, unsymmetrized FD Jacobian), translations, and the disk layout."""
     dphis = (1e-4, 1e-2) if shape == "ellipse" else LADDER
     q = rung(shape, alpha, seed, dphi, dphis)
-    h = R.hessian(q)
+    h = pyjam.hessian(q)
     H = h.matrix.toarray()          # a scipy.sparse CSR array since the analytic Hessian
     d = q.dof_per_particle
     keep = h.particles
@@ -201,8 +202,8 @@ G_RTOL = 1e-4
 def test_shear_modulus_methods_agree(shape, alpha, seed, dphi):
     dphis = (1e-4, 1e-2) if shape == "ellipse" else LADDER
     q = rung(shape, alpha, seed, dphi, dphis)
-    g_h, det = R.shear_modulus(q, return_details=True)
-    g_s = R.shear_modulus(q, "strain")
+    g_h, det = pyjam.shear_modulus(q, return_details=True)
+    g_s = pyjam.shear_modulus(q, "strain")
     assert det["n_negative"] == 0
     assert g_h == pytest.approx(g_s, rel=G_RTOL)
     if shape != "ellipse":
@@ -217,8 +218,8 @@ def test_default_fd_step_is_not_rounding_limited():
     q = rung("dimer", 1.5, 1, 1e-5)
     g_ref = closed_form_G(q)
     # measured: default step 1.1e-8 -> 2.3e-6; step 1e-9 (rounding-limited) -> 4.8e-5
-    err_default = abs(R.shear_modulus(q) / g_ref - 1)
-    err_tiny = abs(R.shear_modulus(q, step=1e-9) / g_ref - 1)
+    err_default = abs(pyjam.shear_modulus(q) / g_ref - 1)
+    err_tiny = abs(pyjam.shear_modulus(q, step=1e-9) / g_ref - 1)
     assert err_default < 1e-5
     assert err_default < err_tiny
 
@@ -229,8 +230,8 @@ def test_strain_method_step_must_stay_inside_the_contact_network():
     gives -4.45472e-3, the closed form -4.45473e-3 (1 of 36 dimer states at N = 48 checked)."""
     q = without_rattlers(rung("dimer", 1.5, 5, 1e-3))
     g_c = closed_form_G(q)
-    assert R.shear_modulus(q) == pytest.approx(g_c, rel=G_RTOL)
-    assert R.shear_modulus(q, "strain", strain_step=1e-7) == pytest.approx(g_c, rel=1e-4)
+    assert pyjam.shear_modulus(q) == pytest.approx(g_c, rel=G_RTOL)
+    assert pyjam.shear_modulus(q, "strain", strain_step=1e-7) == pytest.approx(g_c, rel=1e-4)
 
 
 STRAIN_PROBE = 2e-6
@@ -283,9 +284,9 @@ def test_sign_of_G_is_shear_stability(shape, alpha, sign):
     first seeds with each sign, so the test does not rest on one FIRE trajectory.
     """
     q, e = _state_with_sign_of_G(shape, alpha, sign)
-    h = R.hessian(q)
+    h = pyjam.hessian(q)
     d = h.dof
-    g, det = R.shear_modulus(q, return_details=True)
+    g, det = pyjam.shear_modulus(q, return_details=True)
     assert np.sign(g) == sign
     wmax = np.max(np.abs(det["eigenvalues"]))
     assert det["eigenvalues"][0] > -1e-9 * wmax          # stable at fixed box
@@ -309,7 +310,7 @@ def test_sign_of_G_is_shear_stability(shape, alpha, sign):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_modes_disks_two_translations(seed):
     q = rung("disk", 1.0, seed, 1e-3)
-    m = R.modes(q)
+    m = pyjam.modes(q)
     w = m.eigenvalues
     wmax = w.max()
     # exactly two ~zero (measured |w| < 1e-12 wmax), the rest clearly positive (> 1e-4 wmax)
@@ -317,11 +318,11 @@ def test_modes_disks_two_translations(seed):
     assert np.all(w[2:] > 1e-5 * wmax)
     assert m.count_soft(1e-8 * wmax) == 0
     # M-orthonormal eigenvectors of H e = w M e
-    mass, inertia = R.moments_of_inertia(q)
+    mass, inertia = moments_of_inertia(q)
     M = np.repeat(mass[m.particles], 2)
     V = m.eigenvectors
     np.testing.assert_allclose(V.T @ (M[:, None] * V), np.eye(len(w)), atol=1e-10)
-    H = R.hessian(q).matrix
+    H = pyjam.hessian(q).matrix
     assert np.max(np.abs(H @ V - (M[:, None] * V) * w)) < 1e-9 * wmax * M.max()
 
 
@@ -335,13 +336,13 @@ def test_modes_dimers_rotational_rattlers_are_zero_modes():
     nus = []
     for q in states:
         st = q.contact_statistics()
-        m = R.modes(q)
+        m = pyjam.modes(q)
         w = m.eigenvalues
         nzero = int(np.sum(np.abs(w) < 1e-9 * w.max()))
         nus.append(st["n_rotational_rattlers"])
         assert np.all(w[nzero:] > 1e-6 * w.max())       # the rest clearly positive
         assert nzero == 2 + st["n_rotational_rattlers"]
-        mass, inertia = R.moments_of_inertia(q)
+        mass, inertia = moments_of_inertia(q)
         M = np.column_stack([mass, mass, inertia])[m.particles].ravel()
         V = m.eigenvectors
         np.testing.assert_allclose(V.T @ (M[:, None] * V), np.eye(len(w)), atol=1e-10)
@@ -361,7 +362,7 @@ def test_ellipse_quartic_modes_count_and_linear_stiffening():
     for q in (p, lad[1e-5], lad[1e-3]):
         st = q.contact_statistics()
         assert st["n_contacts_iso"] - st["n_contacts"] == missing     # no contact gained yet
-        w = R.modes(q).eigenvalues
+        w = pyjam.modes(q).eigenvalues
         w = w[2:] / w.max()                                         # translations dropped
         gaps = w[1:missing + 5] / w[:missing + 4]
         assert int(np.argmax(gaps)) + 1 == missing
@@ -380,7 +381,7 @@ def test_ellipse_soft_modes_at_onset_equal_missing_contacts(alpha, seed):
     12 of 12, gap ratios 235 ... 2677 (alpha 1.01 seed 1: 40 modes; alpha 2 seed 2: 5)."""
     p = jammed("ellipse", alpha, seed)
     missing = p.jam_result.n_contacts_iso - p.jam_result.n_contacts
-    w = R.modes(p).eigenvalues
+    w = pyjam.modes(p).eigenvalues
     w = w[2:] / w.max()
     gaps = w[1:2 * missing + 20] / w[:2 * missing + 19]
     assert int(np.argmax(gaps)) + 1 == missing
@@ -541,7 +542,7 @@ def test_disk_shear_modulus_square_root_scaling():
     g = []
     for seed in (4, 5, 6):
         lad = ladder("disk", 1.0, seed, dphis, n=240)
-        g.append([R.shear_modulus(without_rattlers(lad[d])) for d in dphis])
+        g.append([pyjam.shear_modulus(without_rattlers(lad[d])) for d in dphis])
     mean = np.mean(g, axis=0)
     assert np.all(mean > 0)
     beta = np.polyfit(np.log(dphis), np.log(mean), 1)[0]

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import pyjam
+from pyjam.hessian import moments_of_inertia
 from pyjam import shapes
 
 NODES, WEIGHTS = np.polynomial.legendre.leggauss(1000)
@@ -69,7 +70,7 @@ def test_inertia_closed_forms_and_limits():
 
 def test_response_moments_of_inertia_delegate_to_shapes():
     p = pyjam.random_packing("dimer", 1.5, 30, 0.5, 1)
-    m, i = pyjam.response.moments_of_inertia(p)
+    m, i = moments_of_inertia(p)
     m2, i2 = shapes.moments_of_inertia("dimer", 1.5, p.sizes)
     np.testing.assert_array_equal(m, m2)
     np.testing.assert_array_equal(i, i2)

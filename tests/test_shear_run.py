@@ -1,5 +1,5 @@
-import dataclasses
 """shear_run / ShearRun: the physics of a quasistatic shear run, the three stresses, files and resuming."""
+import dataclasses
 import math
 import warnings
 

@@ -186,7 +186,7 @@ def _imports(module):
 
 def test_array_level_modules_and_measurements_keep_the_import_graph_acyclic():
     """space and shapes know nothing above them; the measurements do not reach into the protocol."""
-    from pyjam import response, shapes, shear
+    from pyjam import compression, shapes, shear
     assert _imports(space) <= {"_validate"}
     assert _imports(shapes) <= {"_validate"}
-    assert "protocol" not in _imports(response) and "protocol" not in _imports(shear)
+    assert "protocol" not in _imports(compression) and "protocol" not in _imports(shear)

@@ -167,7 +167,8 @@ def resolved_options(func, given: dict) -> dict:
 
 def run_ladder(params, source, report):
     """Compress ``source`` through ``params["dphis"]``; G, z, p, stress, energy per rung."""
-    from ..response import compression_ladder, shear_modulus
+    from ..compression import compression_ladder
+    from ..hessian import shear_modulus
     opts = dict(params)
     dphis = opts.pop("dphis")
     keep = bool(opts.pop("keep_packings", False))

@@ -1,9 +1,9 @@
-r"""Compression above jamming; linear response (Hessian, shear modulus, modes) re-exported.
+r"""Compression above jamming: :func:`compress` and :func:`compression_ladder`.
 
-``hessian``, ``shear_modulus``, ``modes``, ``Hessian``, ``Modes`` and
-``moments_of_inertia`` live in :mod:`pyjam.hessian` (the exact sparse Hessian
-and its sparse solves); they are imported here so that ``pyjam.response``
-keeps its names.
+From a packing at jamming onset to packings at ``phi_J + dphi`` on the
+quasistatic branch (the paper's Section 3: successive small compressions, each
+followed by a full minimization). Linear response at a rung (Hessian, shear
+modulus, modes) is :mod:`pyjam.hessian`.
 """
 from __future__ import annotations
 
@@ -13,21 +13,10 @@ import numpy as np
 
 from ._validate import check_int, check_positive_scalar
 from .errors import check_on_failure, report_failure
-from .hessian import (  # noqa: F401  (re-exported: this module keeps its names)
-    Hessian,
-    Modes,
-    _translations,
-    hessian,
-    modes,
-    moments_of_inertia,
-    shear_modulus,
-)
 from .minimize import METHODS, minimize, minimize_with_retry
-from .packing import affine_shear, rescale_to  # noqa: F401  (kept importable from here)
 from .results import CompressionResult
 
-__all__ = ["compress", "compression_ladder", "hessian", "shear_modulus", "modes", "Hessian", "Modes",
-           "default_dphis", "moments_of_inertia"]
+__all__ = ["compress", "compression_ladder", "default_dphis"]
 
 
 def default_dphis(lo=1e-7, hi=1e-1, per_decade=4):
