@@ -82,8 +82,6 @@ py.install_sources([
     'pyjam/interop.py',
     'pyjam/plot.py',
     'pyjam/compression.py',
-    'pyjam/shear.py',
-    'pyjam/shearrun.py',
     'pyjam/measure.py',
     'pyjam/figures.py',
     'pyjam/space.py',
@@ -95,6 +93,14 @@ py.install_sources([
     'pyjam/_atomic.py',
   ],
   subdir: 'pyjam',
+)
+
+py.install_sources([
+    'pyjam/shear/__init__.py',
+    'pyjam/shear/step.py',
+    'pyjam/shear/run.py',
+  ],
+  subdir: 'pyjam/shear',
 )
 
 py.install_sources([

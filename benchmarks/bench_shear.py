@@ -46,7 +46,7 @@ from pyjam import figures as F
 from pyjam.measure import combine_runs, secant_modulus
 from pyjam.minimize import rotation_lengths
 from pyjam.shear import quasistatic_shear, shear_step
-from pyjam.shearrun import _codes0, _measure
+from pyjam.shear.run import _codes0, _measure
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")

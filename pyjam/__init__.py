@@ -37,8 +37,7 @@ from .band import BandSearch
 from .protocol import jam
 from .compression import compress, compression_ladder
 from .hessian import hessian, shear_modulus, modes
-from .shear import quasistatic_shear, ShearRecord
-from .shearrun import shear_run, ShearRun
+from .shear import quasistatic_shear, ShearRecord, shear_run, ShearRun
 from . import measure
 from .io import save, load
 from .interop import save_gsd, load_gsd, freud_box

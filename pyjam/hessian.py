@@ -443,7 +443,7 @@ def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, 
         return g, {"affine": h.e_gg / L2, "relaxation": relax / L2, "n_zero_modes": len(pins),
                    "n_negative": int(nneg), "step": h.fd_step_used, "eigenvalues": w}
     if method == "strain":
-        from .shear import quasistatic_shear
+        from .shear.step import quasistatic_shear
         gam, sig = [0.0], [float(packing.stress()[0, 1])]
         for sgn in (1.0, -1.0):
             for rec in list(quasistatic_shear(packing, sgn * strain_step, n_steps * strain_step, ftol=ftol,

@@ -386,7 +386,7 @@ def save_gsd(path, packings_or_run, *, forces=False, precision="single"):
 
 
 def _record_from_log(log):
-    from .shear import ShearRecord
+    from .shear.step import ShearRecord
     if "pyjam/record_type" not in log:
         return None
     name = _text(log["pyjam/record_type"])

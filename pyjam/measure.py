@@ -2,7 +2,7 @@ r"""The measurements of the paper's Section 4 on sheared packings, as array-leve
 
 Everything here takes plain arrays (a stress-strain curve, a contact list, the
 orientations) and returns numbers or small result records, so that the same
-definitions serve a single :class:`~pyjam.shearrun.ShearRun`, an ensemble
+definitions serve a single :class:`~pyjam.shear.ShearRun`, an ensemble
 store, or synthetic test curves. ``docs/shear.md`` states every definition
 with its parameters; the docstrings below are the reference.
 

@@ -10,7 +10,7 @@ import scipy.optimize
 import pyjam
 from pyjam import measure
 from pyjam.geometry import minimum_image
-from pyjam.shearrun import STEP_FIELDS
+from pyjam.shear import STEP_FIELDS
 
 
 def _compressed(shape, alpha, seed, dphi=1e-2, n=24):

@@ -189,7 +189,7 @@ def _shear_source(s):
 
 
 def _check_shear_options(options):
-    from ..shear import check_minimize_options
+    from ..shear.step import check_minimize_options
     from .kinds import SHEAR_TASK_PARAMS
     unknown = sorted(set(options) - set(SHEAR_TASK_PARAMS))
     if unknown:
@@ -229,7 +229,7 @@ def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, chunk_steps=10
         raise ValueError(f"dphi must be >= 0, got {dphi}")
     params = {"dgamma": float(dgamma), "gamma_max": float(gamma_max), "chunk_steps": chunk_steps, **options}
     _check_shear_options(params)
-    from ..shearrun import _check_dgamma, _check_gamma_max
+    from ..shear.run import _check_dgamma, _check_gamma_max
     _check_dgamma(params["dgamma"])
     _check_gamma_max(params["gamma_max"])
     if isinstance(sources, Task) or isinstance(sources, str):

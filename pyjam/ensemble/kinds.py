@@ -253,7 +253,7 @@ def shear_run_of(values, packings):
     """The :class:`pyjam.ShearRun` of a stored shear task (its ``values`` and ``packings``: start, final)."""
     import json
 
-    from ..shearrun import STEP_FIELDS, ShearRun
+    from ..shear.run import STEP_FIELDS, ShearRun
     try:
         params = json.loads(values["params_json"])
         steps = {k: np.asarray(v).astype(STEP_FIELDS[k][0], copy=False) for k, v in values["steps"].items()}
@@ -276,7 +276,7 @@ def run_shear(params, source, report, checkpoint=None):
     ``failed`` if any relaxation did not meet its rule (the run is stored
     either way).
     """
-    from ..shearrun import shear_run
+    from ..shear.run import shear_run
     opts = dict(params)
     chunk = opts.pop("chunk_steps", None)
     minimize_options = dict(opts.pop("minimize", None) or {})

@@ -14,11 +14,11 @@ import dataclasses
 
 import numpy as np
 
-from ._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
-from .errors import check_on_failure, report_failure
-from .minimize import METHODS, minimize_with_retry
-from .minimize import check_minimize_options as _check_options
-from .policy import quasistatic_method
+from .._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
+from ..errors import check_on_failure, report_failure
+from ..minimize import METHODS, minimize_with_retry
+from ..minimize import check_minimize_options as _check_options
+from ..policy import quasistatic_method
 
 __all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options"]
 

@@ -32,9 +32,9 @@ import time
 
 import numpy as np
 
-from .errors import ConvergenceError, check_on_failure, report_failure
-from .policy import generalized_force
-from .measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
+from ..errors import ConvergenceError, check_on_failure, report_failure
+from ..policy import generalized_force
+from ..measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
                       nematic_order, virial_stress, yield_stress)
 
 __all__ = ["ShearRun", "shear_run", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
@@ -114,8 +114,8 @@ def _renamed(d, prefix, name, former):
 
 
 def _packing_from(d, prefix):
-    from .packing import Packing
-    from .results import CompressionResult, JamResult
+    from ..packing import Packing
+    from ..results import CompressionResult, JamResult
     try:
         jr = json.loads(str(d.get(f"{prefix}/jam_result_json", "null")))
         cr = json.loads(str(d.get(f"{prefix}/compression_result_json", "null")))
@@ -167,7 +167,7 @@ class ShearRun:
 
     def __init__(self, params, start, final, steps, *, modulus=float("nan"), phi_j=float("nan"),
                  pyjam_version=None, snapshots=None):
-        from . import __version__
+        from .. import __version__
         self.params = dict(params)
         self.params.setdefault("snapshot_every", None)
         self.params.setdefault("minimize_options", {})
@@ -230,8 +230,8 @@ class ShearRun:
     def frames(self):
         """The snapshots as ``[(ShearRecord, Packing), ...]`` for :func:`pyjam.save_gsd` and
         :func:`pyjam.animate_shear` (ValueError if the run kept none: ``snapshot_every``)."""
-        from .packing import Packing
-        from .shear import ShearRecord
+        from ..packing import Packing
+        from .step import ShearRecord
         if not self.snapshots:
             raise ValueError("this run kept no snapshots: make it with shear_run(..., snapshot_every=k)")
         s0, st = self.start, self.steps
@@ -365,7 +365,7 @@ def _scalar(v):
 # -- measuring one relaxed state ---------------------------------------------------------------------
 
 def _measure(p, codes0, love, rattler_threshold, p_min, rot_len):
-    from .packing import contact_network
+    from ..packing import contact_network
     c = p.contacts(points=love)
     e, grad = p.model().energy_gradient(p.coordinates(), np.ones(p.n))
     scaled = grad if grad.shape[1] == 2 else np.column_stack([grad[:, :2], grad[:, 2] / rot_len])
@@ -515,7 +515,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
         if given["method"] is _UNSET and isinstance(getattr(packing, "shape", None), str):
-            from .policy import quasistatic_method
+            from ..policy import quasistatic_method
             given = dict(given, method=quasistatic_method(packing.shape))
         params = _new_params(given)
         run = _start_run(packing, params, modulus, phi_j, on_failure)
@@ -557,7 +557,7 @@ def _check_dgamma(dgamma):
 
 
 def _check_minimize_options(options):
-    from .shear import check_minimize_options
+    from .step import check_minimize_options
     return check_minimize_options(options)
 
 
@@ -572,7 +572,7 @@ def _check_gamma_max(gamma_max):
 
 
 def _new_params(given):
-    from .minimize import METHODS
+    from ..minimize import METHODS
     g = {k: v for k, v in given.items() if v is not _UNSET}
     dgamma = _check_dgamma(g.get("dgamma", 1e-3))
     gamma_max = _check_gamma_max(g.get("gamma_max", 1.0))
@@ -626,11 +626,11 @@ def _resume_source(resume, checkpoint):
 
 
 def _start_run(packing, params, modulus, phi_j, on_failure):
-    from .minimize import rotation_lengths
-    from .packing import Packing
+    from ..minimize import rotation_lengths
+    from ..packing import Packing
     if not isinstance(packing, Packing):
         raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
-    from .minimize import minimize_with_retry
+    from ..minimize import minimize_with_retry
     t0 = time.perf_counter()
     start = packing.copy()
     rl = rotation_lengths(start) if start.rotational else np.ones(start.n)
@@ -647,7 +647,7 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
     g = float("nan")
     if modulus and row["jammed"]:
         # an unjammed start (no contact network or zero pressure) has no linear response: G stays NaN
-        from .hessian import shear_modulus
+        from ..hessian import shear_modulus
         g = float(shear_modulus(start, on_failure=on_failure))
     row["wall_time"] = time.perf_counter() - t0
     names = _fields_for(start.shape, params["love"])
@@ -660,8 +660,8 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
 
 
 def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
-    from .minimize import rotation_lengths
-    from .shear import shear_step
+    from ..minimize import rotation_lengths
+    from .step import shear_step
     prm = run.params
     mopts = prm.get("minimize_options") or {}
     if n_steps is not None and (isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0):
