@@ -37,7 +37,7 @@ from .band import BandSearch
 from .protocol import jam
 from .compression import compress, compression_ladder
 from .hessian import hessian, shear_modulus, modes
-from .shear import quasistatic_shear, ShearRecord, shear_run, ShearRun
+from .shear import quasistatic_shear, ShearRecord, shear_run, ShearRun, ShearOptions
 from . import measure
 from .io import save, load
 from .interop import save_gsd, load_gsd, freud_box
@@ -76,6 +76,7 @@ __all__ = [
     "ShearRecord",
     "shear_run",
     "ShearRun",
+    "ShearOptions",
     "measure",
     "save",
     "load",

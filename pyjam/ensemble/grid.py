@@ -189,12 +189,14 @@ def _shear_source(s):
 
 
 def _check_shear_options(options):
-    from ..shear.step import check_minimize_options
+    """Validate a shear task's parameters before any task runs (:class:`pyjam.shear.ShearOptions`)."""
+    from ..shear.options import ShearOptions
     from .kinds import SHEAR_TASK_PARAMS
     unknown = sorted(set(options) - set(SHEAR_TASK_PARAMS))
     if unknown:
         raise ValueError(f"unknown shear option(s) {unknown}; known: {sorted(SHEAR_TASK_PARAMS)}")
-    check_minimize_options(options.get("minimize") or {})
+    run_options = {k: v for k, v in options.items() if k not in ("minimize", "chunk_steps", "modulus")}
+    ShearOptions(**run_options, minimize_options=options.get("minimize") or {})
     chunk = options.get("chunk_steps")
     if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
         raise ValueError(f"chunk_steps must be a positive integer or None, got {chunk!r}")
@@ -229,9 +231,6 @@ def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, chunk_steps=10
         raise ValueError(f"dphi must be >= 0, got {dphi}")
     params = {"dgamma": float(dgamma), "gamma_max": float(gamma_max), "chunk_steps": chunk_steps, **options}
     _check_shear_options(params)
-    from ..shear.run import _check_dgamma, _check_gamma_max
-    _check_dgamma(params["dgamma"])
-    _check_gamma_max(params["gamma_max"])
     if isinstance(sources, Task) or isinstance(sources, str):
         sources = [sources]
     if not isinstance(sources, (list, tuple)):

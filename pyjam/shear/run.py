@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import datetime
 import json
-import math
 import os
 import tempfile
 import time
@@ -33,7 +32,9 @@ import time
 import numpy as np
 
 from ..errors import ConvergenceError, check_on_failure, report_failure
+from ..packing import Packing
 from ..policy import generalized_force
+from .options import ShearOptions
 from ..measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
                       nematic_order, virial_stress, yield_stress)
 
@@ -493,7 +494,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     check_on_failure(on_failure)
     given = {"dgamma": dgamma, "gamma_max": gamma_max, "method": method, "ftol": ftol, "max_steps": max_steps,
              "love": love, "rattler_threshold": rattler_threshold, "p_min": p_min, "snapshot_every": snapshot_every,
-             "minimize_options": _check_minimize_options(minimize_options) if minimize_options else _UNSET}
+             "minimize_options": minimize_options if minimize_options else _UNSET}
     run = _resume_source(resume, checkpoint)
     if run is not None:
         params = dict(run.params)
@@ -504,7 +505,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         if packing is not None and not _same_start(packing, run):
             raise ValueError("packing differs from the resumed run's start state")
         if gamma_max is not _UNSET:
-            gm = _check_gamma_max(gamma_max)
+            gm = ShearOptions(dgamma=params["dgamma"], gamma_max=gamma_max).gamma_max
             n_new = int(round(gm / abs(params["dgamma"])))
             if n_new < run.n_done:
                 raise ValueError(f"gamma_max = {gm!r} is below the strain already done ({run.n_done} steps)")
@@ -514,10 +515,9 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     else:
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
-        if given["method"] is _UNSET and isinstance(getattr(packing, "shape", None), str):
-            from ..policy import quasistatic_method
-            given = dict(given, method=quasistatic_method(packing.shape))
-        params = _new_params(given)
+        if not isinstance(packing, Packing):
+            raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
+        params = _new_params(given, packing.shape)
         run = _start_run(packing, params, modulus, phi_j, on_failure)
     return _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress)
 
@@ -532,83 +532,22 @@ def _same_start(packing, run):
 
 
 def _normalized(k, v, params):
-    if k == "dgamma":
-        return _check_dgamma(v)
-    if k in ("ftol", "p_min"):
-        return float(v)
-    if k == "love":
-        return bool(v)
-    if k in ("max_steps", "snapshot_every"):
-        return None if v is None else int(v)
+    """The value ``v`` given for parameter ``k`` on resuming, as the run stores it (validated)."""
     if k == "minimize_options":
-        return dict(sorted(v.items()))
-    if k == "rattler_threshold":
-        return int(v)
-    return v
+        return dict(ShearOptions(minimize_options=v, method=params["method"]).minimize_options)
+    if k in ("p_min", "max_steps") and v is None:
+        return v if k == "max_steps" else 100.0 * params["ftol"]
+    return getattr(ShearOptions(**{k: v}), k)
 
 
-def _check_dgamma(dgamma):
-    if isinstance(dgamma, bool) or not isinstance(dgamma, (int, float, np.floating, np.integer)):
-        raise ValueError(f"dgamma must be a number, got {dgamma!r}")
-    dgamma = float(dgamma)
-    if not math.isfinite(dgamma) or dgamma == 0:
-        raise ValueError(f"dgamma must be finite and nonzero, got {dgamma!r}")
-    return dgamma
-
-
-def _check_minimize_options(options):
-    from .step import check_minimize_options
-    return check_minimize_options(options)
-
-
-def _check_gamma_max(gamma_max):
-    try:
-        gm = float(gamma_max)
-    except (TypeError, ValueError):
-        raise ValueError(f"gamma_max must be a positive number, got {gamma_max!r}") from None
-    if not math.isfinite(gm) or gm <= 0:
-        raise ValueError(f"gamma_max must be positive and finite, got {gamma_max!r}")
-    return gm
-
-
-def _new_params(given):
-    from ..minimize import METHODS
+def _new_params(given, shape):
+    """The run's stored parameters from the arguments given (validated by :class:`ShearOptions`)."""
     g = {k: v for k, v in given.items() if v is not _UNSET}
-    dgamma = _check_dgamma(g.get("dgamma", 1e-3))
-    gamma_max = _check_gamma_max(g.get("gamma_max", 1.0))
-    n_planned = int(round(gamma_max / abs(dgamma)))
-    if n_planned < 1:
-        raise ValueError(f"gamma_max = {gamma_max!r} is less than half a step |dgamma| = {abs(dgamma)!r}")
-    method = g.get("method", "fire")
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    ftol = float(g.get("ftol", 1e-13))
-    if not (math.isfinite(ftol) and ftol > 0):
-        raise ValueError(f"ftol must be positive and finite, got {g.get('ftol')!r}")
-    max_steps = g.get("max_steps")
-    if max_steps is not None:
-        if isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive integer or None, got {max_steps!r}")
-        max_steps = int(max_steps)
-    thr = g.get("rattler_threshold", 3)
-    if isinstance(thr, bool) or int(thr) != thr or thr < 0:
-        raise ValueError(f"rattler_threshold must be a non-negative integer, got {thr!r}")
-    p_min = g.get("p_min")
-    p_min = 100.0 * ftol if p_min is None else float(p_min)
-    if not (math.isfinite(p_min) and p_min >= 0):
-        raise ValueError(f"p_min must be non-negative and finite, got {g.get('p_min')!r}")
-    every = g.get("snapshot_every")
-    if every is not None:
-        if isinstance(every, bool) or int(every) != every or every < 1:
-            raise ValueError(f"snapshot_every must be a positive integer or None, got {every!r}")
-        every = int(every)
-    mopts = g.get("minimize_options", {})
-    if mopts.get("rule") == "energy" and method in ("fire", "newton"):
-        raise ValueError(f"rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), "
-                         f"got method={method!r}")
-    return {"dgamma": dgamma, "gamma_max": gamma_max, "n_planned": n_planned, "method": method, "ftol": ftol,
-            "max_steps": max_steps, "love": bool(g.get("love", False)), "rattler_threshold": int(thr),
-            "p_min": p_min, "snapshot_every": every, "minimize_options": mopts}
+    opts = ShearOptions(**g).resolved(shape)
+    d = opts.params()
+    order = ("dgamma", "gamma_max", "n_planned", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min",
+             "snapshot_every", "minimize_options")
+    return {k: d[k] for k in order}
 
 
 def _resume_source(resume, checkpoint):
