@@ -78,7 +78,6 @@ py.install_sources([
     'pyjam/newton.py',
     'pyjam/policy.py',
     'pyjam/protocol.py',
-    'pyjam/io.py',
     'pyjam/interop.py',
     'pyjam/plot.py',
     'pyjam/compression.py',
@@ -90,9 +89,16 @@ py.install_sources([
     'pyjam/results.py',
     'pyjam/band.py',
     'pyjam/testing.py',
-    'pyjam/_atomic.py',
   ],
   subdir: 'pyjam',
+)
+
+py.install_sources([
+    'pyjam/io/__init__.py',
+    'pyjam/io/atomic.py',
+    'pyjam/io/packings.py',
+  ],
+  subdir: 'pyjam/io',
 )
 
 py.install_sources([

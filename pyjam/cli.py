@@ -122,7 +122,7 @@ def _jam_summary(store, keys):
 
 
 def _cmd_jam(args):
-    from ._atomic import check_writable_target
+    from .io.atomic import check_writable_target
     from .ensemble import jam_tasks, parse_floats, parse_seeds
     alphas = parse_floats(args.alpha, "--alpha") if args.alpha is not None else \
         [1.0 if args.shape == "disk" else 1.5]

@@ -261,7 +261,7 @@ def _text(a) -> str:
 
 
 def _frame(gsd_hoomd, packing, record, step, forces):
-    from .io import _jsonable
+    from .io.packings import _jsonable
     p = packing
     f = gsd_hoomd.Frame()
     f.configuration.step = int(step)

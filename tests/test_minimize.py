@@ -234,7 +234,7 @@ def test_energy_rule_refused_with_fire():
     ({"method": "fire", "max_steps": 2.5}, "max_steps"),
     ({"method": "fire", "max_steps": 2**63}, "max_steps"),
     ({"method": "lbfgs", "de_tol": float("nan")}, "de_tol"),
-    ({"method": "fire", "fire_params": {"dt_start": 0.1}}, "fire_params"),
+    ({"method": "fire", "fire_params": {"dt_begin": 0.1}}, "fire_params"),
 ])
 def test_invalid_arguments(kwargs, match):
     p = start("ellipse")

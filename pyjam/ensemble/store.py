@@ -41,8 +41,8 @@ import warnings
 
 import numpy as np
 
-from .. import _atomic
-from ..io import (FORMAT_VERSION, STORE_FORMAT_NAME, _kind_of, _text, dumps, open_for_reading, read_packing,
+from ..io import atomic as _atomic
+from ..io.packings import (FORMAT_VERSION, STORE_FORMAT_NAME, _kind_of, _text, dumps, open_for_reading, read_packing,
                   set_attrs, write_packing)
 from .task import Task, canonical_json
 

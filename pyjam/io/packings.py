@@ -11,7 +11,7 @@ Safety:
 
 - A file is never modified in place. :func:`save` (also with ``mode="a"``)
   writes a complete new file under a recognisable temporary name and renames
-  it over the target (:mod:`pyjam._atomic`), so a process killed at any
+  it over the target (:mod:`pyjam.io.atomic`), so a process killed at any
   moment leaves the old file or the new one, and a reader never sees a
   half-written file.
 - Files are read with HDF5's file locking off (``locking=False``): a reader
@@ -32,7 +32,7 @@ import warnings
 
 import numpy as np
 
-from . import _atomic
+from . import atomic as _atomic
 
 __all__ = ["save", "load", "write_packing", "read_packing", "encode_packing", "EncodedPacking", "open_for_reading",
            "file_kind", "jam_info", "set_attrs", "dumps", "BadGroupWarning", "FORMAT_NAME", "FORMAT_VERSION",
@@ -134,7 +134,7 @@ class EncodedPacking(dict):
 
 def encode_packing(packing, *, history=True, scalars=True) -> EncodedPacking:
     """The datasets and attributes of ``packing``'s group (see :func:`write_packing`)."""
-    from . import __version__
+    from .. import __version__
     attrs = {"shape": packing.shape, "alpha": float(packing.alpha), "n": int(packing.n), "box": float(packing.box),
              "strain": float(packing.strain), "pw_tol": float(packing.pw_tol),
              "pw_maxit": int(packing.pw_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
@@ -198,8 +198,8 @@ def read_packing(g):
 
     ``ValueError`` says what is wrong with the group.
     """
-    from .packing import Packing
-    from .results import CompressionResult, JamResult
+    from ..packing import Packing
+    from ..results import CompressionResult, JamResult
     try:
         if not bool(g.attrs.get("complete", False)):
             raise ValueError("incomplete (interrupted write)")
@@ -277,7 +277,7 @@ def file_kind(path) -> str:
 
 
 def _write_header(f, attrs):
-    from . import __version__
+    from .. import __version__
     f.attrs["format"] = FORMAT_NAME
     f.attrs["format_version"] = FORMAT_VERSION
     f.attrs["pyjam_version"] = __version__
@@ -305,7 +305,7 @@ def save(path, packings, *, mode="w", attrs=None, history=True):
         Keep the protocol's per-step history of ``packing.jam_result`` (about
         100 kB per packing); ``False`` drops it for large ensembles.
     """
-    from .packing import Packing
+    from ..packing import Packing
     h5py = _h5py()
     if isinstance(packings, Packing):
         packings = [packings]
@@ -398,7 +398,7 @@ def load(path, *, index=None, strict=False):
             names = sorted(k for k in root.keys() if k.isdigit())
             groups = [(name, root[name]) for name in names]
             return _read_groups(path, groups, index, strict)
-    from .ensemble.store import Store
+    from ..ensemble.store import Store
     with Store(path) as store:
         groups = store.jam_packing_groups()
         if store.damaged:
