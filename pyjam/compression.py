@@ -14,7 +14,7 @@ import numpy as np
 from ._validate import check_int, check_positive_scalar
 from .errors import check_on_failure, report_failure
 from .minimize import METHODS, minimize, minimize_with_retry
-from .results import CompressionResult
+from .results import CompressionResult, jamming_onset
 
 __all__ = ["compress", "compression_ladder", "default_dphis"]
 
@@ -31,11 +31,8 @@ def default_dphis(lo=1e-7, hi=1e-1, per_decade=4):
 
 
 def _phi_j(packing, phi_j):
-    if phi_j is not None:
-        return check_positive_scalar("phi_j", phi_j)
-    if packing.jam_result is not None:
-        return float(packing.jam_result.phi_J)
-    return float(packing.packing_fraction())
+    onset = jamming_onset(packing, phi_j)
+    return float(packing.packing_fraction()) if onset is None else onset
 
 
 def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1e-13, max_ratio=2.0,
@@ -76,8 +73,10 @@ def compression_ladder(packing, dphis=None, *, phi_j=None, method="fire", ftol=1
     Parameters
     ----------
     packing : Packing
-        A packing at (or near) jamming onset; ``packing.jam_result.phi_J`` is the
-        reference unless ``phi_j`` is given (then its packing fraction).
+        A packing at (or near) jamming onset. The reference phi_J is
+        :func:`pyjam.results.jamming_onset` (``phi_j`` if given, else the
+        packing's compression or jam record); a packing without one is taken as
+        its own onset.
     dphis : sequence of float, optional
         Target compressions, positive (default :func:`default_dphis`: 1e-7 ... 1e-1, 4 per decade).
     phi_j : float, optional

@@ -20,7 +20,7 @@ import numpy as np
 
 from .options import JamOptions
 
-__all__ = ["ContactStatistics", "JamResult", "CompressionResult"]
+__all__ = ["jamming_onset", "ContactStatistics", "JamResult", "CompressionResult"]
 
 
 def _strict_from_dict(cls, d, *, optional=()):
@@ -318,3 +318,31 @@ class CompressionResult:
         return cls(**_strict_from_dict(cls, d, optional=("message", "evaluations", "quasistatic", "contact_events",
                                                          "branch_end", "substeps")))
 
+
+def jamming_onset(packing, phi_j=None):
+    """The jamming onset phi_J that a packing descends from, by the one rule every caller uses.
+
+    In order: ``phi_j`` if given (positive and finite); the reference of the
+    compression rung that made the packing (``compression_result.phi_J_reference``);
+    the phi_J of its jamming run (``jam_result.phi_J``); the ``"phi_J_reference"`` or
+    ``"phi_J"`` entry of its ``info`` (files written before the typed records);
+    else None (unknown). :func:`pyjam.compress` then takes the packing as its own
+    onset; a shear run records NaN.
+    """
+    if phi_j is not None:
+        v = float(phi_j) if not isinstance(phi_j, bool) else float("nan")
+        if not (v > 0 and v < float("inf")):
+            raise ValueError(f"phi_j must be positive and finite, got {phi_j!r}")
+        return v
+    cr = getattr(packing, "compression_result", None)
+    if cr is not None:
+        return float(cr.phi_J_reference)
+    jr = getattr(packing, "jam_result", None)
+    if jr is not None:
+        return float(jr.phi_J)
+    info = getattr(packing, "info", None) or {}
+    for key in ("phi_J_reference", "phi_J"):
+        v = info.get(key)
+        if v is not None:
+            return float(v)
+    return None

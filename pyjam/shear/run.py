@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, check_on_failure, report_failure
 from ..packing import Packing
+from ..results import jamming_onset
 from ..policy import generalized_force
 from .options import ShearOptions
 from ..measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
@@ -397,19 +398,8 @@ def _codes0(p):
 
 
 def _phi_j_of(packing, phi_j):
-    if phi_j is not None:
-        return float(phi_j)
-    cr = getattr(packing, "compression_result", None)
-    if cr is not None:
-        return float(cr.phi_J_reference)
-    jr = getattr(packing, "jam_result", None)
-    if jr is not None:
-        return float(jr.phi_J)
-    for key in ("phi_J_reference", "phi_J"):
-        v = packing.info.get(key)
-        if v is not None:
-            return float(v)
-    return float("nan")
+    onset = jamming_onset(packing, phi_j)
+    return float("nan") if onset is None else onset
 
 
 def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, ftol=_UNSET, max_steps=_UNSET,
@@ -458,8 +448,8 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     modulus : bool
         Compute the start state's G by the Hessian route (:func:`pyjam.shear_modulus`).
     phi_j : float, optional
-        Jamming onset of the start (default: ``packing.compression_result.phi_J_reference``,
-        else ``packing.jam_result.phi_J``, else unknown).
+        Jamming onset of the start (default :func:`pyjam.results.jamming_onset`: the
+        packing's compression or jam record; NaN if unknown).
     n_steps : int, optional
         Do at most this many strain steps in this call (the run is then
         incomplete, ``run.complete`` False, and can be resumed).
