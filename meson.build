@@ -104,6 +104,7 @@ py.install_sources([
 py.install_sources([
     'pyjam/shear/__init__.py',
     'pyjam/shear/options.py',
+    'pyjam/shear/record.py',
     'pyjam/shear/step.py',
     'pyjam/shear/run.py',
   ],

@@ -45,8 +45,11 @@ from pyjam import ensemble as ens
 from pyjam import figures as F
 from pyjam.measure import combine_runs, secant_modulus
 from pyjam.minimize import rotation_lengths
-from pyjam.shear import quasistatic_shear, shear_step
-from pyjam.shear.run import _codes0, _measure
+from pyjam.shear import ShearOptions, quasistatic_shear, shear_step
+from pyjam.shear.record import measure_state, reference_contacts
+
+#: What the step routes measure (love off, p_min 1e-11), as shear_run does.
+_MEASURED = ShearOptions(p_min=1e-11)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
@@ -67,13 +70,13 @@ def _generator_step(p, codes0, rl):
     next(gen)
     _, q = next(gen)
     gen.close()
-    _measure(q, codes0, False, 3, 1e-11, rl)
+    measure_state(q, codes0, _MEASURED, gamma=q.strain, rot_len=rl)
     return q
 
 
 def _step_route(p, codes0, rl):
     q, _ = shear_step(p, 1e-3)
-    _measure(q, codes0, False, 3, 1e-11, rl)
+    measure_state(q, codes0, _MEASURED, gamma=q.strain, rot_len=rl)
     return q
 
 
@@ -85,7 +88,7 @@ def part_step(a, out):
         prep = time.perf_counter() - t0
         fresh, direct, cont, evals, old_route, new_route = [], [], [], [], [], []
         q = p
-        codes0, rl = _codes0(p), rotation_lengths(p)
+        codes0, rl = reference_contacts(p), rotation_lengths(p)
         for _rep in range(2):
             # (a) shear_run: fresh model per step, the generator's own records, all measurements
             run = pyjam.shear_run(q, 1e-3, a.steps * 1e-3, method=a.method, modulus=False)

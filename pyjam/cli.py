@@ -197,6 +197,7 @@ def _cmd_ladder(args):
 
 def _cmd_shear(args):
     from .ensemble import parse_floats, shear_tasks
+    from .ensemble.kinds import shear_summary
     dphis = parse_floats(args.dphi, "--dphi")
     labels = _sources(args)
     opts = {"ftol": args.ftol}
@@ -225,9 +226,9 @@ def _cmd_shear(args):
         head = f"shear of {label} at dphi {dphi:g}"
         if "steps" not in v:
             return f"{head}: FAILED: {result.outcome.message}"
-        st = v["steps"]
-        return (f"{head}: {v['n_done']} steps, G = {v['modulus']:.4e}, final sigma_xy = {st['sigma_xy'][-1]:.4e}, "
-                f"f_r = {st['f_r'][-1]:.3f}, unjammed fraction {v['unjammed_fraction']:.2f}"
+        st, sm = v["steps"], shear_summary(v)
+        return (f"{head}: {sm['n_done']} steps, G = {sm['modulus']:.4e}, final sigma_xy = {st['sigma_xy'][-1]:.4e}, "
+                f"f_r = {st['f_r'][-1]:.3f}, unjammed fraction {sm['unjammed_fraction']:.2f}"
                 + ("" if result.ok else f"  ({result.outcome.message})"))
     return _finish(_run(tasks, args.store, args, "shear", fmt), args.store)
 
@@ -252,6 +253,7 @@ def _info_packings(path):
 
 def _info_store(path, list_tasks=False):
     from .ensemble import Store
+    from .ensemble.kinds import shear_summary
     from .ensemble.task import jam_protocol
     with Store(path) as s:
         recs = list(s.records())
@@ -281,8 +283,9 @@ def _info_store(path, list_tasks=False):
         rs = kinds[kind]
         part = [r for r in rs if r.partial]
         print(f"  {kind}: {sum(r.ok for r in rs)} ok, {sum(r.status == 'failed' for r in rs)} failed"
-              + (f", {len(part)} unfinished" + (f" ({sum(r.values.get('n_done', 0) for r in part)} of "
-                                                f"{sum(r.values.get('n_planned', 0) for r in part)} steps done)"
+              + (f", {len(part)} unfinished" + (f" ({sum(shear_summary(r.values).get('n_done', 0) for r in part)} of "
+                                                f"{sum(shear_summary(r.values).get('n_planned', 0) for r in part)} "
+                                                "steps done)"
                                                 if kind == "shear" else "") if part else ""))
     failed = [r for r in recs if r.status == "failed"]
     if failed:

@@ -521,9 +521,10 @@ def ensemble_yield_stress(runs, stress="sigma_xy", **kwargs) -> dict:
     from .measure import combine_runs, yield_stress
     ys, skipped = [], 0
     for r in runs:
-        try:
-            ys.append(yield_stress(r.gamma, r.steps[stress], r.jammed, **kwargs))
-        except ValueError:
+        y = yield_stress(r.gamma, r.steps[stress], r.jammed, **kwargs)
+        if y.defined:
+            ys.append(y)
+        else:                            # too few jammed states in the window
             skipped += 1
     value, err, n = combine_runs(ys)
     return {"value": value, "stderr": err, "runs": n, "plateau": sum(bool(y.plateau) for y in ys),

@@ -71,7 +71,12 @@ Exactness
     ``newton_maxit``), ``pyjam/skin``, ``pyjam/info_json`` (the
     packing's ``info`` without its ``history``, UTF-8 JSON bytes) and, for
     shear runs, ``pyjam/record_type`` and ``pyjam/record/<field>`` for every
-    :class:`~pyjam.shear.ShearRecord` field (bool as uint8, int as int64).
+    :class:`~pyjam.shear.ShearRecord` field (bool as uint8, int as int64, a
+    field that is None, a stress not measured, left out; strings in
+    ``pyjam/record_text/<field>``). A ShearRecord written before every record
+    carried every field (an older pyjam: no ``energy`` field) is read back as a plain dict:
+    its ``f_r`` of dimers counted monomer pairs (and was 0 without contacts), a
+    disk's ``nematic`` was 0.
     :func:`load_gsd` reads these; a GSD file written by another program
     (no ``log/pyjam/`` chunks) is read from the HOOMD fields instead.
 """
@@ -299,6 +304,8 @@ def _frame(gsd_hoomd, packing, record, step, forces):
         log["pyjam/record_type"] = _bytes(type(record).__name__)
         for fld in dataclasses.fields(record):
             v = getattr(record, fld.name)
+            if v is None:                    # a quantity not measured (e.g. sigma_xy_love without love=True)
+                continue
             if isinstance(v, (bool, np.bool_)):
                 a = np.array([v], dtype=np.uint8)
             elif isinstance(v, (int, np.integer)):
@@ -386,7 +393,7 @@ def save_gsd(path, packings_or_run, *, forces=False, precision="single"):
 
 
 def _record_from_log(log):
-    from .shear.step import ShearRecord
+    from .shear.record import ShearRecord
     if "pyjam/record_type" not in log:
         return None
     name = _text(log["pyjam/record_type"])
@@ -394,20 +401,10 @@ def _record_from_log(log):
     tprefix = "pyjam/record_text/"
     values = {k[len(prefix):]: np.asarray(v)[0] for k, v in log.items() if k.startswith(prefix)}
     values.update({k[len(tprefix):]: _text(v).rstrip("\0") for k, v in log.items() if k.startswith(tprefix)})
-    if name == "ShearRecord":
-        kw = {}
-        for fld in dataclasses.fields(ShearRecord):
-            if fld.name not in values:
-                if fld.default is dataclasses.MISSING:
-                    raise ValueError(f"the GSD log lacks the ShearRecord field {fld.name!r}")
-                continue                     # a file written before the field existed
-            v = values[fld.name]
-            if fld.type in ("str", str):
-                kw[fld.name] = str(v)
-            else:
-                kw[fld.name] = bool(v) if fld.type in ("bool", bool) else (int(v) if fld.type in ("int", int)
-                                                                           else float(v))
-        return ShearRecord(**kw)
+    if name == "ShearRecord" and ShearRecord.is_complete(values):
+        return ShearRecord.from_dict(values)
+    # another record type, or a ShearRecord of an older pyjam (no "energy" field; its f_r of dimers counted
+    # monomer pairs, 0 without contacts; a disk's nematic was 0): its fields as a plain dict
     return {k: v if isinstance(v, str) else v.item() for k, v in values.items()}
 
 

@@ -11,9 +11,14 @@ Stress (units eps / b^2, ``Sigma_xy > 0`` resists positive strain)
     :func:`love_stress` (Eq. 21, vectors to the effective contact point of
     Appendix D) and, for dimers, :func:`monomer_virial_stress` (branch vectors
     between *monomer* centres, which ignores the rigid-body constraint; most
-    likely the paper's "virial" of Fig. 13).
+    likely the paper's "virial" of Fig. 13),
+    :func:`pressure` of a stress tensor, and :func:`mirrored_love_stress`
+    (dimers: the Love sum with Appendix D's printed offset ``d (cos theta, -sin theta)``,
+    whose xy part equals the monomer-pair sum at force and torque balance).
 Contacts and order
-    :func:`contact_codes`, :func:`changed_fraction` (f_r), :func:`nematic_order`.
+    :func:`contact_codes`, :func:`contact_reference` and :func:`contact_changes`
+    (f_r per particle pair and per monomer pair; :func:`changed_fraction`),
+    :func:`nematic_order` of angles and :func:`packing_nematic_order` (NaN for disks).
 Stress-strain curves
     :func:`yield_stress` (plateau window + batch-means error),
     :func:`combine_runs`, :func:`scaled_curve`, :func:`secant_modulus`
@@ -27,8 +32,9 @@ import math
 import numpy as np
 
 __all__ = [
-    "virial_stress", "love_stress", "monomer_offsets", "monomer_virial_stress", "monomer_virial_from_contacts",
-    "bond_tension_stress", "contact_codes", "changed_fraction", "nematic_order", "is_jammed",
+    "virial_stress", "love_stress", "pressure", "monomer_offsets", "monomer_virial_stress",
+    "monomer_virial_from_contacts", "bond_tension_stress", "mirrored_love_stress", "contact_codes",
+    "contact_reference", "contact_changes", "changed_fraction", "nematic_order", "packing_nematic_order", "is_jammed",
     "YieldStress", "yield_stress", "combine_runs", "scaled_curve", "secant_modulus",
     "PlasticPlateau", "plastic_plateau", "StressDrops", "stress_drops", "batch_means_error",
 ]
@@ -72,6 +78,11 @@ def love_stress(force, p_i, p_j, box) -> np.ndarray:
     force = np.asarray(force, dtype=float).reshape(-1, 2)
     d = np.asarray(p_i, dtype=float).reshape(-1, 2) - np.asarray(p_j, dtype=float).reshape(-1, 2)
     return _sym(np.einsum("ka,kb->ab", force, d) / float(box) ** 2)
+
+
+def pressure(stress) -> float:
+    """Pressure ``-trace(Sigma) / 2`` of a (2, 2) stress tensor (positive for a compressed packing), eps / b^2."""
+    return float(-0.5 * np.trace(np.asarray(stress, dtype=float)))
 
 
 def monomer_offsets(angles, k, d) -> np.ndarray:
@@ -151,6 +162,39 @@ def bond_tension_stress(packing, contacts=None) -> np.ndarray:
     return -2.0 * np.einsum("i,ia,ib->ab", d * t, u, u) / packing.box ** 2
 
 
+def mirrored_love_stress(packing, contacts=None) -> np.ndarray:
+    r"""Love sum of a dimer packing with Appendix D's printed monomer offset ``d (cos theta, -sin theta)``, (2, 2).
+
+    The Love form (Eq. 21, :func:`love_stress`) with the vector from the centre of dimer i
+    to the contact point of monomer k built from the MIRRORED offset
+    ``o~ = s_k d_i (cos theta_i, -sin theta_i)`` (``s_0 = +1``, ``s_1 = -1``; the true offset
+    is ``o = s_k d_i (cos theta_i, sin theta_i)``, :func:`monomer_offsets`): ``p~_i = o~_i - lambda_i m_c``,
+    ``m_c = r_c + o_i - o_j`` the monomer separation, ``lambda_i = b_i / (b_i + b_j)``. Then
+
+    .. math:: \Sigma^{\tilde L} = \Sigma^{M} + \frac{1}{L^2}\,{\rm sym}\sum_c F_c \otimes
+              (\tilde o_{i,c} - \tilde o_{j,c}),
+
+    and at force and torque balance the sum is ``sum_i 2 d_i f_i u_i (x) u~_i`` (``F_i^(0) = f_i u_i``,
+    :func:`bond_tension_stress`), whose symmetric xy part vanishes (``u_x u~_y + u_y u~_x = 0``): the
+    xy component equals the monomer-pair sum :func:`monomer_virial_stress` exactly there (the
+    diagonal ones do not). Derivation: docs/shear.md. Not the stress of the packing: one
+    reading of the paper's Fig. 13 "virial".
+    """
+    if packing.shape != "dimer":
+        raise ValueError(f"packing must be of dimers for the mirrored Love sum, got shape={packing.shape!r}")
+    c = packing.contacts() if contacts is None else contacts
+    d = 0.5 * (packing.major_axes - np.asarray(packing.sizes))
+    th = np.asarray(packing.angles, dtype=float)
+    oi = monomer_offsets(th[c.i], c.k_i, d[c.i])
+    oj = monomer_offsets(th[c.j], c.k_j, d[c.j])
+    mi = monomer_offsets(-th[c.i], c.k_i, d[c.i])          # (cos, -sin): the offset mirrored about x
+    mj = monomer_offsets(-th[c.j], c.k_j, d[c.j])
+    m = np.asarray(c.rij, dtype=float) + oi - oj
+    b = np.asarray(packing.sizes, dtype=float)
+    lam_i = (b[c.i] / (b[c.i] + b[c.j]))[:, None]
+    return love_stress(c.force, mi - lam_i * m, mj + (1.0 - lam_i) * m, packing.box)
+
+
 # -- contacts, order -------------------------------------------------------------------------------
 
 def contact_codes(i, j, n, k_i=None, k_j=None) -> np.ndarray:
@@ -180,12 +224,52 @@ def changed_fraction(codes0, codes) -> float:
     """f_r: the fraction of the contacts ``codes`` (at strain gamma) absent from ``codes0`` (gamma = 0).
 
     ``|C(gamma) \\ C(0)| / |C(gamma)|`` over unique contact codes
-    (:func:`contact_codes`); NaN when there is no contact at gamma.
+    (:func:`contact_codes`). NaN when there is no contact at gamma: the fraction
+    of an empty set is undefined, and a 0 would read as "no contact changed"
+    and pull ensemble means of f_r toward 0 with every state that lost its
+    network (the averages of :func:`pyjam.figures.mean_curve` skip NaN).
     """
     codes = np.asarray(codes)
     if codes.size == 0:
         return float("nan")
     return float(np.count_nonzero(~np.isin(codes, codes0)) / codes.size)
+
+
+def contact_reference(contacts, n) -> tuple:
+    """The contact sets f_r compares with: ``(particle-pair codes, monomer-pair codes)`` (:func:`contact_codes`).
+
+    ``contacts``: anything with integer arrays ``i``, ``j``, ``k_i``, ``k_j`` (a
+    :class:`pyjam.packing.Contacts`; ``k = -1`` marks a particle without monomers). For
+    ellipses and disks the monomer pair IS the particle pair: the second entry is the first.
+    """
+    pairs = contact_codes(contacts.i, contacts.j, n)
+    k_i, k_j = np.asarray(contacts.k_i), np.asarray(contacts.k_j)
+    if np.all(k_i < 0) and np.all(k_j < 0):          # no monomers (or no contact)
+        return pairs, pairs
+    return pairs, contact_codes(contacts.i, contacts.j, n, k_i, k_j)
+
+
+def contact_changes(reference, contacts, n) -> tuple:
+    """``(f_r, f_r_monomer)``: :func:`changed_fraction` of the contacts against ``reference``.
+
+    ``reference``: :func:`contact_reference` of the state at gamma = 0; ``contacts`` those at
+    gamma. f_r counts particle pairs (several monomer contacts of one dimer pair are one), f_r_monomer
+    monomer pairs (for ellipses and disks the same number). Both NaN when there is no contact.
+    """
+    now = contact_reference(contacts, n)
+    return changed_fraction(reference[0], now[0]), changed_fraction(reference[1], now[1])
+
+
+def packing_nematic_order(packing) -> tuple:
+    """``(S, theta_0)`` of a packing (:func:`nematic_order` of its angles); ``(nan, nan)`` for disks.
+
+    A disk has no orientation (its angle is a dummy 0), so neither S nor the director
+    is defined: NaN, not 0 (0 would read as "isotropic", 1 as "aligned"). ``packing``:
+    anything with ``rotational`` (bool) and ``angles``.
+    """
+    if not packing.rotational:
+        return float("nan"), float("nan")
+    return nematic_order(packing.angles)
 
 
 def nematic_order(angles):
@@ -254,6 +338,11 @@ class YieldStress:
     plateau : bool
         True if the trend is not significant (``|trend| <= z trend_stderr``); False means the
         stress still trends in the window: the run is too short for Sigma^y.
+    message : str
+        Empty for an estimate. A curve with too few jammed points in its last part (a run near
+        jamming that is unjammed most of the time, or a short run) has no plateau estimate:
+        ``value``, ``stderr``, ``trend`` and ``trend_stderr`` are NaN, ``plateau`` False, and
+        ``message`` says how many points there were and how many are needed.
     """
     value: float
     stderr: float
@@ -264,6 +353,12 @@ class YieldStress:
     trend: float
     trend_stderr: float
     plateau: bool
+    message: str = ""
+
+    @property
+    def defined(self) -> bool:
+        """The curve has a plateau estimate (``message`` is empty, ``value`` finite)."""
+        return not self.message
 
 
 def _trend(block_gamma, block_means):
@@ -319,7 +414,10 @@ def yield_stress(gamma, sigma, jammed=None, *, max_fraction=0.5, min_fraction=0.
 
     Unjammed points (``jammed`` False: no contact network or zero pressure)
     are left out of the mean, the blocks, the truncation and the trend, and
-    counted in ``n_unjammed``.
+    counted in ``n_unjammed``. With fewer than ``max(2 n_blocks, 3 batch)``
+    jammed points in the last ``max_fraction`` of the run there is no estimate:
+    the result has ``value = NaN`` and a ``message`` saying so (``defined`` False),
+    which :func:`combine_runs` skips; bad input raises ValueError.
     """
     gamma = np.asarray(gamma, dtype=float)
     sigma = np.asarray(sigma, dtype=float)
@@ -339,8 +437,12 @@ def yield_stress(gamma, sigma, jammed=None, *, max_fraction=0.5, min_fraction=0.
     use = outer & ok & np.isfinite(sigma)
     idx = np.flatnonzero(use)
     if idx.size < max(2 * n_blocks, 3 * batch):
-        raise ValueError(f"too few jammed points for a plateau estimate: {idx.size} in the last {max_fraction:g} "
-                         f"of the run (need >= {max(2 * n_blocks, 3 * batch)})")
+        n_out = int(np.count_nonzero(outer & ~ok))
+        nan = float("nan")
+        return YieldStress(nan, nan, (float(g1 - max_fraction * span), g1), float(max_fraction), int(idx.size),
+                           n_out, nan, nan, False,
+                           f"too few jammed points for a plateau estimate: {idx.size} in the last {max_fraction:g} "
+                           f"of the run (need >= {max(2 * n_blocks, 3 * batch)}; {n_out} unjammed there)")
     # batches aligned with the end of the run
     m = idx.size // batch
     first = idx.size - m * batch
@@ -465,6 +567,8 @@ def plastic_plateau(gamma, sigma, sigma_y=None, *, flat=0.2, n_candidates=120, m
     """
     gamma = np.asarray(gamma, dtype=float)
     sigma = np.asarray(sigma, dtype=float)
+    if gamma.shape != sigma.shape or gamma.ndim != 1:
+        raise ValueError(f"gamma and sigma must be 1-D of equal length, got {gamma.shape} and {sigma.shape}")
     keep = np.isfinite(sigma)
     gamma, sigma = gamma[keep], sigma[keep]
     end = gamma.size

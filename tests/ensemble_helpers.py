@@ -33,3 +33,10 @@ def ctrl_c_in_a_finalizer(packing):
     obj = _InterruptOnCollection()
     del obj
     return {"n": packing.n}
+
+
+def expanded(packing, factor=0.5):
+    """The packing rescaled to ``factor`` times its packing fraction: no particle touches another."""
+    q = packing.copy()
+    q.rescale_to(factor * q.packing_fraction())
+    return {"packing": q}

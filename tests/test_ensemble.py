@@ -620,11 +620,9 @@ def test_shear_task_stores_the_whole_shear_run(tmp_path):
         rec = st.record(tasks[2].key)
         start = st.record(tasks[1].key).packing("rung_000")
         assert rec.ok and rec.packing_names == ["final", "start"]
-        assert rec.values["n_done"] == 14 and rec.values["complete"] is True and rec.values["modulus"] > 0
-        assert sorted(rec.values["steps"]) == sorted(["gamma", "sigma_xy", "sigma_xy_love", "sigma_xy_monomer",
-                                                      "pressure", "energy", "z", "n_contacts", "n_rattlers", "f_r",
-                                                      "f_r_monomer", "nematic", "director", "max_force", "converged",
-                                                      "jammed", "evaluations", "wall_time"])
+        summary = rec.values["summary"]                       # ShearRun.to_dict(), nested
+        assert summary["n_done"] == 14 and summary["complete"] is True and summary["modulus"] > 0
+        assert sorted(rec.values["steps"]) == sorted(pyjam.shear.STEP_FIELDS)       # love=True, dimers: all
         run = rec.shear_run()
     direct = pyjam.shear_run(start, 1e-3, 0.014, love=True, snapshot_every=5)
     _same_run(run, direct)
@@ -632,7 +630,8 @@ def test_shear_task_stores_the_whole_shear_run(tmp_path):
     with h5py.File(path, "r") as f:                            # browsable without pyjam
         g = f["tasks"][tasks[2].key]
         assert g["values/steps/sigma_xy"].shape == (15,) and g.attrs["status"] == "ok"
-        assert json.loads(json.loads(g["values"].attrs["json"])["params_json"])["dgamma"] == 1e-3
+        assert json.loads(json.loads(g["values/params"].attrs["json"])["json"])["dgamma"] == 1e-3
+        assert g["values/steps/stop"][-1] == b"force"
 
 
 def test_shear_run_with_unconverged_relaxations_is_a_stored_failure(tmp_path):
@@ -695,7 +694,7 @@ def _shear_progress(path, key):
     if not os.path.exists(path) and not os.path.isdir(str(path) + JOURNAL_SUFFIX):
         return 0
     with ens.Store(path) as s:
-        return s.record(key).values["n_done"] if key in s else 0
+        return s.record(key).values["summary"]["n_done"] if key in s else 0
 
 
 def test_a_1000_step_shear_run_killed_half_way_resumes_from_its_last_chunk(tmp_path):
@@ -724,7 +723,8 @@ def test_a_1000_step_shear_run_killed_half_way_resumes_from_its_last_chunk(tmp_p
     p.wait()
     with ens.Store(path) as s:
         rec = s.record(key)
-        assert rec.partial and 500 <= rec.values["n_done"] < 1000 and rec.values["n_done"] % 100 == 0
+        n_done = rec.values["summary"]["n_done"]
+        assert rec.partial and 500 <= n_done < 1000 and n_done % 100 == 0
         assert s.status()[key] == "partial" and list(s.records(kind="shear", status="ok")) == []
         half = rec.shear_run()
     assert not half.complete and len(half) == half.n_done + 1

@@ -261,7 +261,7 @@ def shear_study_store(tmp_path_factory):
         for r in s.records(kind="shear", status="ok"):
             lab = s.labels(r)
             steps.setdefault((lab["shape"], lab["alpha"], lab["dphi"]), []).append(
-                (lab["seed"], r.values["steps"], r.values["modulus"]))
+                (lab["seed"], r.values["steps"], r.values["summary"]["modulus"]))
     for v in steps.values():
         v.sort(key=lambda t: t[0])
     assert sorted(steps) == [(s, a, d) for d in (1e-3, 1e-2, 1e-1) for s, a in

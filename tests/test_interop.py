@@ -283,10 +283,12 @@ def test_shear_run_is_a_multi_frame_trajectory(tmp_path, shear_run):
             assert bytes(fr.log["pyjam/record_type"]).decode() == "ShearRecord"
             for fld in dataclasses.fields(rec):
                 v = getattr(rec, fld.name)
-                if isinstance(v, str):            # stop, message: NUL-terminated UTF-8 bytes
+                if v is None:                     # a stress not measured (sigma_xy_love without love=True)
+                    assert f"pyjam/record/{fld.name}" not in fr.log
+                elif isinstance(v, str):          # stop, message: NUL-terminated UTF-8 bytes
                     assert bytes(fr.log[f"pyjam/record_text/{fld.name}"]).decode() == v + "\0"
                 else:
-                    assert fr.log[f"pyjam/record/{fld.name}"][0] == v
+                    np.testing.assert_array_equal(fr.log[f"pyjam/record/{fld.name}"][0], v)
             assert (rec.stop == "") if k == 0 else (rec.stop == "force" and rec.message)
     strains = [p.strain for _, p in shear_run]
     assert strains[0] == 0.0 and strains[-1] == pytest.approx(0.06)

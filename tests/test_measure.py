@@ -1,10 +1,12 @@
-"""The Section-4 measurements (pyjam.measure) on synthetic curves and hand-made inputs."""
+"""The Section-4 measurements (pyjam.measure) on synthetic curves, hand-made inputs and relaxed packings."""
 import math
 
 import numpy as np
 import pytest
 
+import pyjam
 from pyjam import measure
+from pyjam.testing import jammed_packing
 
 
 def ar1(rng, n, rho, scale):
@@ -96,8 +98,21 @@ def test_yield_stress_rejects_bad_input():
         measure.yield_stress(np.arange(10.0), np.arange(9.0))
     with pytest.raises(ValueError, match="min_fraction"):
         measure.yield_stress(np.arange(100.0), np.ones(100), max_fraction=1.5)
-    with pytest.raises(ValueError, match="too few jammed"):
-        measure.yield_stress(np.arange(100.0), np.ones(100), np.zeros(100, dtype=bool))
+
+
+
+def test_too_few_jammed_points_give_an_undefined_estimate_not_an_error():
+    """A run near jamming that is unjammed most of the time (the README's example at N = 120 raised
+    ValueError "too few jammed points"): no estimate, said in the result; combine_runs skips it."""
+    jammed = np.zeros(100, dtype=bool)
+    jammed[::10] = True                                   # 5 jammed points in the last half, 16 needed
+    y = measure.yield_stress(np.arange(100.0), np.ones(100), jammed)
+    assert not y.defined and math.isnan(y.value) and math.isnan(y.stderr) and not y.plateau
+    assert "too few jammed points" in y.message and "5 in the last 0.5" in y.message and "need >= 16" in y.message
+    assert (y.n_points, y.n_unjammed) == (5, 45)
+    good = measure.yield_stress(np.arange(100.0), np.ones(100))
+    assert good.defined and good.message == "" and good.value == 1.0
+    assert measure.combine_runs([y, good, good])[0::2] == (1.0, 2)
 
 
 def test_combine_runs():
@@ -261,3 +276,116 @@ def test_is_jammed():
     assert measure.is_jammed(10, 1e-4, 1e-11)
     assert not measure.is_jammed(10, 1e-13, 1e-11)
     assert not measure.is_jammed(0, 1e-4, 1e-11)
+
+
+def test_plastic_plateau_refuses_curves_of_unequal_lengths():
+    """Was an IndexError from the boolean mask; now a ValueError naming gamma and sigma."""
+    with pytest.raises(ValueError, match="gamma and sigma must be 1-D of equal length"):
+        measure.plastic_plateau(np.arange(20.0), np.arange(19.0))
+    with pytest.raises(ValueError, match="gamma and sigma"):
+        measure.plastic_plateau(np.arange(20.0).reshape(4, 5), np.arange(20.0).reshape(4, 5))
+
+
+# -- one definition per quantity of a relaxed state ------------------------------------------------
+
+def test_f_r_is_nan_without_contacts_and_counts_both_pairs():
+    """changed_fraction: |C \\ C0| / |C|, NaN for an empty C (not 0, which would read as "nothing changed");
+    contact_changes: by particle pair and by monomer pair (several monomer contacts of a dimer pair are one
+    particle pair); for particles without monomers (k = -1) the two are one count."""
+    assert math.isnan(measure.changed_fraction(np.array([1, 2]), np.array([], dtype=np.int64)))
+    assert measure.changed_fraction(np.array([], dtype=np.int64), np.array([5, 7])) == 1.0
+
+    class C:                                              # a duck-typed contact list
+        def __init__(self, i, j, k_i, k_j):
+            self.i, self.j, self.k_i, self.k_j = map(np.array, (i, j, k_i, k_j))
+    ref = measure.contact_reference(C([0, 0, 1], [1, 1, 2], [0, 1, 0], [0, 0, 1]), 4)
+    assert ref[0].size == 2 and ref[1].size == 3
+    # one new monomer contact of an old pair (0, 1), one new pair (2, 3)
+    now = C([0, 0, 0, 2], [1, 1, 1, 3], [0, 1, 1, 0], [0, 0, 1, 0])
+    assert measure.contact_changes(ref, now, 4) == (1 / 2, 2 / 4)
+    no = C([], [], [], [])
+    assert all(math.isnan(x) for x in measure.contact_changes(ref, no, 4))
+    plain = C([0, 2], [1, 3], [-1, -1], [-1, -1])
+    r = measure.contact_reference(plain, 4)
+    assert r[0] is r[1]
+    assert measure.contact_changes(r, C([0, 1], [1, 3], [-1, -1], [-1, -1]), 4) == (0.5, 0.5)
+
+
+def test_nematic_order_of_a_packing_is_nan_for_disks():
+    """S and theta_0 of a disk packing are undefined (a disk's angle is a dummy 0): NaN, not 0 (isotropic)
+    or 1 (what nematic_order of the dummy angles would say)."""
+    disks = pyjam.random_packing("disk", 1.0, 12, 0.5, 1)
+    assert all(math.isnan(x) for x in measure.packing_nematic_order(disks))
+    assert measure.nematic_order(disks.angles) == (1.0, 0.0)
+    ell = pyjam.random_packing("ellipse", 1.5, 12, 0.5, 1)
+    assert measure.packing_nematic_order(ell) == measure.nematic_order(ell.angles)
+
+
+def test_pressure_is_minus_half_the_trace():
+    s = np.array([[-3.0, 0.5], [0.5, -1.0]])
+    assert measure.pressure(s) == 2.0
+    p = pyjam.random_packing("ellipse", 1.5, 12, 0.9, 2)
+    assert measure.pressure(p.stress()) == p.pressure()
+
+
+@pytest.fixture(scope="module")
+def balanced_dimers():
+    """Relaxed dimer packings (force and torque balance to 1e-13) at alpha 1.1, 1.5, 2.0: at phi_J + 1e-2
+    and sheared by 0.02 from there (a state with shear stress)."""
+    out = []
+    for alpha in (1.1, 1.5, 2.0):
+        p = pyjam.compress(jammed_packing("dimer", alpha, 24, 1), 1e-2)
+        q, res = pyjam.shear.shear_step(p, 0.02)
+        assert res.converged
+        out += [p, q]
+    return out
+
+
+def test_mirrored_love_sum_is_the_monomer_pair_sum_at_balance(balanced_dimers):
+    """docs/shear.md: the Love sum with Appendix D's printed offset d (cos theta, -sin theta) exceeds the
+    monomer-pair sum by (1/L^2) sym sum_i 2 d_i f_i u_i (x) u~_i at force and torque balance, whose xy part
+    is 0 (u_x u~_y + u_y u~_x = 0) and whose xx part cancels the bond stress (Sigma~_xx = Sigma^V_xx).
+    Checked on relaxed states (residual forces < 1e-13); off balance the identity fails."""
+    for p in balanced_dimers:
+        assert p.max_generalized_force() < 1e-13
+        sl, sm, sv = measure.mirrored_love_stress(p), measure.monomer_virial_stress(p), p.stress()
+        scale = np.abs(sv).max()
+        assert abs(sl[0, 1] - sm[0, 1]) < 1e-9 * scale           # measured <= 2e-15 / 3e-4
+        assert abs(sl[0, 0] - sv[0, 0]) < 1e-9 * scale
+        assert abs(sm[0, 1] - sv[0, 1]) > 1e-3 * abs(sv[0, 1])  # the monomer sum is not the virial
+        # the excess over the monomer sum, from the per-dimer monomer forces: 2 d f u (x) u~
+        bond = measure.bond_tension_stress(p)                    # -(2/L^2) sum d f u (x) u
+        c = p.contacts()
+        f0 = np.zeros((p.n, 2))
+        np.add.at(f0, c.i[c.k_i == 0], c.force[c.k_i == 0])
+        np.add.at(f0, c.j[c.k_j == 0], -c.force[c.k_j == 0])
+        u = np.column_stack([np.cos(p.angles), np.sin(p.angles)])
+        um = np.column_stack([np.cos(p.angles), -np.sin(p.angles)])
+        d = 0.5 * (p.major_axes - p.sizes)
+        t = 2 * np.einsum("i,ia,ib->ab", d * np.sum(f0 * u, axis=1), u, um) / p.box ** 2
+        assert np.allclose(sl - sm, 0.5 * (t + t.T), rtol=1e-8, atol=1e-9 * scale)
+        assert np.allclose(sl[0, 0] - sm[0, 0], -bond[0, 0], rtol=1e-8, atol=1e-9 * scale)
+    q = pyjam.random_packing("dimer", 1.5, 24, 0.9, 3)                 # overlapping, far from balance
+    sl, sm = measure.mirrored_love_stress(q), measure.monomer_virial_stress(q)
+    assert abs(sl[0, 1] - sm[0, 1]) > 1e-2 * abs(sm[0, 1])
+    with pytest.raises(ValueError, match="dimers"):
+        measure.mirrored_love_stress(pyjam.random_packing("ellipse", 1.5, 12, 0.8, 0))
+
+
+def test_mirrored_love_sum_by_hand_on_one_contact():
+    """Two dimers, one monomer contact: the branch vector is o~_i - o~_j - m (a hand computation)."""
+    d, th = 0.25, np.array([0.3, 1.4])
+    u = np.column_stack([np.cos(th), np.sin(th)])
+    ri = np.array([5.0, 5.0])
+    rj = ri + d * u[0] + 0.9 * np.array([math.cos(1.2), math.sin(1.2)]) + d * u[1]    # monomer 1 of j touches 0 of i
+    p = pyjam.Packing("dimer", 1.5, np.array([ri, rj]), th, np.ones(2), 20.0)
+    c = p.contacts()
+    assert len(c) == 1 and (c.k_i[0], c.k_j[0]) == (0, 1) and c.overlap[0] == pytest.approx(0.1, rel=1e-12)
+    s_i, s_j = (1 if c.k_i[0] == 0 else -1), (1 if c.k_j[0] == 0 else -1)
+    o = lambda s, t: s * d * np.array([math.cos(t), math.sin(t)])          # noqa: E731
+    om = lambda s, t: s * d * np.array([math.cos(t), -math.sin(t)])        # noqa: E731
+    m = c.rij[0] + o(s_i, th[c.i[0]]) - o(s_j, th[c.j[0]])
+    branch = om(s_i, th[c.i[0]]) - om(s_j, th[c.j[0]]) - m
+    f = c.force[0]
+    expected = 0.5 * (np.outer(f, branch) + np.outer(branch, f)) / 400.0
+    np.testing.assert_allclose(measure.mirrored_love_stress(p), expected, rtol=1e-13, atol=0)

@@ -189,17 +189,9 @@ def _shear_source(s):
 
 
 def _check_shear_options(options):
-    """Validate a shear task's parameters before any task runs (:class:`pyjam.shear.ShearOptions`)."""
-    from ..shear.options import ShearOptions
-    from .kinds import SHEAR_TASK_PARAMS
-    unknown = sorted(set(options) - set(SHEAR_TASK_PARAMS))
-    if unknown:
-        raise ValueError(f"unknown shear option(s) {unknown}; known: {sorted(SHEAR_TASK_PARAMS)}")
-    run_options = {k: v for k, v in options.items() if k not in ("minimize", "chunk_steps", "modulus")}
-    ShearOptions(**run_options, minimize_options=options.get("minimize") or {})
-    chunk = options.get("chunk_steps")
-    if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
-        raise ValueError(f"chunk_steps must be a positive integer or None, got {chunk!r}")
+    """Validate a shear task's parameters before any task runs (:func:`pyjam.ensemble.kinds.shear_task_options`)."""
+    from .kinds import shear_task_options
+    shear_task_options(options)
 
 
 def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, chunk_steps=100, **options) -> list:

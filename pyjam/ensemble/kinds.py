@@ -40,9 +40,13 @@ import math
 
 import numpy as np
 
+from ..shear.options import NAMES as SHEAR_OPTION_NAMES
+from ..shear.options import ShearOptions
+from ..shear.run import ShearRun, shear_run
+
 __all__ = ["Outcome", "Kind", "register_kind", "get_kind", "KINDS", "jam_outcome", "JAM_VALUES",
-           "resolve_function", "function_name", "shear_values", "shear_run_of", "SHEAR_RUN_PARAMS",
-           "SHEAR_TASK_PARAMS", "SHEAR_SCALARS"]
+           "resolve_function", "function_name", "shear_values", "shear_run_of", "shear_summary",
+           "shear_task_options", "SHEAR_RUN_PARAMS", "SHEAR_TASK_PARAMS", "SHEAR_SCALARS"]
 
 
 @dataclasses.dataclass
@@ -217,50 +221,92 @@ def run_ladder(params, source, report):
 # --------------------------------------------------------------------------------------------------
 # shear: pyjam.shear_run, chunked and resumable
 # --------------------------------------------------------------------------------------------------
-#: Parameters of a shear task that are :func:`pyjam.shear_run` keywords.
-SHEAR_RUN_PARAMS = ("dgamma", "gamma_max", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min",
-                    "snapshot_every", "modulus")
+#: Parameters of a shear task that are :func:`pyjam.shear_run` keywords: the fields of
+#: :class:`pyjam.ShearOptions` (:data:`pyjam.shear.options.NAMES`) but ``minimize_options`` (the task's
+#: ``minimize``), and ``modulus``.
+SHEAR_RUN_PARAMS = tuple(n for n in SHEAR_OPTION_NAMES if n != "minimize_options") + ("modulus",)
 #: Further parameters of a shear task: ``minimize`` (a dict of :func:`pyjam.minimize` keywords for every
 #: relaxation, e.g. ``{"rule": "energy"}``) and ``chunk_steps`` (strain steps per stored checkpoint).
 SHEAR_TASK_PARAMS = SHEAR_RUN_PARAMS + ("minimize", "chunk_steps")
-#: Scalars of a stored shear run (besides ``steps``, ``snapshots`` and ``params_json``).
+#: Scalars of a stored shear run, ``values["summary"]`` (:meth:`pyjam.ShearRun.to_dict`'s ``summary/``).
 SHEAR_SCALARS = ("modulus", "phi", "phi_j", "dphi", "n_done", "n_planned", "complete", "unjammed_fraction",
-                 "n_unconverged", "pyjam_version", "wall_time")
+                 "n_unconverged", "wall_time", "pyjam_version")
+
+
+def shear_task_options(params) -> tuple:
+    """``(ShearOptions, modulus, chunk_steps)`` of a shear task's parameters, validated (ValueError names
+    an unknown or bad parameter). The one reading of a shear task's parameters: :func:`run_shear` and
+    the grid's check before any task runs."""
+    opts = dict(params)
+    chunk = opts.pop("chunk_steps", None)
+    minimize_options = dict(opts.pop("minimize", None) or {})
+    modulus = opts.pop("modulus", True)
+    unknown = sorted(set(opts) - set(SHEAR_RUN_PARAMS))
+    if unknown:
+        raise ValueError(f"unknown shear option(s) {unknown}; known: {sorted(SHEAR_TASK_PARAMS)}")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, float, np.number))
+                              or int(chunk) != chunk or chunk < 1):
+        raise ValueError(f"chunk_steps must be a positive integer or None, got {chunk!r}")
+    if not isinstance(modulus, (bool, np.bool_)):
+        raise ValueError(f"modulus must be True or False, got {modulus!r}")
+    return ShearOptions(**opts, minimize_options=minimize_options), bool(modulus), chunk
+
+
+def _nested(flat) -> dict:
+    out = {}
+    for key, v in flat.items():
+        *groups, name = key.split("/")
+        d = out
+        for g in groups:
+            d = d.setdefault(g, {})
+        d[name] = v
+    return out
+
+
+def _flat(nested, prefix="") -> dict:
+    out = {}
+    for k, v in nested.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}/"))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 def shear_values(run) -> tuple:
     """``(values, packings)`` of a :class:`pyjam.ShearRun` as a shear task stores them.
 
-    ``values``: ``steps`` (a dict of the per-step arrays), ``snapshots`` (if
-    kept), ``params_json`` (the run's parameters as JSON text, authoritative),
-    and the scalars :data:`SHEAR_SCALARS`; ``packings``: ``start`` and ``final``.
-    :func:`shear_run_of` inverts it exactly.
+    ``values``: :meth:`pyjam.ShearRun.to_dict` without the packings (``packings=False``), its
+    ``"a/b"`` keys as nested dicts (``values["steps"]["sigma_xy"]``, ``values["summary"]["n_done"]``,
+    ``values["params"]["json"]``): the run file's serialization, not another one. ``packings``:
+    ``start`` and ``final``. :func:`shear_run_of` inverts it exactly.
     """
-    import json
-    values = {"steps": {k: np.array(v) for k, v in run.steps.items()},
-              "params_json": json.dumps(run.params, sort_keys=True),
-              "modulus": run.modulus, "phi": run.phi, "phi_j": run.phi_j, "dphi": run.dphi, "n_done": run.n_done,
-              "n_planned": int(run.params["n_planned"]), "complete": bool(run.complete),
-              "unjammed_fraction": run.unjammed_fraction,
-              "n_unconverged": int(np.count_nonzero(~run.steps["converged"])),
-              "pyjam_version": run.pyjam_version, "wall_time": float(np.sum(run.steps["wall_time"]))}
-    if run.snapshots:
-        values["snapshots"] = {k: np.array(v) for k, v in run.snapshots.items()}
-    return values, {"start": run.start, "final": run.final}
+    return _nested(run.to_dict(packings=False)), {"start": run.start, "final": run.final}
+
+
+def _legacy_dict(values) -> dict:
+    """The :meth:`pyjam.ShearRun.to_dict` entries of a shear task stored before the store kept that dict
+    (``steps``, ``snapshots``, ``params_json`` and the scalars at the top level)."""
+    d = {f"steps/{k}": v for k, v in values["steps"].items()}
+    d.update({f"snapshots/{k}": v for k, v in (values.get("snapshots") or {}).items()})
+    d["params/json"] = values["params_json"]
+    d.update({f"summary/{k}": values[k] for k in SHEAR_SCALARS if k in values})
+    return d
+
+
+def shear_summary(values) -> dict:
+    """The scalars :data:`SHEAR_SCALARS` of a stored shear task's ``values`` (either layout)."""
+    src = values["summary"] if isinstance(values.get("summary"), dict) else values
+    return {k: src[k] for k in SHEAR_SCALARS if k in src}
 
 
 def shear_run_of(values, packings):
-    """The :class:`pyjam.ShearRun` of a stored shear task (its ``values`` and ``packings``: start, final)."""
-    import json
-
-    from ..shear.run import STEP_FIELDS, ShearRun
+    """The :class:`pyjam.ShearRun` of a stored shear task (its ``values`` and ``packings``: start, final):
+    :meth:`pyjam.ShearRun.from_dict` of the values (also those stored by pyjam before the store kept
+    the run's own dict)."""
     try:
-        params = json.loads(values["params_json"])
-        steps = {k: np.asarray(v).astype(STEP_FIELDS[k][0], copy=False) for k, v in values["steps"].items()}
-        snaps = values.get("snapshots")
-        return ShearRun(params, packings["start"], packings["final"], steps, modulus=values["modulus"],
-                        phi_j=values["phi_j"], pyjam_version=values["pyjam_version"],
-                        snapshots={k: np.asarray(v) for k, v in snaps.items()} if snaps else None)
+        d = _legacy_dict(values) if "params_json" in values else _flat(values)
+        return ShearRun.from_dict(d, start=packings["start"], final=packings["final"])
     except KeyError as e:
         raise ValueError(f"not a stored shear run: no {e.args[0]!r}") from None
 
@@ -276,19 +322,13 @@ def run_shear(params, source, report, checkpoint=None):
     ``failed`` if any relaxation did not meet its rule (the run is stored
     either way).
     """
-    from ..shear.run import shear_run
-    opts = dict(params)
-    chunk = opts.pop("chunk_steps", None)
-    minimize_options = dict(opts.pop("minimize", None) or {})
-    unknown = sorted(set(opts) - set(SHEAR_RUN_PARAMS))
-    if unknown:
-        raise ValueError(f"unknown shear task parameter(s) {unknown}; known: {sorted(SHEAR_TASK_PARAMS)}")
+    options, modulus, chunk = shear_task_options(params)
 
-    def progress(k, n, row):
+    def progress(k, n, record):
         if k % 25 == 0:
-            report(f"step {k}/{n} gamma {row['gamma']:.4f} sigma_xy {row['sigma_xy']:.3e}")
+            report(f"step {k}/{n} gamma {record.gamma:.4f} sigma_xy {record.sigma_xy:.3e}")
     if checkpoint is None:
-        run = shear_run(source, n_steps=chunk, progress=progress, **opts, **minimize_options)
+        run = shear_run(source, options=options, modulus=modulus, n_steps=chunk, progress=progress)
     else:
         run = shear_run(resume=shear_run_of(checkpoint["values"], checkpoint["packings"]), n_steps=chunk,
                         progress=progress)

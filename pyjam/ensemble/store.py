@@ -104,7 +104,8 @@ class TaskResult:
 # Values: a dict of scalars / arrays / strings / nested dicts <-> an HDF5 group
 # --------------------------------------------------------------------------------------------------
 def _write_values(g, values, where="values"):
-    """Arrays of numbers and bools become datasets, nested dicts groups, everything else one JSON attribute.
+    """Arrays of numbers, bools and byte strings become datasets, nested dicts groups, everything else one JSON
+    attribute.
 
     (One attribute for all the scalars: an HDF5 attribute costs ~70 us to
     write, and a task's scalars are read together anyway.)
@@ -118,7 +119,7 @@ def _write_values(g, values, where="values"):
             continue
         if isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim >= 1):
             a = np.asarray(v)
-            if a.ndim >= 1 and a.dtype.kind in "biuf":
+            if a.ndim >= 1 and a.dtype.kind in "biufS":
                 g.create_dataset(k, data=a)
                 continue
         scalars[k] = v

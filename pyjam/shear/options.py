@@ -13,10 +13,12 @@ import types
 from collections.abc import Mapping
 
 from .._validate import check_bool, check_finite_scalar, check_int, check_positive_scalar
-from ..minimize import METHODS, check_minimize_options
+from ..minimize import METHODS
+from ..minimize import check_minimize_options as _check_minimize_options
 from ..policy import check_max_steps, quasistatic_method
 
-__all__ = ["ShearOptions", "MAX_SHEAR_STEPS", "OWN_MINIMIZE_ARGS"]
+__all__ = ["ShearOptions", "MAX_SHEAR_STEPS", "OWN_MINIMIZE_ARGS", "NAMES", "PARAMS", "split_keywords",
+           "check_minimize_options"]
 
 #: Most strain steps one run may plan (``round(gamma_max / |dgamma|)``): 10^7 steps are days of
 #: computing even for small packings; a larger count is almost surely a typo in dgamma or gamma_max.
@@ -97,8 +99,7 @@ class ShearOptions:
             put("p_min", p_min)
         if self.snapshot_every is not None:
             put("snapshot_every", check_int("snapshot_every", self.snapshot_every, minimum=1))
-        mopts = check_minimize_options(self.minimize_options, reserved=OWN_MINIMIZE_ARGS,
-                                       owner="the shear function")
+        mopts = check_minimize_options(self.minimize_options)
         if mopts.get("rule") == "energy" and self.method in ("fire", "newton"):
             raise ValueError(f"rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), "
                              f"got method={self.method!r}")
@@ -123,15 +124,25 @@ class ShearOptions:
         return self.replace(method=method, p_min=p_min)
 
     def params(self) -> dict:
-        """The plain dict a run, its file and its task key store (``n_planned`` included).
+        """The plain dict a run and its file store: the keys of :data:`PARAMS`, in that order.
 
-        Keys: ``dgamma``, ``gamma_max``, ``n_planned``, ``method``, ``ftol``, ``max_steps``, ``love``,
-        ``rattler_threshold``, ``p_min``, ``snapshot_every``, ``minimize_options``.
+        (The fields, with ``n_planned`` after ``gamma_max``; ``minimize_options`` a plain dict.)
         """
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d = {name: getattr(self, name) for name in NAMES}
         d["minimize_options"] = dict(self.minimize_options)
         d["n_planned"] = self.n_planned
-        return d
+        return {k: d[k] for k in PARAMS}
+
+    @classmethod
+    def of(cls, options=None, **keywords) -> ShearOptions:
+        """The options of a call: ``options`` (a ShearOptions, or None: the defaults) with the
+        keywords applied (:func:`split_keywords`: fields by name, any other keyword a minimize option)."""
+        fields = split_keywords(keywords)
+        if options is None:
+            return cls(**fields)
+        if not isinstance(options, cls):
+            raise ValueError(f"options must be a ShearOptions, got {type(options).__name__}")
+        return options.replace(**fields) if fields else options
 
     @classmethod
     def from_params(cls, params) -> ShearOptions:
@@ -147,3 +158,36 @@ class ShearOptions:
 
     def __reduce__(self):
         return (ShearOptions.from_params, (self.params(),))
+
+
+#: The names of the shear parameters (the fields of :class:`ShearOptions`), THE list: every
+#: entry point, the ensemble's shear tasks and the files take their names from here.
+NAMES = tuple(f.name for f in dataclasses.fields(ShearOptions))
+#: The keys of :meth:`ShearOptions.params` (the stored ``run.params``), in order.
+PARAMS = ("dgamma", "gamma_max", "n_planned") + tuple(n for n in NAMES if n not in ("dgamma", "gamma_max"))
+
+
+def split_keywords(keywords) -> dict:
+    """The :class:`ShearOptions` fields of a call's keyword arguments.
+
+    A keyword named as a field (:data:`NAMES`) is that field; every other keyword is a
+    further :func:`pyjam.minimize` option and goes into ``minimize_options`` (given both
+    ways, ValueError).
+    """
+    fields = {k: v for k, v in keywords.items() if k in NAMES}
+    loose = {k: v for k, v in keywords.items() if k not in NAMES}
+    if loose:
+        if "minimize_options" in fields:
+            raise ValueError(f"minimize options given both as minimize_options= and as keywords "
+                             f"({', '.join(sorted(loose))}): use one")
+        fields["minimize_options"] = loose
+    return fields
+
+
+def check_minimize_options(options) -> dict:
+    """``options`` as a dict of :func:`pyjam.minimize` keywords (:func:`pyjam.minimize.check_minimize_options`).
+
+    ``method``, ``ftol``, ``max_steps`` and ``copy`` are the shear functions' own
+    parameters and cannot be given here.
+    """
+    return _check_minimize_options(options, reserved=OWN_MINIMIZE_ARGS, owner="the shear function")

@@ -1,10 +1,12 @@
 r"""A whole quasistatic shear run as one object: :func:`shear_run` -> :class:`ShearRun`.
 
-:func:`shear_run` takes one :func:`pyjam.shear.shear_step` at a time (the
-Lees-Edwards step with the Eq. 3 rotation rule and a full relaxation, the step
-underneath :func:`pyjam.quasistatic_shear`) and measures every relaxed state (:mod:`pyjam.measure`): the shear stress
-three ways, pressure, energy, contact number, contact changes, nematic order,
-whether the state is jammed and whether the relaxation converged.
+:func:`shear_run` shears a packing one step at a time (the Lees-Edwards step
+with the Eq. 3 rotation rule and a full relaxation) and measures every relaxed
+state: the same start, steps and measurements as the generator
+:func:`pyjam.quasistatic_shear` (:func:`pyjam.shear.step.sheared_states`,
+:func:`pyjam.shear.record.measure_state`), kept as one array per field of
+:class:`~pyjam.shear.ShearRecord`, with checkpoints, snapshots, resuming and
+the start state's modulus.
 
 Reproducibility. Each step starts from the last relaxed packing with a fresh
 energy model (fresh Verlet pair list). The pair order, and with it the order
@@ -31,54 +33,30 @@ import time
 
 import numpy as np
 
+from .._validate import check_bool, check_int
 from ..errors import ConvergenceError, check_on_failure, report_failure
+from ..measure import yield_stress
 from ..packing import Packing
 from ..results import jamming_onset
-from ..policy import generalized_force
-from .options import ShearOptions
-from ..measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
-                      nematic_order, virial_stress, yield_stress)
+from .options import ShearOptions, split_keywords
+from .record import FIELDS, ShearRecord, fields_for, measure_state, reference_contacts
+from .step import balanced_start, rotation_lengths_of, sheared_states, with_wall_time
 
 __all__ = ["ShearRun", "shear_run", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
 
 FORMAT_NAME = "pyjam-shear-run"
-#: 2: packings store ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``; both are read).
-FORMAT_VERSION = 2
+#: 3: every field of :class:`~pyjam.shear.ShearRecord` per step (``energy_per_particle``, ``f_r_monomer``
+#: for every shape, ``stop`` and ``message`` as UTF-8 byte strings); 2: packings store ``pw_tol`` /
+#: ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``). Versions 1 and 2 are read (the missing fields derived
+#: or empty, see :meth:`ShearRun.from_dict`).
+FORMAT_VERSION = 3
 
-#: Per-step arrays of a :class:`ShearRun`: name -> (dtype, present when, meaning).
-STEP_FIELDS = {
-    "gamma": ("f8", "always", "accumulated strain since the start state (unwrapped)"),
-    "sigma_xy": ("f8", "always", "shear stress, virial over particle centres (Eq. 20), eps / b^2"),
-    "sigma_xy_love": ("f8", "love", "shear stress, Love form with Appendix D's contact points (Eq. 21)"),
-    "sigma_xy_monomer": ("f8", "dimer", "virial over monomer pairs (monomer-centre separations; not the stress)"),
-    "pressure": ("f8", "always", "-trace(Sigma)/2 of the virial tensor, eps / b^2"),
-    "energy": ("f8", "always", "total potential energy V, eps"),
-    "z": ("f8", "always", "contact number 2 N_c / (N - N_r) after recursive rattler removal"),
-    "n_contacts": ("i8", "always", "N_c after rattler removal (dimers: monomer pairs)"),
-    "n_rattlers": ("i8", "always", "N_r"),
-    "f_r": ("f8", "always", "fraction of the particle-pair contacts not present at gamma = 0 (NaN: no contacts)"),
-    "f_r_monomer": ("f8", "dimer", "the same per monomer pair"),
-    "nematic": ("f8", "always", "S = |<exp 2 i theta>| = <cos 2(theta - theta_0)> (NaN for disks)"),
-    "director": ("f8", "always", "theta_0 = arg(<exp 2 i theta>) / 2, radians (NaN for disks)"),
-    "max_force": ("f8", "always", "largest generalized force max(|F_i|, |tau_i| / l_i) after relaxation, eps / b"),
-    "converged": ("?", "always", "the relaxation met its force rule"),
-    "jammed": ("?", "always", "contact network after rattler removal and pressure > p_min"),
-    "evaluations": ("i8", "always", "energy + gradient evaluations of the relaxation (start: 0 if it was "
-                                    "already balanced to ftol)"),
-    "wall_time": ("f8", "always", "seconds for the step (affine move, relaxation, measurements)"),
-}
+#: Per-step arrays of a :class:`ShearRun`: the fields of :class:`~pyjam.shear.ShearRecord`
+#: (:data:`pyjam.shear.record.FIELDS`): name -> (dtype, present when, meaning).
+STEP_FIELDS = FIELDS
 
 _UNSET = object()
-_CHECKED = ("dgamma", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min", "snapshot_every",
-            "minimize_options")
-
-
-def _fields_for(shape, love):
-    out = []
-    for name, (_, when, _) in STEP_FIELDS.items():
-        if when == "always" or (when == "love" and love) or (when == "dimer" and shape == "dimer"):
-            out.append(name)
-    return out
+_TEXT = tuple(k for k, (dtype, _, _) in FIELDS.items() if dtype == "U")
 
 
 # -- packings <-> flat dicts ----------------------------------------------------------------------
@@ -138,13 +116,16 @@ def _packing_from(d, prefix):
 class ShearRun:
     """One quasistatic shear run: per-step arrays, the start and final packings, parameters.
 
-    Per-step arrays (one entry per relaxed state, the start state first) are
-    attributes named as in :data:`STEP_FIELDS`: ``gamma``, ``sigma_xy``,
+    Per-step arrays (one entry per relaxed state, the start state first) are the
+    fields of :class:`~pyjam.shear.ShearRecord` (:data:`STEP_FIELDS`), as attributes
+    (``run.sigma_xy``) and in the dict ``steps``: ``gamma``, ``sigma_xy``,
     ``sigma_xy_love`` (only if the run was made with ``love=True``),
-    ``sigma_xy_monomer`` and ``f_r_monomer`` (dimers only), ``pressure``,
-    ``energy``, ``z``, ``n_contacts``, ``n_rattlers``, ``f_r``, ``nematic``,
-    ``director``, ``max_force``, ``converged``, ``jammed``, ``evaluations``,
-    ``wall_time``. ``steps`` holds them as a dict.
+    ``sigma_xy_monomer`` (dimers only), ``pressure``, ``energy``,
+    ``energy_per_particle``, ``z``, ``n_contacts``, ``n_rattlers``, ``f_r``,
+    ``f_r_monomer``, ``nematic``, ``director``, ``max_force``, ``converged``,
+    ``jammed``, ``evaluations``, ``wall_time``, ``stop``, ``message``.
+    :meth:`record` gives step k as a ShearRecord, equal to the one
+    :func:`pyjam.quasistatic_shear` yields for that state.
 
     Attributes
     ----------
@@ -229,24 +210,29 @@ class ShearRun:
         """:func:`pyjam.measure.yield_stress` of this run, leaving the unjammed states out."""
         return yield_stress(self.steps["gamma"], self.steps[stress], self.steps["jammed"], **kwargs)
 
+    def record(self, k) -> ShearRecord:
+        """Step ``k`` (0: the start) as a :class:`~pyjam.shear.ShearRecord` (None for a field not recorded)."""
+        k = int(k)
+        if not -len(self) <= k < len(self):
+            raise IndexError(f"step {k} out of range for a run of {len(self)} records")
+        return ShearRecord.from_dict({name: self.steps[name][k] for name in self.steps})
+
+    def records(self) -> list:
+        """Every step as a :class:`~pyjam.shear.ShearRecord`, the start first."""
+        return [self.record(k) for k in range(len(self))]
+
     def frames(self):
         """The snapshots as ``[(ShearRecord, Packing), ...]`` for :func:`pyjam.save_gsd` and
         :func:`pyjam.animate_shear` (ValueError if the run kept none: ``snapshot_every``)."""
-        from ..packing import Packing
-        from .step import ShearRecord
         if not self.snapshots:
             raise ValueError("this run kept no snapshots: make it with shear_run(..., snapshot_every=k)")
-        s0, st = self.start, self.steps
+        s0 = self.start
         out = []
         for k, strain, pos, ang in zip(self.snapshots["step"], self.snapshots["strain"], self.snapshots["positions"],
                                        self.snapshots["angles"]):
-            k = int(k)
             p = Packing(s0.shape, s0.alpha, pos, ang, s0.sizes.copy(), s0.box, float(strain),
                         pw_tol=s0.pw_tol, pw_maxit=s0.pw_maxit, skin=s0.skin)
-            rec = ShearRecord(float(st["gamma"][k]), float(st["sigma_xy"][k]), float(st["pressure"][k]),
-                              float(st["energy"][k]) / s0.n, float(st["z"][k]), float(st["f_r"][k]),
-                              float(st["nematic"][k]), bool(st["converged"][k]), int(st["evaluations"][k]))
-            out.append((rec, p))
+            out.append((self.record(k), p))
         return out
 
     def __repr__(self):
@@ -256,27 +242,46 @@ class ShearRun:
                 f"unjammed={int(np.count_nonzero(~self.steps['jammed']))})")
 
     # -- dicts and files ------------------------------------------------------------------------
-    def to_dict(self) -> dict:
-        """Flat dict: ``"steps/<field>"`` arrays, ``"start/..."`` and ``"final/..."`` packing entries,
-        ``"params/json"`` and ``"summary/..."`` scalars (see docs/shear.md). Arrays are copies."""
-        d = {f"steps/{k}": np.array(v) for k, v in self.steps.items()}
+    def to_dict(self, *, packings=True) -> dict:
+        """THE serialization of a run: a flat dict whose keys are the HDF5 paths of the run file.
+
+        ``"steps/<field>"`` arrays (``stop`` and ``message`` as UTF-8 byte strings, dtype ``S``),
+        ``"snapshots/<name>"`` arrays, ``"params/json"`` (authoritative) and one browsing copy per
+        parameter, ``"summary/<name>"`` scalars, and the ``"start/..."`` and ``"final/..."`` packing
+        entries (``packings=False`` leaves these out: the ensemble store keeps the two packings as
+        packings, :func:`pyjam.ensemble.kinds.shear_values`). See docs/shear.md. Arrays are copies.
+        """
+        d = {}
+        for k, v in self.steps.items():
+            d[f"steps/{k}"] = (np.array([x.encode("utf-8") for x in v.tolist()], dtype="S") if k in _TEXT
+                               else np.array(v))
         for k, v in (self.snapshots or {}).items():
             d[f"snapshots/{k}"] = np.array(v)
         d["params/json"] = json.dumps(self.params)
         for k, v in self.params.items():
             d[f"params/{k}"] = "none" if v is None else (json.dumps(v, sort_keys=True) if isinstance(v, dict) else v)
-        d.update(_packing_dict(self.start, "start"))
-        d.update(_packing_dict(self.final, "final"))
+        if packings:
+            d.update(_packing_dict(self.start, "start"))
+            d.update(_packing_dict(self.final, "final"))
         d.update({"summary/modulus": self.modulus, "summary/phi": self.phi, "summary/phi_j": self.phi_j,
-                  "summary/dphi": self.dphi, "summary/n_done": self.n_done, "summary/complete": self.complete,
+                  "summary/dphi": self.dphi, "summary/n_done": self.n_done,
+                  "summary/n_planned": int(self.params["n_planned"]), "summary/complete": self.complete,
                   "summary/unjammed_fraction": self.unjammed_fraction,
                   "summary/n_unconverged": int(np.count_nonzero(~self.steps["converged"])),
+                  "summary/wall_time": float(np.sum(self.steps["wall_time"])),
                   "summary/pyjam_version": self.pyjam_version})
         return d
 
     @classmethod
-    def from_dict(cls, d) -> ShearRun:
-        """Inverse of :meth:`to_dict` (extra keys are ignored)."""
+    def from_dict(cls, d, *, start=None, final=None) -> ShearRun:
+        """Inverse of :meth:`to_dict` (extra keys are ignored); ``start``, ``final``: the packings, if
+        the dict was made with ``packings=False``.
+
+        Data of format 1 and 2 (before every step carried every :class:`~pyjam.shear.ShearRecord`
+        field) are completed: ``energy_per_particle = energy / N`` (as computed now),
+        ``f_r_monomer = f_r`` for ellipses and disks (the monomer pair is the particle pair),
+        ``stop`` and ``message`` empty (not recorded then).
+        """
         try:
             params = json.loads(str(d["params/json"]))
         except KeyError:
@@ -285,10 +290,19 @@ class ShearRun:
         for name in steps:
             if name not in STEP_FIELDS:
                 raise ValueError(f"unknown per-step field {name!r}")
-            steps[name] = steps[name].astype(STEP_FIELDS[name][0], copy=False)
+            if name in _TEXT:
+                steps[name] = np.array([x.decode("utf-8") if isinstance(x, bytes) else str(x)
+                                        for x in steps[name].reshape(-1).tolist()], dtype=str)
+            else:
+                steps[name] = steps[name].astype(STEP_FIELDS[name][0], copy=False)
         if "gamma" not in steps:
             raise ValueError("shear-run data lack 'steps/gamma'")
-        start, final = _packing_from(d, "start"), _packing_from(d, "final")
+        start = _packing_from(d, "start") if start is None else start
+        final = _packing_from(d, "final") if final is None else final
+        _complete_steps(steps, start)
+        missing = [k for k in fields_for(start.shape, bool(params.get("love"))) if k not in steps]
+        if missing:
+            raise ValueError(f"shear-run data lack the per-step field(s) {', '.join(missing)}")
         snaps = {k[len("snapshots/"):]: np.asarray(v) for k, v in d.items() if k.startswith("snapshots/")}
         return cls(params, start, final, steps, modulus=float(d.get("summary/modulus", np.nan)),
                    phi_j=float(d.get("summary/phi_j", np.nan)), pyjam_version=d.get("summary/pyjam_version"),
@@ -364,37 +378,16 @@ def _scalar(v):
     return v
 
 
-# -- measuring one relaxed state ---------------------------------------------------------------------
-
-def _measure(p, codes0, love, rattler_threshold, p_min, rot_len):
-    from ..packing import contact_network
-    c = p.contacts(points=love)
-    e, grad = p.model().energy_gradient(p.coordinates(), np.ones(p.n))
-    scaled = grad if grad.shape[1] == 2 else np.column_stack([grad[:, :2], grad[:, 2] / rot_len])
-    sv = virial_stress(c.force, c.rij, p.box)
-    net = contact_network(p.n, c, p.shape, rattler_threshold)
-    pressure = float(-0.5 * np.trace(sv))
-    out = {"sigma_xy": float(sv[0, 1]), "pressure": pressure, "energy": float(e), "z": float(net["z"]),
-           "n_contacts": int(net["n_contacts"]), "n_rattlers": int(net["n_rattlers"]),
-           "f_r": changed_fraction(codes0[0], contact_codes(c.i, c.j, p.n)),
-           "max_force": generalized_force(scaled)[2],
-           "jammed": is_jammed(net["n_contacts"], pressure, p_min)}
-    if p.rotational:
-        out["nematic"], out["director"] = nematic_order(p.angles)
-    else:
-        out["nematic"] = out["director"] = float("nan")
-    if love:
-        out["sigma_xy_love"] = float(love_stress(c.force, c.p_i, c.p_j, p.box)[0, 1])
-    if p.shape == "dimer":
-        out["sigma_xy_monomer"] = float(monomer_virial_stress(p, c)[0, 1])
-        out["f_r_monomer"] = changed_fraction(codes0[1], contact_codes(c.i, c.j, p.n, c.k_i, c.k_j))
-    return out
-
-
-def _codes0(p):
-    c = p.contacts()
-    mono = contact_codes(c.i, c.j, p.n, c.k_i, c.k_j) if p.shape == "dimer" else None
-    return contact_codes(c.i, c.j, p.n), mono
+def _complete_steps(steps, start):
+    """Fill the fields that runs of format 1 and 2 did not store (see :meth:`ShearRun.from_dict`)."""
+    n = steps["gamma"].shape[0]
+    if "energy_per_particle" not in steps and "energy" in steps:
+        steps["energy_per_particle"] = steps["energy"] / start.n
+    if "f_r_monomer" not in steps and "f_r" in steps and start.shape != "dimer":
+        steps["f_r_monomer"] = steps["f_r"].copy()
+    for name in _TEXT:
+        if name not in steps:
+            steps[name] = np.full(n, "", dtype=str)
 
 
 def _phi_j_of(packing, phi_j):
@@ -402,11 +395,9 @@ def _phi_j_of(packing, phi_j):
     return float("nan") if onset is None else onset
 
 
-def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, ftol=_UNSET, max_steps=_UNSET,
-              love=_UNSET, rattler_threshold=_UNSET, p_min=_UNSET, snapshot_every=_UNSET, modulus=True, phi_j=None,
-              n_steps=None,
+def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, options=None, modulus=True, phi_j=None, n_steps=None,
               checkpoint=None, checkpoint_every=100, resume=None, on_failure="warn", progress=None,
-              **minimize_options) -> ShearRun:
+              **keywords) -> ShearRun:
     r"""Shear a packing quasistatically and measure every relaxed state; see :class:`ShearRun`.
 
     Parameters
@@ -417,34 +408,17 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         relaxed with the run's method and ``ftol`` (``run.start`` is then that
         relaxed state, ``evaluations[0] > 0``), so that every recorded state
         meets the same force rule. May be omitted when resuming.
-    dgamma : float
-        Strain step (default 1e-3, the paper's); negative shears the other way.
-    gamma_max : float
-        Total strain (default 1.0, the paper's); ``round(gamma_max / |dgamma|)`` steps.
-    method : str
-        Relaxation method of :func:`pyjam.minimize`; any method ``minimize``
-        accepts. Default: :func:`pyjam.policy.quasistatic_method` of the
-        packing's shape ("newton" for ellipses, 5x faster than FIRE per step at
-        N = 480 with the same stresses; "fire" for dimers, where Newton is
-        slower, and disks). ``run.params["method"]`` records the one used.
-    ftol : float
-        Force rule of every relaxation: largest generalized force below ``ftol``
-        (eps / b; default 1e-13).
-    max_steps : int, optional
-        Iteration cap of each relaxation (``minimize``'s default if None).
-    love : bool
-        Also record the Love stress ``sigma_xy_love``. Off by default: a run that
-        does not ask for it computes no contact points.
-    rattler_threshold : int
-        Rattler rule for ``z`` and ``jammed`` (default 3).
-    p_min : float, optional
-        Pressure above which a state with a contact network counts as jammed;
-        default ``100 * ftol`` (the residual pressure of an unjammed state relaxed
-        to ``ftol`` is of order ``ftol``).
-    snapshot_every : int, optional
-        Keep the positions and angles of every k-th relaxed state (and the
-        start) in ``run.snapshots``; ``run.frames()`` gives them to
-        :func:`pyjam.save_gsd` or :func:`pyjam.animate_shear`.
+    dgamma, gamma_max : float
+        Strain step (default 1e-3, the paper's; negative shears the other way) and
+        total strain (default 1.0): ``round(gamma_max / |dgamma|)`` steps, at most
+        :data:`pyjam.shear.MAX_SHEAR_STEPS`.
+    options : ShearOptions, optional
+        Every shear parameter (:class:`pyjam.ShearOptions`: ``method`` (default the
+        shape's, :func:`pyjam.policy.quasistatic_method`), ``ftol`` (1e-13),
+        ``max_steps``, ``love`` (also record ``sigma_xy_love``; a run that does not ask
+        computes no contact points), ``rattler_threshold`` (3), ``p_min`` (default
+        ``100 * ftol``), ``snapshot_every`` (keep every k-th state for :meth:`ShearRun.frames`),
+        ``minimize_options``). ``run.params`` records them resolved (``ShearOptions.params()``).
     modulus : bool
         Compute the start state's G by the Hessian route (:func:`pyjam.shear_modulus`).
     phi_j : float, optional
@@ -470,46 +444,61 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         stops at the first one with :class:`~pyjam.ConvergenceError` after
         saving the checkpoint (``"raise"``).
     progress : callable, optional
-        ``progress(k, n_planned, row)`` after step k, ``row`` the dict of that step's values.
-    **minimize_options
-        Further keywords of :func:`pyjam.minimize` for every relaxation (the start's
-        included), e.g. ``method="cg", rule="energy"`` for the paper's Appendix C rule.
-        Values must be numbers, strings, bools or None (they are stored in
-        ``run.params["minimize_options"]`` and checked when resuming).
+        ``progress(k, n_planned, record)`` after step k (the step's :class:`~pyjam.shear.ShearRecord`).
+    **keywords
+        :class:`~pyjam.ShearOptions` fields by name (``method="cg"``, ``love=True``; they
+        override ``options``) and further keywords of :func:`pyjam.minimize` for every
+        relaxation (the start's included), e.g. ``method="cg", rule="energy"`` for the
+        paper's Appendix C rule. Values must be numbers, strings, bools or None (they are
+        stored in ``run.params["minimize_options"]`` and checked when resuming).
 
     Returns
     -------
     ShearRun
     """
     check_on_failure(on_failure)
-    given = {"dgamma": dgamma, "gamma_max": gamma_max, "method": method, "ftol": ftol, "max_steps": max_steps,
-             "love": love, "rattler_threshold": rattler_threshold, "p_min": p_min, "snapshot_every": snapshot_every,
-             "minimize_options": minimize_options if minimize_options else _UNSET}
+    modulus = check_bool("modulus", modulus)
+    given = split_keywords(keywords)
+    for name, value in (("dgamma", dgamma), ("gamma_max", gamma_max)):
+        if value is not _UNSET:
+            given[name] = value
+    if options is not None:
+        if not isinstance(options, ShearOptions):
+            raise ValueError(f"options must be a ShearOptions, got {type(options).__name__}")
+        given = dict(options.params(), **given)
+        given.pop("n_planned")
     run = _resume_source(resume, checkpoint)
     if run is not None:
-        params = dict(run.params)
-        for k in _CHECKED:
-            v = given[k]
-            if v is not _UNSET and _normalized(k, v, params) != params[k]:
-                raise ValueError(f"{k} = {v!r} differs from the resumed run's {params[k]!r}")
-        if packing is not None and not _same_start(packing, run):
-            raise ValueError("packing differs from the resumed run's start state")
-        if gamma_max is not _UNSET:
-            gm = ShearOptions(dgamma=params["dgamma"], gamma_max=gamma_max).gamma_max
-            n_new = int(round(gm / abs(params["dgamma"])))
-            if n_new < run.n_done:
-                raise ValueError(f"gamma_max = {gm!r} is below the strain already done ({run.n_done} steps)")
-            params["gamma_max"], params["n_planned"] = gm, n_new
-        run = ShearRun(params, run.start, run.final, run.steps, modulus=run.modulus, phi_j=run.phi_j,
-                       pyjam_version=run.pyjam_version, snapshots=run.snapshots)
+        run = _resumed(run, packing, given)
     else:
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
         if not isinstance(packing, Packing):
             raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
-        params = _new_params(given, packing.shape)
-        run = _start_run(packing, params, modulus, phi_j, on_failure)
+        opts = ShearOptions(**given).resolved(packing.shape)
+        run = _start_run(packing, opts, modulus, phi_j, on_failure)
     return _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress)
+
+
+def _resumed(run, packing, given):
+    """``run`` to continue, with ``gamma_max`` extended if given; ValueError if another given parameter differs."""
+    params = dict(run.params)
+    stored = ShearOptions.from_params(params)
+    for k, v in given.items():
+        if k == "gamma_max":
+            continue
+        if stored.replace(**{k: v}).resolved(run.shape).params()[k] != params[k]:
+            raise ValueError(f"{k} = {v!r} differs from the resumed run's {params[k]!r}")
+    if packing is not None and not _same_start(packing, run):
+        raise ValueError("packing differs from the resumed run's start state")
+    if "gamma_max" in given:
+        gm = ShearOptions(dgamma=params["dgamma"], gamma_max=given["gamma_max"]).gamma_max
+        n_new = int(round(gm / abs(params["dgamma"])))
+        if n_new < run.n_done:
+            raise ValueError(f"gamma_max = {gm!r} is below the strain already done ({run.n_done} steps)")
+        params["gamma_max"], params["n_planned"] = gm, n_new
+    return ShearRun(params, run.start, run.final, run.steps, modulus=run.modulus, phi_j=run.phi_j,
+                    pyjam_version=run.pyjam_version, snapshots=run.snapshots)
 
 
 def _same_start(packing, run):
@@ -519,25 +508,6 @@ def _same_start(packing, run):
     if run.steps["evaluations"][0] > 0:     # the start was relaxed to the run's ftol: it moved by the residual
         return bool(np.allclose(packing.positions, s.positions, rtol=0, atol=1e-6))
     return bool(np.array_equal(packing.positions, s.positions) and np.array_equal(packing.angles, s.angles))
-
-
-def _normalized(k, v, params):
-    """The value ``v`` given for parameter ``k`` on resuming, as the run stores it (validated)."""
-    if k == "minimize_options":
-        return dict(ShearOptions(minimize_options=v, method=params["method"]).minimize_options)
-    if k in ("p_min", "max_steps") and v is None:
-        return v if k == "max_steps" else 100.0 * params["ftol"]
-    return getattr(ShearOptions(**{k: v}), k)
-
-
-def _new_params(given, shape):
-    """The run's stored parameters from the arguments given (validated by :class:`ShearOptions`)."""
-    g = {k: v for k, v in given.items() if v is not _UNSET}
-    opts = ShearOptions(**g).resolved(shape)
-    d = opts.params()
-    order = ("dgamma", "gamma_max", "n_planned", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min",
-             "snapshot_every", "minimize_options")
-    return {k: d[k] for k in order}
 
 
 def _resume_source(resume, checkpoint):
@@ -554,62 +524,45 @@ def _resume_source(resume, checkpoint):
     raise ValueError(f"resume must be a ShearRun, a path or True, got {type(resume).__name__}")
 
 
-def _start_run(packing, params, modulus, phi_j, on_failure):
-    from ..minimize import rotation_lengths
-    from ..packing import Packing
-    if not isinstance(packing, Packing):
-        raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
-    from ..minimize import minimize_with_retry
+def _start_run(packing, opts, modulus, phi_j, on_failure):
+    """The run of its start state alone: balanced (:func:`pyjam.shear.step.balanced_start`), measured, G."""
+    from ..hessian import shear_modulus
     t0 = time.perf_counter()
-    start = packing.copy()
-    rl = rotation_lengths(start) if start.rotational else np.ones(start.n)
-    evals, converged = 0, True
-    _, grad = start.model().energy_gradient(start.coordinates(rl), rl)
-    if generalized_force(grad)[2] >= params["ftol"]:
-        # hold the start state to the run's own force rule (it moves only by the residual)
-        start, res = minimize_with_retry(start, params["method"], ftol=params["ftol"], max_steps=params["max_steps"],
-                                         **params["minimize_options"])
-        evals, converged = int(res.evaluations), bool(res.converged)
-        start = start.copy()
-    row = _measure(start.copy(), _codes0(start), params["love"], params["rattler_threshold"], params["p_min"], rl)
-    row.update(gamma=0.0, evaluations=evals, converged=converged)
+    rl = rotation_lengths_of(packing)
+    start, res = balanced_start(packing, opts, rl)
+    rec = measure_state(start.copy(), reference_contacts(start), opts, gamma=0.0, rot_len=rl, relaxation=res)
     g = float("nan")
-    if modulus and row["jammed"]:
+    if modulus and rec.jammed:
         # an unjammed start (no contact network or zero pressure) has no linear response: G stays NaN
-        from ..hessian import shear_modulus
         g = float(shear_modulus(start, on_failure=on_failure))
-    row["wall_time"] = time.perf_counter() - t0
-    names = _fields_for(start.shape, params["love"])
-    steps = {k: np.array([row[k]], dtype=STEP_FIELDS[k][0]) for k in names}
+    rec = with_wall_time(rec, time.perf_counter() - t0)
+    steps = {k: np.array([getattr(rec, k)], dtype=STEP_FIELDS[k][0]) for k in fields_for(start.shape, opts.love)}
     snaps = None
-    if params["snapshot_every"]:
+    if opts.snapshot_every:
         snaps = {"step": np.array([0]), "strain": np.array([start.strain]), "positions": start.positions[None].copy(),
                  "angles": start.angles[None].copy()}
-    return ShearRun(params, start, start.copy(), steps, modulus=g, phi_j=_phi_j_of(packing, phi_j), snapshots=snaps)
+    return ShearRun(opts.params(), start, start.copy(), steps, modulus=g, phi_j=_phi_j_of(packing, phi_j),
+                    snapshots=snaps)
 
 
 def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
-    from ..minimize import rotation_lengths
-    from .step import shear_step
     prm = run.params
-    mopts = prm.get("minimize_options") or {}
-    if n_steps is not None and (isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0):
-        raise ValueError(f"n_steps must be a non-negative integer or None, got {n_steps!r}")
-    every = int(checkpoint_every)
-    if every < 1:
-        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every!r}")
+    opts = ShearOptions.from_params(prm).resolved(run.shape)
+    if n_steps is not None:
+        n_steps = check_int("n_steps", n_steps, minimum=0)
+    every = check_int("checkpoint_every", checkpoint_every, minimum=1)
     names = list(run.steps)
     cols = {k: list(v.tolist()) for k, v in run.steps.items()}
     snaps = {k: list(v) for k, v in run.snapshots.items()} if run.snapshots else None
     snap_every = prm.get("snapshot_every")
     p = run.final
-    codes0 = _codes0(run.start)
-    g0 = run.start.strain
-    rl = rotation_lengths(p) if p.rotational else np.ones(p.n)
-    last = prm["n_planned"] if n_steps is None else min(prm["n_planned"], run.n_done + int(n_steps))
+    reference = reference_contacts(run.start)
+    rl = rotation_lengths_of(run.start)
+    last = prm["n_planned"] if n_steps is None else min(prm["n_planned"], run.n_done + n_steps)
     failures = []
     if run.n_done == 0 and not run.steps["converged"][0]:
-        failures.append((0, 0.0, float(run.steps["max_force"][0]), int(run.steps["evaluations"][0]), ""))
+        failures.append((0, 0.0, float(run.steps["max_force"][0]), int(run.steps["evaluations"][0]),
+                         f"{run.steps['stop'][0]}: {run.steps['message'][0]}"))
 
     def snapshot():
         steps = {k: np.array(cols[k], dtype=STEP_FIELDS[k][0]) for k in names}
@@ -617,34 +570,26 @@ def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
         return ShearRun(prm, run.start, p, steps, modulus=run.modulus, phi_j=run.phi_j,
                         pyjam_version=run.pyjam_version, snapshots=sn)
 
-    k = run.n_done
-    committed = (k, p)
+    committed = (run.n_done, p)
     try:
-        while k < last:
-            k += 1
-            t0 = time.perf_counter()
-            # one step from (a copy of) the last relaxed packing: a fresh model and pair list
-            q, res = shear_step(p, prm["dgamma"], method=prm["method"], ftol=prm["ftol"], max_steps=prm["max_steps"],
-                                **mopts)
-            row = _measure(q, codes0, prm["love"], prm["rattler_threshold"], prm["p_min"], rl)
-            row.update(gamma=q.strain - g0, converged=bool(res.converged), evaluations=int(res.evaluations),
-                       wall_time=time.perf_counter() - t0)
+        # one step at a time from the last relaxed packing, each with a fresh model and pair list
+        for k, rec, q in sheared_states(p, reference, run.start.strain, opts, rl, run.n_done + 1, last):
             for name in names:
-                cols[name].append(row[name])
+                cols[name].append(getattr(rec, name))
             committed = (k, q)          # one assignment: consistent if interrupted anywhere
             p = q
             if snaps is not None and k % snap_every == 0:
                 for key, v in (("step", k), ("strain", q.strain), ("positions", q.positions.copy()),
                                ("angles", q.angles.copy())):
                     snaps[key].append(v)
-            if not row["converged"]:
-                failures.append((k, row["gamma"], row["max_force"], row["evaluations"], f"{res.stop}: {res.message}"))
+            if not rec.converged:
+                failures.append((k, rec.gamma, rec.max_force, rec.evaluations, f"{rec.stop}: {rec.message}"))
                 if on_failure == "raise":
                     if checkpoint is not None:
                         snapshot().save(checkpoint)
                     raise ConvergenceError(_failure_message(run, failures))
             if progress is not None:
-                progress(k, prm["n_planned"], row)
+                progress(k, prm["n_planned"], rec)
             if checkpoint is not None and (k % every == 0 or k == last):
                 snapshot().save(checkpoint)
     except ConvergenceError:
@@ -678,4 +623,4 @@ def _failure_message(run, failures):
     return (f"shear_run(shape={run.shape!r}, alpha={run.alpha}, n={run.n}, dgamma={prm['dgamma']!r}, "
             f"method={prm['method']!r}, ftol={prm['ftol']!r}{extra}): {len(failures)} relaxation(s) did not converge, "
             f"first at step {k} (gamma = {g:.6g}: max generalized force {f:.3e} after {ev} evaluations"
-            + (f"; {why}" if why else "") + "); see run.converged")
+            + (f"; {why}" if why.strip(": ") else "") + "); see run.converged")

@@ -2,96 +2,45 @@
 
 Each step applies the affine map of Eqs. 2-3 (``x -> x + dgamma y``,
 ``cot theta -> cot theta + dgamma``, images across the top shifted by
-``gamma L``) and relaxes the packing at fixed box and strain. Measured per
-step: shear stress Sigma_xy (virial; the Love form on request), pressure,
-energy, contact number, the fraction f_r of contacts not present at the
-start (contacts identified by particle pair and, for dimers, monomer pair),
-and the nematic order S.
+``gamma L``) and relaxes the packing at fixed box and strain
+(:func:`shear_step`). :func:`quasistatic_shear` yields one
+:class:`~pyjam.shear.ShearRecord` per relaxed state (every measurement of
+:func:`pyjam.shear.record.measure_state`); :func:`pyjam.shear_run` is made
+of the same start, steps and measurements (:func:`balanced_start`,
+:func:`sheared_states`), so a generator's records and a run's arrays are
+equal bit for bit.
 """
 from __future__ import annotations
 
 import dataclasses
+import time
+import warnings
 
 import numpy as np
 
-from .._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
+from .._validate import check_bool, check_callable, check_finite_scalar
 from ..errors import check_on_failure, report_failure
-from ..minimize import METHODS, minimize_with_retry
-from ..minimize import check_minimize_options as _check_options
-from ..policy import quasistatic_method
+from ..minimize import minimize_with_retry, rotation_lengths
+from ..packing import Packing
+from ..policy import generalized_force
+from .options import ShearOptions, check_minimize_options
+from .record import ShearRecord, measure_state, reference_contacts
 
-__all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options"]
+__all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options", "balanced_start",
+           "sheared_states"]
 
-
-@dataclasses.dataclass
-class ShearRecord:
-    """One relaxed state along a quasistatic shear run.
-
-    Attributes
-    ----------
-    gamma : float
-        Accumulated strain (unwrapped).
-    sigma_xy : float
-        Shear stress, virial (or Love if asked), eps / b^2; positive resists positive strain.
-    pressure : float
-        -trace(Sigma)/2, eps / b^2.
-    energy_per_particle : float
-    z : float
-        Contact number after rattler removal.
-    f_r : float
-        Fraction of the contacts at gamma that were not contacts at gamma = 0.
-    nematic : float
-        S = |<exp(2 i theta)>|.
-    converged : bool
-        The relaxation met its stopping rule.
-    evaluations : int
-    stop : str
-        Which rule ended the relaxation (:attr:`pyjam.MinimizeResult.stop`: ``"force"``,
-        ``"energy_change"``, ``"max_steps"``, ...); ``""`` for the unsheared start.
-    message : str
-        The minimizer's message (``""`` for the start).
-    """
-    gamma: float
-    sigma_xy: float
-    pressure: float
-    energy_per_particle: float
-    z: float
-    f_r: float
-    nematic: float
-    converged: bool
-    evaluations: int
-    stop: str = ""
-    message: str = ""
+_UNSET = object()
 
 
-def _contact_keys(p):
-    c = p.contacts()
-    return set(zip(c.i.tolist(), c.j.tolist(), c.k_i.tolist(), c.k_j.tolist()))
+def _step(packing, options, copy=True):
+    """The affine map by ``options.dgamma`` and one relaxation (``options`` resolved)."""
+    p = packing.copy() if copy else packing
+    p.affine_shear(options.dgamma)
+    return minimize_with_retry(p, options.method, ftol=options.ftol, max_steps=options.max_steps, copy=False,
+                               **options.minimize_options)
 
 
-def _record(p, gamma, keys0, stress, converged, evals, stop="", message=""):
-    keys = _contact_keys(p)
-    f_r = len(keys - keys0) / len(keys) if keys else 0.0
-    sig = p.stress(stress)
-    return ShearRecord(float(gamma), float(sig[0, 1]), float(-0.5 * np.trace(sig)), p.energy_per_particle(),
-                       float(p.contact_number()[0]), float(f_r), p.nematic_order(), bool(converged), int(evals),
-                       str(stop), str(message))
-
-
-#: Keyword arguments of :func:`pyjam.minimize` that the shear functions set themselves.
-_OWN_MINIMIZE_ARGS = ("method", "ftol", "max_steps", "copy")
-
-
-def check_minimize_options(options) -> dict:
-    """``options`` as a dict of :func:`pyjam.minimize` keywords (:func:`pyjam.minimize.check_minimize_options`).
-
-    ``method``, ``ftol``, ``max_steps`` and ``copy`` are the shear functions' own
-    parameters and cannot be given here.
-    """
-    return _check_options(options, reserved=_OWN_MINIMIZE_ARGS, owner="the shear function")
-
-
-def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy=True, **minimize_options):
+def shear_step(packing, dgamma=_UNSET, *, options=None, copy=True, **keywords):
     """One quasistatic shear step: the affine map by ``dgamma``, then a relaxation at fixed box and strain.
 
     Parameters
@@ -99,15 +48,18 @@ def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy
     packing : Packing
         The relaxed state to step from.
     dgamma : float
-        Strain increment (nonzero, finite).
-    method, ftol, max_steps, **minimize_options
-        The relaxation (:func:`pyjam.minimize`), e.g. ``method="cg", rule="energy"``
-        for the paper's Appendix C rule. ``method=None`` (default): the shape's
-        default of :func:`quasistatic_shear` (:func:`pyjam.policy.quasistatic_method`).
+        Strain increment (nonzero, finite); default ``options.dgamma``.
+    options : ShearOptions, optional
+        The relaxation: ``method`` (None: the shape's default,
+        :func:`pyjam.policy.quasistatic_method`), ``ftol``, ``max_steps``,
+        ``minimize_options`` (the other fields are measurements and not used here).
     copy : bool
         Step a copy (default; the copy starts with a fresh energy model and so a
         fresh pair list, which makes the step a function of ``packing`` alone) or
         ``packing`` itself, in place, keeping its model.
+    **keywords
+        ShearOptions fields by name (``method="cg"``, ``ftol=...``) and further
+        :func:`pyjam.minimize` keywords (``rule="energy"``: the paper's Appendix C rule).
 
     Returns
     -------
@@ -119,38 +71,84 @@ def shear_step(packing, dgamma, *, method=None, ftol=1e-13, max_steps=None, copy
         and the compression ladders: a state at the edge of unjamming can descend
         very slowly.
     """
-    dgamma = check_finite_scalar("dgamma", dgamma)
-    if dgamma == 0:
-        raise ValueError("dgamma must be finite and nonzero, got 0")
-    if method is None:
-        method = quasistatic_method(packing.shape)
-    p = packing.copy() if copy else packing
-    p.affine_shear(dgamma)
-    return minimize_with_retry(p, method, ftol=ftol, max_steps=max_steps, copy=False, **minimize_options)
+    if not isinstance(packing, Packing):
+        raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
+    if dgamma is not _UNSET:
+        dgamma = check_finite_scalar("dgamma", dgamma)
+        keywords.update(dgamma=dgamma, gamma_max=abs(dgamma) if dgamma != 0 else 1.0)
+    copy = check_bool("copy", copy)
+    opts = ShearOptions.of(options, **keywords).resolved(packing.shape)
+    return _step(packing, opts, copy)
 
 
-def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method=None, ftol=1e-13, stress="virial",
-                      max_steps=None, progress=None, keep_packings=False, on_failure="warn", include_start=True,
-                      **minimize_options):
-    """Shear a packing quasistatically and yield one :class:`ShearRecord` per step.
+def balanced_start(packing, options, rot_len):
+    """The start of a shear run: a copy of ``packing``, first relaxed with the run's rule if its largest
+    generalized force is not below ``options.ftol`` (then it moves by the residual only).
+
+    Returns ``(start, relaxation)``; ``relaxation`` is None when the packing was balanced already.
+    """
+    start = packing.copy()
+    _, grad = start.model().energy_gradient(start.coordinates(rot_len), rot_len)
+    if generalized_force(grad)[2] < options.ftol:
+        return start, None
+    start, res = minimize_with_retry(start, options.method, ftol=options.ftol, max_steps=options.max_steps,
+                                     **options.minimize_options)
+    return start.copy(), res
+
+
+def rotation_lengths_of(packing):
+    """The l_i of the generalized force of a shear run (ones for disks)."""
+    return rotation_lengths(packing) if packing.rotational else np.ones(packing.n)
+
+
+def sheared_states(packing, reference, g0, options, rot_len, first, last):
+    """Steps ``first .. last`` (1-based) from the relaxed ``packing``: yields ``(k, record, state)``.
+
+    Each step starts from a copy of the last relaxed state (a fresh energy model and pair list,
+    so that the step is a function of that state alone) and is measured once
+    (:func:`pyjam.shear.record.measure_state`; ``gamma = strain - g0``).
+    """
+    p = packing
+    for k in range(first, last + 1):
+        t0 = time.perf_counter()
+        q, res = _step(p, options)
+        rec = measure_state(q, reference, options, gamma=q.strain - g0, rot_len=rot_len, relaxation=res, started=t0)
+        yield k, rec, q
+        p = q
+
+
+def _deprecated_stress(keywords):
+    if "stress" not in keywords:
+        return
+    stress = keywords.pop("stress")
+    if stress not in ("virial", "love"):
+        raise ValueError(f"stress must be 'virial' or 'love', got {stress!r}")
+    warnings.warn("quasistatic_shear: stress= is deprecated: every record has sigma_xy (the virial) and, with "
+                  "love=True, sigma_xy_love (the Love form)", DeprecationWarning, stacklevel=3)
+    if stress == "love":
+        keywords.setdefault("love", True)
+
+
+def quasistatic_shear(packing, dgamma=_UNSET, gamma_max=_UNSET, *, options=None, progress=None, keep_packings=False,
+                      on_failure="warn", include_start=True, **keywords):
+    """Shear a packing quasistatically and yield one :class:`ShearRecord` per relaxed state.
+
+    The same states and measurements as :func:`pyjam.shear_run` (whose per-step
+    arrays are these records' fields), one at a time and without files.
 
     Parameters
     ----------
     packing : Packing
-        Start (usually relaxed at some phi - phi_J); it is not modified.
-    dgamma : float
-        Strain step, nonzero; negative shears the other way (the paper uses
-        1e-3; see benchmarks for the step's effect).
-    gamma_max : float
-        Total strain magnitude, positive (the paper: 1).
-    method, ftol, max_steps
-        Relaxation after each step (:func:`pyjam.minimize`; "newton" is the
-        exact-Hessian Newton iteration, with FIRE bursts where it stalls).
-        ``method=None`` (default): :func:`pyjam.policy.quasistatic_method` of the
-        packing's shape ("newton" for ellipses, "fire" for dimers and disks, by
-        measurement).
-    stress : {"virial", "love"}
-        Stress definition recorded.
+        Start (usually relaxed at some phi - phi_J); it is not modified. If its
+        largest generalized force is not below ``ftol`` it is first relaxed with
+        the run's rule (the first record is that state; ``evaluations > 0``).
+    dgamma, gamma_max : float
+        Strain step (nonzero; negative shears the other way) and total strain
+        (:class:`ShearOptions`; default 1e-3 and 1, the paper's).
+    options : ShearOptions, optional
+        Every shear parameter (``method``, ``ftol``, ``max_steps``, ``love``,
+        ``rattler_threshold``, ``p_min``, ``minimize_options``; ``snapshot_every``
+        is :func:`pyjam.shear_run`'s: here use ``keep_packings``).
     progress : callable, optional
         ``progress(k, n_steps, record)`` after each step.
     keep_packings : bool
@@ -160,14 +158,12 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method=None, ftol=
         and a record with ``converged = False`` (the run goes on, so that a long
         run is not lost), or :class:`pyjam.ConvergenceError`.
     include_start : bool
-        Yield the record of the unsheared state first (default). ``False``
-        yields only the sheared states (and measures nothing on the start but
-        its contact set, which f_r needs).
-    **minimize_options
-        Further keywords of :func:`pyjam.minimize` for every relaxation, e.g.
-        ``rule="energy"`` (with ``method="cg"``: the paper's Appendix C rule).
-        Each record says which rule stopped its relaxation (``stop``) and the
-        minimizer's ``message``.
+        Yield the record of the unsheared state first (default).
+    **keywords
+        :class:`ShearOptions` fields by name (they override ``options``) and further
+        keywords of :func:`pyjam.minimize` for every relaxation, e.g. ``method="cg",
+        rule="energy"`` (the paper's Appendix C rule). ``stress=`` is deprecated
+        (every record has ``sigma_xy``, the virial, and with ``love=True`` ``sigma_xy_love``).
 
     Yields
     ------
@@ -175,47 +171,41 @@ def quasistatic_shear(packing, dgamma=1e-3, gamma_max=1.0, *, method=None, ftol=
     (unless ``include_start=False``). See also :func:`shear_step`, one step
     without any measurement.
     """
-    dgamma = check_finite_scalar("dgamma", dgamma)
-    if dgamma == 0:
-        raise ValueError("dgamma must be finite and nonzero, got 0")
-    gamma_max = check_positive_scalar("gamma_max", gamma_max)
-    if method is None:
-        method = quasistatic_method(packing.shape)
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    ftol = check_positive_scalar("ftol", ftol)
-    if stress not in ("virial", "love"):
-        raise ValueError(f"stress must be 'virial' or 'love', got {stress!r}")
-    if max_steps is not None:
-        max_steps = check_int("max_steps", max_steps, minimum=1)
+    if not isinstance(packing, Packing):
+        raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
+    _deprecated_stress(keywords)
+    for name, value in (("dgamma", dgamma), ("gamma_max", gamma_max)):
+        if value is not _UNSET:
+            keywords[name] = value
+    opts = ShearOptions.of(options, **keywords).resolved(packing.shape)
     check_callable("progress", progress)
     keep_packings = check_bool("keep_packings", keep_packings)
     on_failure = check_on_failure(on_failure)
     include_start = check_bool("include_start", include_start)
-    minimize_options = check_minimize_options(minimize_options)
-    if minimize_options.get("rule") == "energy" and method in ("fire", "newton"):
-        raise ValueError(f"rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), "
-                         f"got method={method!r}")
-    return _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings,
-                  on_failure, include_start, minimize_options)
+    return _shear(packing, opts, progress, keep_packings, on_failure, include_start)
 
 
-def _shear(packing, dgamma, gamma_max, method, ftol, stress, max_steps, progress, keep_packings, on_failure,
-           include_start, minimize_options):
-    p = packing.copy()
-    g0 = p.strain
-    keys0 = _contact_keys(p)
+def _shear(packing, opts, progress, keep_packings, on_failure, include_start):
+    rl = rotation_lengths_of(packing)
+    t0 = time.perf_counter()
+    start, res = balanced_start(packing, opts, rl)
+    reference = reference_contacts(start)
+    n_steps = opts.n_planned
+    if res is not None and not res.converged:
+        report_failure(f"quasistatic_shear: the relaxation of the start state did not converge: {res.message}",
+                       on_failure)
     if include_start:
-        rec = _record(p, 0.0, keys0, stress, True, 0)
-        yield (rec, p.copy()) if keep_packings else rec
-    n_steps = int(round(gamma_max / abs(dgamma)))
-    for k in range(1, n_steps + 1):
-        p, res = shear_step(p, dgamma, method=method, ftol=ftol, max_steps=max_steps, copy=False,
-                            **minimize_options)
-        rec = _record(p, p.strain - g0, keys0, stress, res.converged, res.evaluations, res.stop, res.message)
-        if not res.converged:
+        rec = measure_state(start.copy(), reference, opts, gamma=0.0, rot_len=rl, relaxation=res, started=t0)
+        yield (rec, start.copy()) if keep_packings else rec
+    for k, rec, q in sheared_states(start, reference, start.strain, opts, rl, 1, n_steps):
+        if not rec.converged:
             report_failure(f"quasistatic_shear: the relaxation at gamma = {rec.gamma:g} (step {k} of {n_steps}) "
-                           f"did not converge: {res.message}", on_failure)
+                           f"did not converge: {rec.message}", on_failure)
         if progress is not None:
             progress(k, n_steps, rec)
-        yield (rec, p.copy()) if keep_packings else rec
+        yield (rec, q.copy()) if keep_packings else rec
+
+
+def with_wall_time(record, seconds) -> ShearRecord:
+    """``record`` with ``wall_time`` replaced."""
+    return dataclasses.replace(record, wall_time=float(seconds))

@@ -90,12 +90,16 @@ def test_f_r_is_the_fraction_of_new_contacts(which, compressed_ellipses, sheared
         recs, states = [r for r, _ in out], [p for _, p in out]
     start = contact_set(states[0])
     assert len(start) == len(states[0].contacts())
+    pairs0 = {(i, j) for i, j, _, _ in start}
     seen_new = False
     for rec, p in zip(recs, states):
         now = contact_set(p)
-        expected = len(now - start) / len(now)
-        assert rec.f_r == pytest.approx(expected, rel=1e-15, abs=0)
-        seen_new |= expected > 0
+        pairs = {(i, j) for i, j, _, _ in now}
+        assert rec.f_r == pytest.approx(len(pairs - pairs0) / len(pairs), rel=1e-15, abs=0)
+        assert rec.f_r_monomer == pytest.approx(len(now - start) / len(now), rel=1e-15, abs=0)
+        if which == "ellipses":
+            assert rec.f_r_monomer == rec.f_r
+        seen_new |= len(now - start) > 0
     assert seen_new                          # contacts did change along the run
 
 
@@ -110,12 +114,23 @@ def test_love_and_virial_stress_agree_on_sheared_states(compressed_ellipses, she
         for p in states:
             virial, love = p.stress("virial"), p.stress("love")
             np.testing.assert_allclose(love, virial, rtol=1e-10, atol=1e-14 * np.abs(virial).max())
-    # and the records of a run with stress="love" match the virial run's step by step
+    # and the records of a run with love=True carry both, equal step by step; without it, no Love stress
     v = list(pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.02))
-    lv = list(pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.02, stress="love"))
+    lv = list(pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.02, love=True))
     for a, b in zip(v, lv):
-        assert b.sigma_xy == pytest.approx(a.sigma_xy, rel=1e-10, abs=1e-16)
-        assert b.pressure == pytest.approx(a.pressure, rel=1e-10)
+        assert a.sigma_xy_love is None and b.sigma_xy == a.sigma_xy
+        assert b.sigma_xy_love == pytest.approx(a.sigma_xy, rel=1e-10, abs=1e-16)
+
+
+def test_the_stress_keyword_is_deprecated_for_love(compressed_ellipses):
+    """stress="love" made sigma_xy the Love form; now every record has the virial sigma_xy and asks
+    for the Love form as sigma_xy_love (love=True), which stress="love" still sets, with a warning."""
+    with pytest.warns(DeprecationWarning, match="sigma_xy_love"):
+        lv = list(pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.01, stress="love"))
+    assert all(r.sigma_xy_love is not None for r in lv)
+    with pytest.warns(DeprecationWarning):
+        assert all(r.sigma_xy_love is None for r in pyjam.quasistatic_shear(compressed_ellipses, 5e-3, 0.01,
+                                                                            stress="virial"))
 
 
 @pytest.mark.parametrize("kwargs, name", [

@@ -304,8 +304,8 @@ def test_an_unjammed_start_is_flagged_and_has_no_yield_stress():
     assert math.isnan(run.modulus)
     assert not run.jammed.any() and run.unjammed_fraction == 1.0
     assert np.abs(run.sigma_xy).max() < 1e-10 and np.all(run.pressure < run.params["p_min"])
-    with pytest.raises(ValueError, match="too few jammed"):
-        run.yield_stress()
+    y = run.yield_stress()
+    assert not y.defined and math.isnan(y.value) and "too few jammed points" in y.message
 
 
 # -- files, dicts, resuming ------------------------------------------------------------------------------
@@ -326,18 +326,22 @@ def _assert_same_run(a, b):
         assert (a.snapshots[k] == b.snapshots[k]).all(), k
 
 
+def _same_array(a, b):
+    return a.dtype == b.dtype and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+
+
 def test_save_load_and_dict_round_trip(sheared, tmp_path):
     for run in sheared.values():
         path = run.save(tmp_path / f"{run.shape}.h5")
         back = pyjam.ShearRun.load(path)
         for k in run.steps:
-            assert np.array_equal(run.steps[k], back.steps[k], equal_nan=True), k
+            assert _same_array(run.steps[k], back.steps[k]), k
         assert back.params == run.params and back.complete
         # the packings' info survives, without the jamming protocol's per-step history
         assert back.final.info == {k: v for k, v in run.final.info.items() if k != "history"}
         again = pyjam.ShearRun.from_dict(run.to_dict())
         for k in run.steps:
-            assert np.array_equal(run.steps[k], again.steps[k], equal_nan=True), k
+            assert _same_array(run.steps[k], again.steps[k]), k
     import h5py
     with h5py.File(tmp_path / "x.h5", "w") as f:
         f.attrs["format"] = "something else"
@@ -438,8 +442,9 @@ def test_missing_packing_and_field_errors(sheared):
     with pytest.raises(AttributeError, match="love=True"):
         _ = pyjam.shear_run(sheared["disk"].start, 1e-3, 1e-3, modulus=False).sigma_xy_love
     with pytest.raises(AttributeError, match="dimer"):
-        _ = sheared["ellipse"].f_r_monomer
-    assert set(STEP_FIELDS) >= set(sheared["dimer"].steps)
+        _ = sheared["ellipse"].sigma_xy_monomer
+    assert set(STEP_FIELDS) == set(sheared["dimer"].steps)               # love=True: every field
+    assert set(STEP_FIELDS) - set(sheared["ellipse"].steps) == {"sigma_xy_monomer"}
 
 
 # -- the relaxation's options, and no work twice ----------------------------------------------------
