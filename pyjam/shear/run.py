@@ -14,7 +14,7 @@ of the energy and force sums, then depends only on that packing and not on
 when an earlier step last rebuilt the list, so a run is a function of its
 start state and parameters step by step: a run interrupted (checkpoint = the
 last relaxed packing and the records so far) and resumed equals an
-uninterrupted one bit for bit (``tests/test_shear_run.py`` checks with ``==``).
+uninterrupted one bit for bit (``tests/shear/test_run.py`` checks with ``==``).
 The cost of the fresh list is one pair-list build per step
 (``benchmarks/results/shear.md``).
 

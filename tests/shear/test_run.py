@@ -2,15 +2,19 @@
 import dataclasses
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.optimize
 
 import pyjam
+from pyjam import ensemble as ens
 from pyjam import measure
+from pyjam.ensemble import kinds
 from pyjam.geometry import minimum_image
 from pyjam.shear import STEP_FIELDS
+from pyjam.shear.record import fields_for
 
 
 def _compressed(shape, alpha, seed, dphi=1e-2, n=24):
@@ -498,3 +502,67 @@ def test_a_step_evaluates_the_contacts_once(states, monkeypatch):
 def test_the_failure_report_names_the_minimizer_stop(states):
     with pytest.warns(pyjam.ConvergenceWarning, match="max_steps"):
         pyjam.shear_run(states["ellipse"], 1e-2, 0.01, method="fire", max_steps=3, modulus=False)
+
+
+# -- files of format 2 ---------------------------------------------------------------------------------
+
+LEGACY = Path(__file__).parent.parent / "data" / "shear-format-2"
+
+
+def _close_runs(a, b):
+    """The per-step arrays of two runs from one start agree (recomputed: floats to rounding, the rest exactly)."""
+    for k in b.steps:
+        if k in ("wall_time", "stop", "message"):
+            continue
+        x, y = a.steps[k], b.steps[k]
+        assert x.dtype == y.dtype, k
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-15, equal_nan=True, err_msg=k)
+        else:
+            assert np.array_equal(x, y), k
+
+
+@pytest.mark.parametrize("name, shape", [("run.h5", "dimer"), ("disk-run.h5", "disk")])
+def test_a_format_2_run_file_loads_with_every_field(name, shape):
+    """format_version 2 files lack energy_per_particle, stop, message (and f_r_monomer for disks): they load with
+    energy_per_particle = energy / N, f_r_monomer = f_r (ellipses, disks) and empty texts, and equal a run
+    computed now from their start state."""
+    import h5py
+    with h5py.File(LEGACY / name, "r") as f:
+        assert f.attrs["format_version"] == 2 and "energy_per_particle" not in f["steps"]
+    old = pyjam.ShearRun.load(LEGACY / name)
+    assert old.shape == shape and set(old.steps) == set(fields_for(shape, old.params["love"]))
+    assert np.array_equal(old.energy_per_particle, old.energy / old.n)
+    assert list(old.stop) == [""] * len(old) and list(old.message) == [""] * len(old)
+    if shape != "dimer":
+        assert np.array_equal(old.f_r_monomer, old.f_r, equal_nan=True)
+        assert np.isnan(old.nematic).all()
+    new = pyjam.shear_run(old.start, old.params["dgamma"], old.params["gamma_max"], love=old.params["love"],
+                          snapshot_every=old.params["snapshot_every"])
+    assert new.params == old.params
+    _close_runs(new, old)
+    assert new.stop[-1] == "force"
+
+
+def test_a_store_of_the_former_shear_layout_loads():
+    """A store written when a shear task's values were steps + params_json + scalars still gives its run."""
+    with ens.Store(LEGACY / "store.h5") as s:
+        rec = next(iter(s.records(kind="shear")))
+        assert "params_json" in rec.values and "summary" not in rec.values
+        run = rec.shear_run()
+        assert kinds.shear_summary(rec.values)["n_done"] == 4
+    saved = pyjam.ShearRun.load(LEGACY / "run.h5")
+    for k in run.steps:
+        assert np.array_equal(run.steps[k], saved.steps[k], equal_nan=run.steps[k].dtype.kind == "f"), k
+    assert run.params == saved.params and run.modulus == saved.modulus
+
+
+def test_a_former_gsd_shear_record_is_read_as_a_plain_dict():
+    """The former generator's records (f_r of dimers per monomer pair, no total energy) cannot be read as
+    today's ShearRecord: load_gsd gives their fields as a dict."""
+    pytest.importorskip("gsd")
+    frames = pyjam.load_gsd(LEGACY / "generator.gsd", records=True)
+    rec, p = frames[-1]
+    assert isinstance(rec, dict) and "energy" not in rec and rec["energy_per_particle"] > 0
+    now = pyjam.ShearRun.load(LEGACY / "run.h5")
+    assert rec["f_r"] == pytest.approx(now.f_r_monomer[-1], rel=1e-12)         # it counted monomer pairs
