@@ -257,7 +257,10 @@ def contact_changes(reference, contacts, n) -> tuple:
     monomer pairs (for ellipses and disks the same number). Both NaN when there is no contact.
     """
     now = contact_reference(contacts, n)
-    return changed_fraction(reference[0], now[0]), changed_fraction(reference[1], now[1])
+    f_r = changed_fraction(reference[0], now[0])
+    if now[1] is now[0] and reference[1] is reference[0]:          # no monomers: one count
+        return f_r, f_r
+    return f_r, changed_fraction(reference[1], now[1])
 
 
 def packing_nematic_order(packing) -> tuple:
