@@ -96,7 +96,13 @@ py.install_sources([
 py.install_sources([
     'pyjam/io/__init__.py',
     'pyjam/io/atomic.py',
+    'pyjam/io/encoding.py',
+    'pyjam/io/files.py',
+    'pyjam/io/gsd.py',
+    'pyjam/io/loading.py',
     'pyjam/io/packings.py',
+    'pyjam/io/shear_runs.py',
+    'pyjam/io/store_format.py',
   ],
   subdir: 'pyjam/io',
 )

@@ -39,8 +39,8 @@ from .compression import compress, compression_ladder
 from .hessian import hessian, shear_modulus, modes
 from .shear import quasistatic_shear, ShearRecord, shear_run, ShearRun, ShearOptions
 from . import measure
-from .io import save, load
-from .interop import save_gsd, load_gsd, freud_box
+from .io import save, load, save_gsd, load_gsd
+from .interop import freud_box
 from .plot import draw_packing, draw_displacements, draw_mode, animate_shear
 
 __all__ = [

@@ -24,7 +24,7 @@ import pytest
 import pyjam
 import pyjam.cli
 from pyjam import ensemble as ens
-from pyjam.ensemble.store import JOURNAL_SUFFIX, LOCK_SUFFIX
+from pyjam.io.store_format import JOURNAL_SUFFIX, LOCK_SUFFIX
 
 from ensemble_helpers import ctrl_c_in_a_finalizer, die, fail_always, mixed_values  # noqa: E402  (tests/ is on sys.path)
 
@@ -123,51 +123,6 @@ def test_jam_grid_checks_everything_before_running():
 
 
 # --------------------------------------------------------------------------------------------------
-# The store's schema
-# --------------------------------------------------------------------------------------------------
-def test_schema_round_trip(tmp_path):
-    path = tmp_path / "s.h5"
-    jam = small_grid("1")
-    calls = ens.call_tasks(mixed_values, jam)
-    summary = ens.run(jam + calls, path, executor="serial")          # the call waits for its source
-    assert (summary.done, summary.failed, summary.skipped) == (2, 0, 0)
-    with h5py.File(path, "r") as f:
-        assert f.attrs["format"] == "pyjam-store" and int(f.attrs["format_version"]) == 2
-        g = f["tasks"][jam[0].key]
-        assert g.attrs["kind"] == "jam" and g.attrs["status"] == "ok" and bool(g.attrs["complete"])
-        assert json.loads(g.attrs["spec_json"]) == jam[0].spec()
-        assert (g.attrs["shape"], g.attrs["alpha"], g.attrs["n"], g.attrs["seed"]) == ("disk", 1.0, 24, 1)
-        assert "positions" in g["packings/packing"] and "phi_J" in json.loads(g["values"].attrs["json"])
-    assert not os.path.exists(str(path) + JOURNAL_SUFFIX) and not os.path.exists(str(path) + LOCK_SUFFIX)
-    direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
-    with ens.Store(path) as s:
-        r = s.record(jam[0].key)
-        assert r.ok and r.kind == "jam" and r.params == jam[0].params and r.source is None
-        assert r.values["phi_J"] == direct.jam_result.phi_J and r.values["converged"] is True
-        assert tuple(r.values["bracket"].tolist()) == direct.jam_result.bracket   # numeric lists come back as arrays
-        p = r.packing()
-        np.testing.assert_array_equal(p.positions, direct.positions)
-        assert p.energy() == direct.energy()
-        prov = r.provenance
-        assert prov["pyjam_version"] == pyjam.__version__ and prov["host"] and prov["wall_time"] > 0
-        assert prov["evaluations"] == direct.jam_result.evaluations
-        assert "git_commit" in prov and prov["python"] and prov["started"]
-        c = s.record(calls[0].key)
-        assert c.source == jam[0].key and c.params["function"].endswith(":mixed_values")
-        v = c.values
-        assert (v["x"], v["k"], v["flag"], v["name"], v["none"]) == (1.5, 7, True, "disk", None)
-        assert type(v["k"]) is int and type(v["flag"]) is bool
-        np.testing.assert_array_equal(v["arr"], np.arange(4.0))
-        np.testing.assert_array_equal(v["ints"], [1, 2, 3])
-        np.testing.assert_array_equal(v["bools"], [True, False])
-        np.testing.assert_array_equal(v["mat"], np.eye(2))
-        assert v["words"] == ["a", "b"] and v["nested"]["y"] == -2.0
-        np.testing.assert_array_equal(v["nested"]["deep"]["z"], [0.5])
-        np.testing.assert_array_equal(c.packing("same").positions, direct.positions)
-        assert pyjam.load(path)[0].jam_result.phi_J == direct.jam_result.phi_J
-
-
-# --------------------------------------------------------------------------------------------------
 # Where a task runs never changes its result
 # --------------------------------------------------------------------------------------------------
 def _grid_with_ladder():
@@ -204,7 +159,7 @@ def test_dask_local_cluster_equals_serial(serial_store, tmp_path):
 
 
 # --------------------------------------------------------------------------------------------------
-# Resume, failures, foreign files, locks
+# Resume and failures (the store's schema and writer: tests/io/test_store_format.py, tests/test_store.py)
 # --------------------------------------------------------------------------------------------------
 def test_history_only_when_asked(tmp_path):
     direct = pyjam.jam("disk", 1.0, 24, 0, 1e-12)
@@ -213,25 +168,6 @@ def test_history_only_when_asked(tmp_path):
     a, b = pyjam.load(tmp_path / "a.h5")[0], pyjam.load(tmp_path / "b.h5")[0]
     assert a.jam_result.history is None and a.jam_result.steps == direct.jam_result.steps
     assert _strip_times(list(b.jam_result.history)) == _strip_times(list(direct.jam_result.history))
-
-
-def test_a_damaged_task_group_is_named_not_fatal(tmp_path, capsys):
-    path = tmp_path / "s.h5"
-    tasks = small_grid("0-2")
-    ens.run(tasks, path, executor="serial")
-    with h5py.File(path, "a") as f:                      # damage one task by hand
-        del f["tasks"][tasks[1].key]["packings/packing/positions"]
-        f["tasks"][tasks[2].key].attrs["spec_json"] = json.dumps({"kind": "jam", "params": {}, "source": None})
-    with pytest.warns(pyjam.io.BadGroupWarning) as rec:
-        back = pyjam.load(path)
-    text = " ".join(str(w.message) for w in rec)
-    assert tasks[1].key in text and "positions" in text and tasks[2].key in text and tasks[0].key not in text
-    assert len(back) == 1
-    with pytest.raises(ValueError, match="do not hash to its key"):
-        pyjam.load(path, strict=True)
-    assert pyjam.cli.main(["info", str(path)]) == 0
-    out = capsys.readouterr().out
-    assert f"damaged: {tasks[2].key}" in out and "do not hash to its key" in out
 
 
 def test_resume_skips_completed_tasks(tmp_path):
@@ -368,80 +304,6 @@ def test_dependents_of_a_failed_source_are_not_run(tmp_path):
     assert s.failed == 1 and s.done == 0 and len(s.blocked) == 1
     s = ens.run(ens.ladder_tasks(["0" * 20], [1e-3]), path, executor="serial")
     assert len(s.blocked) == 1
-
-
-def test_foreign_file_is_never_overwritten(tmp_path):
-    text = tmp_path / "notes.h5"
-    text.write_bytes(b"my thesis, do not delete\n" * 100)
-    foreign = tmp_path / "foreign.h5"
-    with h5py.File(foreign, "w") as f:
-        f["data"] = np.arange(5)
-    packing_file = tmp_path / "packings.h5"
-    pyjam.save(packing_file, pyjam.random_packing("disk", 1.0, 24, 0.5, 0))
-    for path in (text, foreign, packing_file):
-        before = path.read_bytes()
-        for fresh in (False, True):
-            with pytest.raises(ValueError, match="not a pyjam result store; refusing to overwrite"):
-                ens.run(small_grid("0"), path, executor="serial", fresh=fresh)
-        assert path.read_bytes() == before
-    assert sorted(os.listdir(tmp_path)) == ["foreign.h5", "notes.h5", "packings.h5"]
-
-
-def test_fresh_starts_over(tmp_path):
-    path = tmp_path / "s.h5"
-    ens.run(small_grid("0-1"), path, executor="serial")
-    s = ens.run(small_grid("0"), path, executor="serial", fresh=True)
-    assert s.done == 1 and len(content(path)) == 1
-
-
-def test_output_path_checked_before_computing(tmp_path, monkeypatch):
-    started = []
-    monkeypatch.setattr(pyjam.protocol, "jam", lambda *a, **k: started.append(a))     # what a jam task calls
-    for bad, match in ((tmp_path, "is a directory"), (tmp_path / "missing" / "s.h5", "does not exist")):
-        with pytest.raises(ValueError, match=match):
-            ens.run(ens.jam_tasks("ellipse", [1.5], 480, "0-99"), bad, executor="serial")
-    assert started == []                          # refused before any task ran
-
-
-_HOLDER = """
-import sys
-from pyjam.ensemble import StoreWriter
-w = StoreWriter(sys.argv[1])
-print("locked", flush=True)
-sys.stdin.readline()
-"""
-
-
-def test_second_writer_refused_and_crashed_writer_leaves_no_stale_lock(tmp_path):
-    path = tmp_path / "s.h5"
-    holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(path)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True, cwd=tmp_path)   # not the source tree
-    try:
-        assert holder.stdout.readline().strip() == "locked"
-        with pytest.raises(ens.StoreLockedError, match=f"being written by another process \\(pid {holder.pid}"):
-            ens.run(small_grid("0"), path, executor="serial")
-        rc, out, err = _cli(["jam", "--shape", "disk", "-n", "24", "-o", str(path), "--serial", "-q"])
-        assert rc == 2 and "being written by another process" in err
-        with ens.Store(path) as s:               # a reader is welcome meanwhile
-            assert len(s) == 0
-    finally:
-        holder.kill()                              # crash: no cleanup runs
-        holder.wait()
-    assert os.path.exists(str(path) + LOCK_SUFFIX)  # left behind, but not held by anybody
-    assert ens.run(small_grid("0"), path, executor="serial").done == 1
-    assert not os.path.exists(str(path) + LOCK_SUFFIX)
-
-
-def _cli(argv):
-    mp = pytest.MonkeyPatch()
-    out, err = _io.StringIO(), _io.StringIO()
-    mp.setattr(sys, "stdout", out)
-    mp.setattr(sys, "stderr", err)
-    try:
-        rc = pyjam.cli.main(argv)
-    finally:
-        mp.undo()
-    return rc, out.getvalue(), err.getvalue()
 
 
 # --------------------------------------------------------------------------------------------------

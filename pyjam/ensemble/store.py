@@ -1,6 +1,9 @@
 """The result store: one HDF5 file of task results, safe against kills, resumable.
 
-Layout on disk (schema: docs/file-format.md, "Result stores")::
+This module is the store's logic (the single writer's lock, the journal, the
+merge, queries); what the files hold and how a reader sees them is
+:mod:`pyjam.io.store_format`, and every file is written through
+:mod:`pyjam.io.atomic`. Layout on disk (schema: docs/file-format.md, "Result stores")::
 
     run.h5            the store: /tasks/<key>, one complete group per finished task
     run.h5.journal/   results written since the last merge: <key>.h5, one small file per task
@@ -29,9 +32,9 @@ How it stays consistent (measured, see docs/file-format.md):
 from __future__ import annotations
 
 import datetime
+import errno
 import fcntl
 import functools
-import json
 import os
 import platform
 import shutil
@@ -41,21 +44,22 @@ import warnings
 
 import numpy as np
 
-from ..io import atomic as _atomic
-from ..io.packings import (FORMAT_VERSION, STORE_FORMAT_NAME, _kind_of, _text, dumps, open_for_reading, read_packing,
-                  set_attrs, write_packing)
+from ..io import atomic
+from ..io.files import HDF5_ERRORS, STORE, describe, file_kind, open_for_reading
+from ..io.store_format import (JOURNAL_SUFFIX, LOCK_SUFFIX, StoreSnapshot, TaskGroup, create_store,
+                               journal_entries, write_journal_entry)
 from .task import Task, canonical_json
 
-__all__ = ["Store", "StoreWriter", "Record", "StoreLockedError", "TaskResult", "provenance",
+__all__ = ["Store", "StoreWriter", "Record", "StoreLockedError", "StoreWriteError", "TaskResult", "provenance",
            "source_commit"]
-
-JOURNAL_SUFFIX = ".journal"
-LOCK_SUFFIX = ".lock"
-_RESERVED = {"spec_json", "kind", "source", "status", "message", "provenance_json", "complete", "key"}
 
 
 class StoreLockedError(RuntimeError):
-    """Another process is writing the store."""
+    """Another writer (another process, or another StoreWriter of this one) holds the store."""
+
+
+class StoreWriteError(OSError):
+    """Writing the store failed (e.g. the disk is full); what was stored before is intact (the message says where)."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -101,91 +105,15 @@ class TaskResult:
 
 
 # --------------------------------------------------------------------------------------------------
-# Values: a dict of scalars / arrays / strings / nested dicts <-> an HDF5 group
+# Reading (the on-disk encoding and the snapshot rule are pyjam.io.store_format's)
 # --------------------------------------------------------------------------------------------------
-def _write_values(g, values, where="values"):
-    """Arrays of numbers and bools become datasets, nested dicts groups, everything else one JSON attribute.
-
-    (One attribute for all the scalars: an HDF5 attribute costs ~70 us to
-    write, and a task's scalars are read together anyway.)
-    """
-    scalars = {}
-    for k, v in values.items():
-        if not isinstance(k, str) or not k or "/" in k:
-            raise ValueError(f"{where}: keys must be non-empty strings without '/', got {k!r}")
-        if isinstance(v, dict):
-            _write_values(g.create_group(k), v, f"{where}[{k!r}]")
-            continue
-        if isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim >= 1):
-            a = np.asarray(v)
-            if a.ndim >= 1 and a.dtype.kind in "biuf":
-                g.create_dataset(k, data=a)
-                continue
-        scalars[k] = v
-    if scalars:
-        set_attrs(g, {"json": dumps(scalars)})
-
-
-def _read_values(g):
-    import h5py
-    out = json.loads(_text(g.attrs["json"])) if "json" in g.attrs else {}
-    for k, item in g.items():
-        out[k] = _read_values(item) if isinstance(item, h5py.Group) else item[()]
-    return out
-
-
-# --------------------------------------------------------------------------------------------------
-# One task group
-# --------------------------------------------------------------------------------------------------
-def _write_task_group(g, spec, result, history=True):
-    out = result.outcome
-    _write_values(g.create_group("values"), out.values or {})
-    pk = g.create_group("packings")
-    for name, p in (out.packings or {}).items():
-        write_packing(pk.create_group(name), p, history=history, scalars=False)
-    status = "partial" if getattr(out, "partial", False) else ("ok" if out.ok else "failed")
-    attrs = {"spec_json": canonical_json(spec), "kind": spec["kind"], "source": spec["source"] or "",
-             "status": status, "message": str(out.message or "")}
-    for k, v in spec["params"].items():
-        if k not in _RESERVED and isinstance(v, (bool, int, float, str)):
-            attrs[k] = v
-    attrs["provenance_json"] = dumps(result.provenance)
-    attrs["complete"] = True
-    set_attrs(g, attrs)
-
-
-class Record:
+class Record(TaskGroup):
     """One stored task: its spec, status, values, provenance; packings on demand.
 
     Attributes
     ----------
     key, kind, params, source, status, message, values, provenance, packing_names
     """
-
-    def __init__(self, key, group):
-        self.key = key
-        self._group = group
-        a = group.attrs
-        if not bool(a.get("complete", False)):
-            raise ValueError("incomplete (interrupted write)")
-        spec = json.loads(_text(a["spec_json"]))
-        self.kind, self.params, self.source = spec["kind"], spec["params"], spec["source"]
-        if Task(self.kind, self.params, self.source).key != key:
-            raise ValueError("its parameters do not hash to its key")
-        self.status = _text(a["status"])
-        self.message = _text(a["message"])
-        self.provenance = json.loads(_text(a["provenance_json"]))
-        self.values = _read_values(group["values"])
-        self.packing_names = sorted(group["packings"].keys())
-
-    @property
-    def ok(self) -> bool:
-        return self.status == "ok"
-
-    @property
-    def partial(self) -> bool:
-        """A chunked task's checkpoint (not finished)."""
-        return self.status == "partial"
 
     def shear_run(self):
         """The :class:`pyjam.ShearRun` of a shear task (also of a partial one: the run so far)."""
@@ -198,29 +126,8 @@ class Record:
     def task(self) -> Task:
         return Task(self.kind, self.params, self.source)
 
-    def packing(self, name="packing"):
-        """The stored packing ``name`` (the store must still be open)."""
-        if name not in self.packing_names:
-            raise ValueError(f"task {self.key} ({self.kind}) stored no packing {name!r}; it has "
-                             f"{self.packing_names}")
-        try:
-            return read_packing(self._group["packings"][name])
-        except ValueError as e:
-            raise ValueError(f"task {self.key}: packing {name!r} is invalid: {e}") from None
 
-    def __repr__(self):
-        return f"Record({self.key}, {self.kind}, {self.status}, {self.params})"
-
-
-# --------------------------------------------------------------------------------------------------
-# Reading
-# --------------------------------------------------------------------------------------------------
-def _is_store(path) -> bool:
-    with open_for_reading(path) as f:
-        return _kind_of(f, path) == "store"
-
-
-class Store:
+class Store(StoreSnapshot):
     """A read-only snapshot of a result store (never disturbs a running writer).
 
     Use as a context manager::
@@ -228,120 +135,13 @@ class Store:
         with Store("run.h5") as s:
             for rec in s.records(kind="jam", status="ok"):
                 print(rec.params["alpha"], rec.values["phi_J"])
+
+    The snapshot rule, :meth:`record`, :meth:`records`, :meth:`status` and
+    :attr:`damaged` are :class:`pyjam.io.store_format.StoreSnapshot`'s; a record
+    is a :class:`Record`.
     """
 
-    def __init__(self, path):
-        self.path = os.fspath(path)
-        self._files = []
-        self._groups = {}           # key -> h5py group (journal entries supersede the main file)
-        self._bad = {}              # key -> reason
-        self._open_snapshot()
-
-    # the snapshot: journal entries first, then the main file (see the module docstring)
-    def _open_snapshot(self):
-        import h5py
-        journal = {}
-        jdir = self.path + JOURNAL_SUFFIX
-        names = sorted(n for n in _listdir(jdir) if n.endswith(".h5") and not n.startswith("."))
-        for name in names:
-            try:
-                f = h5py.File(os.path.join(jdir, name), "r", locking=False)
-            except (FileNotFoundError, OSError):
-                continue                       # merged meanwhile: it is in the main file opened below
-            self._files.append(f)
-            for key, g in f.get("tasks", {}).items():
-                journal[key] = g
-        try:
-            if not os.path.exists(self.path) and not os.path.isdir(jdir):
-                raise FileNotFoundError(2, "no such store", self.path)
-            if os.path.exists(self.path):
-                f = open_for_reading(self.path)
-                self._files.append(f)
-                if _kind_of(f, self.path) != "store":
-                    raise ValueError(f"{self.path} is a pyjam packing file, not a result store")
-                self._groups.update(f["tasks"].items())
-        except BaseException:
-            self.close()
-            raise
-        self._groups.update(journal)
-
-    def close(self):
-        for f in self._files:
-            try:
-                f.close()
-            except Exception:  # noqa: BLE001 - closing a file that is gone
-                pass
-        self._files = []
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __len__(self):
-        return len(self._groups)
-
-    def __contains__(self, key):
-        return key in self._groups
-
-    def keys(self):
-        return sorted(self._groups)
-
-    def record(self, key) -> Record:
-        """The stored task ``key`` (ValueError if absent or damaged)."""
-        if key not in self._groups:
-            raise ValueError(f"{self.path}: no task {key!r}")
-        try:
-            return Record(key, self._groups[key])
-        except (KeyError, ValueError, TypeError, OSError, json.JSONDecodeError) as e:
-            raise ValueError(f"{self.path}: task group {key!r} is damaged: {e}") from None
-
-    def records(self, kind=None, status=None, **params):
-        """Iterate over stored tasks, optionally of one kind / status / with given parameter values.
-
-        Damaged groups are skipped and listed in :attr:`damaged`.
-        """
-        for key in self.keys():
-            try:
-                rec = self.record(key)
-            except ValueError as e:
-                self._bad[key] = str(e)
-                continue
-            if kind is not None and rec.kind != kind:
-                continue
-            if status is not None and rec.status != status:
-                continue
-            if any(rec.params.get(k) != v for k, v in params.items()):
-                continue
-            yield rec
-
-    @property
-    def damaged(self) -> dict:
-        """Keys of damaged task groups met so far, with the reason."""
-        return dict(self._bad)
-
-    def status(self) -> dict:
-        """``{key: "ok" | "failed" | "partial"}`` of every readable task group."""
-        out = {}
-        for key, g in self._groups.items():
-            try:
-                if bool(g.attrs.get("complete", False)):
-                    out[key] = _text(g.attrs["status"])
-            except (KeyError, OSError):
-                pass
-        return out
-
-    def jam_packing_groups(self):
-        """``(key, group)`` of the onset packings of successful jam tasks, by shape, alpha, N, seed."""
-        rows = []
-        for rec in self.records(kind="jam", status="ok"):
-            if "packing" in rec.packing_names:
-                p = rec.params
-                rows.append(((p.get("shape"), p.get("alpha"), p.get("n"), p.get("seed"), rec.key),
-                             rec.key, self._groups[rec.key]["packings"]["packing"]))
-        rows.sort(key=lambda r: r[0])
-        return [(k, g) for _, k, g in rows]
+    group_type = Record
 
     def packings(self, kind="jam", name="packing", **params):
         """The packings ``name`` of the successful tasks of ``kind`` (with the given parameters)."""
@@ -443,13 +243,6 @@ class Store:
         return [(None, rec.packing(nm)) for _, nm, rec, _ in rows], [t for *_, t in rows]
 
 
-def _listdir(d):
-    try:
-        return os.listdir(d)
-    except (FileNotFoundError, NotADirectoryError):
-        return []
-
-
 # --------------------------------------------------------------------------------------------------
 # Writing
 # --------------------------------------------------------------------------------------------------
@@ -464,6 +257,9 @@ def _acquire_lock(path):
                 holder = os.read(fd, 512).decode(errors="replace").strip() or "unknown process"
             finally:
                 os.close(fd)
+            if holder.startswith(f"pid {os.getpid()} on {socket.gethostname()} "):
+                raise StoreLockedError(f"{path} is already held by this process ({holder}): another StoreWriter of "
+                                       "it is open; close that one first (only one writer at a time)") from None
             raise StoreLockedError(f"{path} is being written by another process ({holder}); only one writer "
                                    "at a time: wait for it to finish (readers such as `pyjam info` are fine)"
                                    ) from None
@@ -488,18 +284,15 @@ def _release_lock(path, fd):
     os.close(fd)
 
 
-def _write_store_header(f, command=None, journal=False):
-    from .. import __version__
-    f.attrs["format"] = STORE_FORMAT_NAME
-    f.attrs["format_version"] = FORMAT_VERSION
-    if journal:                       # a journal entry: only its task group is merged
-        f.create_group("tasks")
-        return
-    f.attrs["pyjam_version"] = __version__
-    f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-    if command:
-        f.attrs["command"] = command
-    f.require_group("tasks")
+def _write_failed(path, doing, e, keep):
+    """The StoreWriteError for a failed write: what failed, and that nothing stored before is lost."""
+    why = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+    full = " (the disk is full?)" if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT,
+                                                                           errno.EFBIG) else ""
+    err = StoreWriteError(f"cannot {doing} {path}: {why}{full}. Nothing is lost: {keep}; free space and rerun "
+                          "the same command to resume")
+    err.errno = getattr(e, "errno", None) or errno.EIO
+    return err
 
 
 class StoreWriter:
@@ -509,7 +302,9 @@ class StoreWriter:
     ----------
     path : str or os.PathLike
         The store. Created if missing; an existing store is resumed; an
-        existing file that is not a store is refused (never overwritten).
+        existing file that is not a store is refused (never overwritten). A
+        symlink is followed: the real file is locked and written (the link
+        stays a link).
     fresh : bool
         Discard an existing store and start afresh.
     merge_every : int
@@ -522,17 +317,20 @@ class StoreWriter:
     ValueError
         Bad path, or an existing non-store file.
     StoreLockedError
-        Another process is writing the store.
+        Another writer holds the store.
+    StoreWriteError
+        Writing failed (e.g. the disk is full); what was stored is intact.
     """
 
     def __init__(self, path, *, fresh=False, merge_every=200, history=False, command=None):
-        self.path = _atomic.check_writable_target(os.fspath(path), "store")
+        self.path = atomic.check_writable_target(os.fspath(path), "store")      # symlinks resolved
         self.journal = self.path + JOURNAL_SUFFIX
         self.merge_every = int(merge_every)
         self.history = bool(history)
-        if os.path.exists(self.path):
+        self._lock = None
+        if os.path.exists(self.path) and os.path.getsize(self.path) > 0:
             try:
-                is_store, why = _is_store(self.path), ""
+                is_store, why = file_kind(self.path) == STORE, f": it is {describe(self.path)}"
             except ValueError as e:
                 is_store, why = False, f": {e}"
             if not is_store:
@@ -541,17 +339,20 @@ class StoreWriter:
         self._lock = _acquire_lock(self.path)
         try:
             if fresh:
-                for name in _listdir(self.journal):
+                for name in os.listdir(self.journal) if os.path.isdir(self.journal) else ():
                     os.unlink(os.path.join(self.journal, name))
                 if os.path.exists(self.path):
                     os.unlink(self.path)
             os.makedirs(self.journal, exist_ok=True)
-            _atomic.remove_stale_temporaries(self.path)
-            for name in _listdir(self.journal):      # temporaries of a crashed writer (we hold the lock)
+            atomic.remove_stale_temporaries(self.path)
+            for name in os.listdir(self.journal):     # temporaries of a crashed writer (we hold the lock)
                 if name.startswith("."):
                     os.unlink(os.path.join(self.journal, name))
-            if not os.path.exists(self.path):
-                self._create(command)
+            if not os.path.exists(self.path) or os.path.getsize(self.path) == 0:
+                try:
+                    create_store(self.path, command)
+                except (OSError, RuntimeError) as e:
+                    raise _write_failed(self.path, "create the store", e, "nothing was stored yet") from None
             self.merge()
             with Store(self.path) as s:
                 self._status = s.status()
@@ -560,17 +361,6 @@ class StoreWriter:
             self._lock = None
             raise
         self._pending = []
-
-    def _create(self, command):
-        import h5py
-        tmp = _atomic.temporary_path(self.path)
-        try:
-            with h5py.File(tmp, "w") as f:
-                _write_store_header(f, command)
-            _atomic.replace(tmp, self.path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
 
     # ---- queries
     def status(self, key):
@@ -585,16 +375,23 @@ class StoreWriter:
 
     def _read(self, key, fn):
         """``fn(Record)`` of the stored task ``key`` (its journal entry, else the main file)."""
-        import h5py
         jpath = os.path.join(self.journal, key + ".h5")
         for path in (jpath, self.path):
             try:
-                f = h5py.File(path, "r", locking=False)
-            except (FileNotFoundError, OSError):
+                f = open_for_reading(path)
+            except (FileNotFoundError, ValueError):
                 continue
             with f:
-                if key in f["tasks"]:
-                    return fn(Record(key, f["tasks"][key]))
+                try:
+                    g = f["tasks"][key] if key in f["tasks"] else None
+                except HDF5_ERRORS as e:
+                    raise ValueError(f"{path}: task group {key!r} is unreadable (HDF5: {e})") from None
+                if g is not None:
+                    try:
+                        rec = Record(key, g)
+                    except ValueError as e:
+                        raise ValueError(f"{path}: task group {key!r} is damaged: {e}") from None
+                    return fn(rec)
         raise ValueError(f"{self.path}: no task {key!r} to start from")
 
     def packing(self, key, name="packing"):
@@ -616,58 +413,62 @@ class StoreWriter:
 
     # ---- writing
     def write(self, result: TaskResult) -> str:
-        """Store one finished task (atomically, in the journal); returns its key."""
-        import h5py
+        """Store one finished task (atomically, as a journal entry); returns its key."""
         spec = result.spec
-        key = Task(spec["kind"], spec["params"], spec["source"]).key
-        final = os.path.join(self.journal, key + ".h5")
-        tmp = os.path.join(self.journal, f".{key}.{os.getpid()}.part")
+        task = Task(spec["kind"], spec["params"], spec["source"])
+        key = task.key
+        out = result.outcome
+        status = "partial" if result.partial else ("ok" if out.ok else "failed")
         try:
-            with h5py.File(tmp, "w") as f:
-                _write_store_header(f, journal=True)
-                _write_task_group(f["tasks"].create_group(key), spec, result, self.history)
-            os.replace(tmp, final)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        self._status[key] = "partial" if result.partial else ("ok" if result.ok else "failed")
+            write_journal_entry(self.journal, key, spec_json=canonical_json(task.spec()), spec=task.spec(),
+                                status=status, message=out.message, values=out.values, packings=out.packings,
+                                provenance=result.provenance, history=self.history)
+        except (OSError, RuntimeError) as e:
+            raise _write_failed(self.path, f"store the result of task {key} in", e,
+                                f"the tasks stored before are in {self.path} and {self.journal}/; this one is "
+                                "run again") from None
+        self._status[key] = status
         self._pending.append(key)
         if len(self._pending) >= self.merge_every:
             self.merge()
         return key
 
     def merge(self):
-        """Fold the journal into the main file (copy, add, rename over, delete merged entries)."""
+        """Fold the journal into the main file (copy, add, rename over, delete merged entries).
+
+        A failure (e.g. a full disk) raises :class:`StoreWriteError` and leaves
+        the main file and the journal as they were (nothing is lost).
+        """
         import h5py
-        names = sorted(n for n in _listdir(self.journal) if n.endswith(".h5") and not n.startswith("."))
+        names = journal_entries(self.journal)
         if not names:
             self._pending = []
             return 0
-        tmp = _atomic.temporary_path(self.path)
         merged = []
         try:
-            shutil.copyfile(self.path, tmp)
-            with h5py.File(tmp, "a") as dst:
-                tasks = dst["tasks"]
-                for name in names:
-                    src_path = os.path.join(self.journal, name)
-                    try:
-                        with h5py.File(src_path, "r") as src:
-                            for key, g in src["tasks"].items():
-                                if not bool(g.attrs.get("complete", False)):
-                                    continue
-                                if key in tasks:
-                                    del tasks[key]            # a retried task supersedes the old record
-                                src.copy(g, tasks, name=key)
-                    except (OSError, KeyError) as e:         # cannot happen by construction; never lose data
-                        warnings.warn(f"journal entry {src_path} unreadable, left in place: {e}", RuntimeWarning,
-                                      stacklevel=2)
-                        continue
-                    merged.append(src_path)
-            _atomic.replace(tmp, self.path, fsync=True)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+            with atomic.replacing(self.path, fsync=True) as tmp:
+                shutil.copyfile(self.path, tmp)
+                with h5py.File(tmp, "a") as dst:
+                    tasks = dst["tasks"]
+                    for name in names:
+                        src_path = os.path.join(self.journal, name)
+                        try:
+                            with open_for_reading(src_path) as src:
+                                for key, g in src["tasks"].items():
+                                    if not bool(g.attrs.get("complete", False)):
+                                        continue
+                                    if key in tasks:
+                                        del tasks[key]            # a retried task supersedes the old record
+                                    src.copy(g, tasks, name=key)
+                        except (ValueError, KeyError, RuntimeError) as e:   # cannot happen by construction
+                            warnings.warn(f"journal entry {src_path} unreadable, left in place: {e}",
+                                          RuntimeWarning, stacklevel=2)
+                            continue
+                        merged.append(src_path)
+        except (OSError, RuntimeError) as e:
+            raise _write_failed(self.path, "merge the journal into", e,
+                                f"{self.path} is unchanged and the {len(names)} new result(s) stay in "
+                                f"{self.journal}/ (readers see them there; the next writer merges them)") from None
         for p in merged:
             os.unlink(p)
         self._pending = []

@@ -9,16 +9,14 @@ every machine and in every run, which is what makes a store resumable.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 
 import numpy as np
 
-__all__ = ["Task", "canonical", "canonical_json", "task_key", "jam_protocol", "KEY_LENGTH"]
+from ..io.store_format import key_of
 
-#: Hex digits of SHA-256 kept in a key (80 bits: no collision in any feasible store).
-KEY_LENGTH = 20
+__all__ = ["Task", "canonical", "canonical_json", "task_key", "jam_protocol"]
 
 
 def canonical(value, where="params"):
@@ -70,9 +68,8 @@ def jam_protocol(params: dict) -> str:
 
 
 def task_key(kind: str, params: dict, source) -> str:
-    """The stable key of a task (first :data:`KEY_LENGTH` hex digits of SHA-256)."""
-    text = canonical_json({"kind": kind, "params": params, "source": source})
-    return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
+    """The stable key of a task: :func:`pyjam.io.store_format.key_of` of its canonical JSON (SHA-256, 20 hex digits)."""
+    return key_of(canonical_json({"kind": kind, "params": params, "source": source}))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,7 +7,7 @@ per relaxed state; :func:`shear_run` makes a whole, resumable
 """
 from .options import MAX_SHEAR_STEPS, ShearOptions
 from .step import ShearRecord, check_minimize_options, quasistatic_shear, shear_step
-from .run import FORMAT_NAME, FORMAT_VERSION, STEP_FIELDS, ShearRun, shear_run
+from .run import STEP_FIELDS, ShearRun, shear_run
 
 __all__ = ["ShearOptions", "MAX_SHEAR_STEPS", "shear_step", "quasistatic_shear", "ShearRecord",
-           "check_minimize_options", "shear_run", "ShearRun", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
+           "check_minimize_options", "shear_run", "ShearRun", "STEP_FIELDS"]

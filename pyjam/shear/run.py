@@ -16,22 +16,21 @@ uninterrupted one bit for bit (``tests/test_shear_run.py`` checks with ``==``).
 The cost of the fresh list is one pair-list build per step
 (``benchmarks/results/shear.md``).
 
-Files. :meth:`ShearRun.save` / :meth:`ShearRun.load` write and read HDF5
-(layout in ``docs/shear.md``); :meth:`ShearRun.to_dict` /
-:meth:`ShearRun.from_dict` give the same content as a flat dict of arrays and
-scalars for other stores.
+Files. :meth:`ShearRun.to_dict` / :meth:`ShearRun.from_dict` give the run as
+a flat dict of arrays and scalars; :meth:`ShearRun.save` / :meth:`ShearRun.load`
+write and read it as a shear-run file through :mod:`pyjam.io.shear_runs`
+(schema in ``docs/file-format.md``).
 """
 from __future__ import annotations
 
-import datetime
 import json
 import os
-import tempfile
 import time
 
 import numpy as np
 
 from ..errors import ConvergenceError, check_on_failure, report_failure
+from ..io.shear_runs import load_shear_run, save_shear_run
 from ..packing import Packing
 from ..results import jamming_onset
 from ..policy import generalized_force
@@ -39,11 +38,7 @@ from .options import ShearOptions
 from ..measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
                       nematic_order, virial_stress, yield_stress)
 
-__all__ = ["ShearRun", "shear_run", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
-
-FORMAT_NAME = "pyjam-shear-run"
-#: 2: packings store ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``; both are read).
-FORMAT_VERSION = 2
+__all__ = ["ShearRun", "shear_run", "STEP_FIELDS"]
 
 #: Per-step arrays of a :class:`ShearRun`: name -> (dtype, present when, meaning).
 STEP_FIELDS = {
@@ -294,74 +289,23 @@ class ShearRun:
                    phi_j=float(d.get("summary/phi_j", np.nan)), pyjam_version=d.get("summary/pyjam_version"),
                    snapshots=snaps or None)
 
-    def save(self, path):
-        """Write the run to an HDF5 file, atomically (temporary file + rename); returns ``path``."""
-        import h5py
-        path = os.fspath(path)
-        d = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".pyjam-shear-", suffix=".h5.part", dir=d)
-        os.close(fd)
-        try:
-            with h5py.File(tmp, "w") as f:
-                f.attrs["format"] = FORMAT_NAME
-                f.attrs["format_version"] = FORMAT_VERSION
-                f.attrs["pyjam_version"] = self.pyjam_version
-                f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-                for key, v in self.to_dict().items():
-                    group, _, name = key.rpartition("/")
-                    g = f.require_group(group) if group else f
-                    if isinstance(v, np.ndarray) and v.ndim >= 1:
-                        g.create_dataset(name, data=v)
-                    elif isinstance(v, str) and len(v) > 4096:     # beyond compact attribute storage
-                        g.create_dataset(name, data=v)
-                    else:
-                        g.attrs[name] = v
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
+    def save(self, path, *, overwrite=False):
+        """Write the run to a shear-run file (HDF5, docs/file-format.md); returns the path written.
+
+        Through :func:`pyjam.io.save_shear_run`: atomically, and only over a
+        new name, an empty file or a shear-run file (symlinks followed); any
+        other existing file is a ValueError unless ``overwrite=True``.
+        """
+        return save_shear_run(path, self.to_dict(), pyjam_version=self.pyjam_version, overwrite=overwrite)
 
     @classmethod
     def load(cls, path) -> ShearRun:
-        """Read a run written by :meth:`save`; ValueError for a foreign, newer or damaged file."""
-        import h5py
-        path = os.fspath(path)
-        if not os.path.exists(path):
-            raise FileNotFoundError(path)
-        if not h5py.is_hdf5(path):
-            raise ValueError(f"{path} is not an HDF5 file")
-        d = {}
-        with h5py.File(path, "r") as f:
-            fmt = f.attrs.get("format")
-            fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
-            if fmt != FORMAT_NAME:
-                raise ValueError(f"{path} is not a pyjam shear-run file (format = {fmt!r})")
-            ver = int(f.attrs.get("format_version", -1))
-            if not 1 <= ver <= FORMAT_VERSION:
-                raise ValueError(f"{path}: unsupported shear-run format_version {ver}")
-
-            def visit(name, obj):
-                for k, v in obj.attrs.items():
-                    d[f"{name}/{k}"] = _scalar(v)
-                if isinstance(obj, h5py.Dataset):
-                    d[name] = _scalar(obj[()])
-            f.visititems(visit)
+        """Read a run written by :meth:`save`; ValueError for a foreign, newer, damaged or altered file."""
+        d = load_shear_run(path)
         try:
             return cls.from_dict(d)
         except (ValueError, TypeError, json.JSONDecodeError) as e:
-            raise ValueError(f"{path}: invalid shear-run data: {e}") from None
-
-
-def _scalar(v):
-    if isinstance(v, bytes):
-        return v.decode()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
+            raise ValueError(f"{os.fspath(path)}: invalid shear-run data: {e}") from None
 
 
 # -- measuring one relaxed state ---------------------------------------------------------------------

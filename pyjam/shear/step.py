@@ -16,6 +16,7 @@ import numpy as np
 
 from .._validate import check_bool, check_callable, check_finite_scalar, check_int, check_positive_scalar
 from ..errors import check_on_failure, report_failure
+from ..io.gsd import register_record_type
 from ..minimize import METHODS, minimize_with_retry
 from ..minimize import check_minimize_options as _check_options
 from ..policy import quasistatic_method
@@ -23,6 +24,7 @@ from ..policy import quasistatic_method
 __all__ = ["quasistatic_shear", "shear_step", "ShearRecord", "check_minimize_options"]
 
 
+@register_record_type                  # load_gsd rebuilds the records of a GSD trajectory
 @dataclasses.dataclass
 class ShearRecord:
     """One relaxed state along a quasistatic shear run.

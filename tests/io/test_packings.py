@@ -1,4 +1,4 @@
-"""Tests of ``pyjam.save`` / ``pyjam.load`` (HDF5, docs/file-format.md).
+"""Packing files (pyjam.io.packings): ``pyjam.save`` / ``pyjam.load`` (HDF5, docs/file-format.md).
 
 Round trips must be exact: positions, angles, sizes, box and strain bit for
 bit (so the energy is identical), ``info`` (the user's metadata) and
@@ -369,18 +369,6 @@ def test_kill_during_save_leaves_no_stale_temporary(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["big.h5"]
 
 
-def test_store_is_read_by_load(tmp_path):
-    """load() of a result store gives the onset packings of its successful jam tasks."""
-    from pyjam import ensemble as ens
-    tasks = ens.jam_tasks("disk", [1.0], 24, [2, 1])
-    ens.run(tasks, tmp_path / "s.h5", executor="serial")
-    back = pyjam.load(tmp_path / "s.h5")
-    assert [p.jam_result.seed for p in back] == [1, 2]            # ordered by seed
-    direct = pyjam.jam("disk", 1.0, 24, 1, 1e-12)
-    np.testing.assert_array_equal(back[0].positions, direct.positions)
-    assert pyjam.io.file_kind(tmp_path / "s.h5") == "store"
-
-
 def test_format_version_1_files_with_the_former_pw_names_still_load(tmp_path):
     """Version 1 stored the Perram-Wertheim knobs as newton_tol / newton_maxit."""
     path = tmp_path / "v1.h5"
@@ -390,8 +378,58 @@ def test_format_version_1_files_with_the_former_pw_names_still_load(tmp_path):
     with h5py.File(path, "r+") as f:
         f.attrs["format_version"] = 1
         for g in f["packings"].values():
+            del g.attrs["checksum"]                     # version 1 had none
             for new, old in (("pw_tol", "newton_tol"), ("pw_maxit", "newton_maxit")):
                 g.attrs[old] = g.attrs[new]
                 del g.attrs[new]
     for a, b in zip(ps, pyjam.load(path)):
         assert_same_packing(a, b)
+
+
+def test_one_changed_float_is_detected_by_the_checksum(tmp_path):
+    """Defect 4: one float changed in a stored positions dataset loaded silently (V/N recorded 1e-12, energy 0.22)."""
+    path = tmp_path / "p.h5"
+    ps = write_real_file(path)
+    for name, change in (("positions", lambda d: d.__setitem__((0, 0), d[0, 0] + 1e-3)),
+                         ("angles", lambda d: d.__setitem__(0, np.nextafter(d[0], 10.0))),
+                         ("sizes", lambda d: d.__setitem__(1, 1.4))):
+        write_real_file(path)
+        with h5py.File(path, "r+") as f:
+            change(f[f"packings/000001/{name}"])
+        with pytest.raises(ValueError, match="000001.*do not match their checksum") as exc:
+            pyjam.load(path, strict=True)
+        assert str(path) in str(exc.value)
+        with pytest.raises(ValueError, match="checksum"):
+            pyjam.load(path, index=1)
+        with pytest.warns(pyjam.io.BadGroupWarning, match="000001.*checksum"):
+            back = pyjam.load(path)
+        assert len(back) == 2
+        assert_same_packing(ps[2], back[1])
+    write_real_file(path)
+    with h5py.File(path, "r+") as f:                     # an attribute the packing is made of
+        f["packings/000000"].attrs["box"] = f["packings/000000"].attrs["box"] * (1 + 1e-15)
+    with pytest.raises(ValueError, match="checksum"):
+        pyjam.load(path, index=0)
+
+
+def test_files_written_before_the_checksum_still_load(tmp_path):
+    path = tmp_path / "old.h5"
+    ps = write_real_file(path)
+    with h5py.File(path, "r+") as f:
+        for g in f["packings"].values():
+            del g.attrs["checksum"]
+    for a, b in zip(ps, pyjam.load(path, strict=True)):
+        assert_same_packing(a, b)
+
+
+def test_a_seed_beyond_int64_is_kept(tmp_path):
+    """Defect 5: a seed >= 2^64 made the writer crash (TypeError) after the jam had run."""
+    import dataclasses
+    p = packings()[0]
+    p.jam_result = dataclasses.replace(p.jam_result, seed=2 ** 64 + 1)
+    pyjam.save(tmp_path / "p.h5", [p])
+    (q,) = pyjam.load(tmp_path / "p.h5", strict=True)
+    assert q.jam_result.seed == 2 ** 64 + 1 and q.jam_result == p.jam_result
+    with h5py.File(tmp_path / "p.h5", "r") as f:
+        assert "seed" not in f["packings/000000"].attrs and "phi_J" in f["packings/000000"].attrs
+
