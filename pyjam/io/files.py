@@ -2,14 +2,10 @@
 
 Kinds (schemas in docs/file-format.md):
 
-==============  =================================  ==========================================
-kind            what                               written by
-==============  =================================  ==========================================
-``packings``    HDF5, ``format = "pyjam"``         :func:`pyjam.save`
-``store``       HDF5, ``format = "pyjam-store"``   :mod:`pyjam.ensemble` (``pyjam jam -o``)
-``shear-run``   HDF5, ``format = "pyjam-shear-run"``  :meth:`pyjam.ShearRun.save`
-``gsd``         GSD (HOOMD-blue), not HDF5         :func:`pyjam.save_gsd` (``pyjam export``)
-==============  =================================  ==========================================
+- ``packings``: HDF5, ``format = "pyjam"``, written by :func:`pyjam.save`;
+- ``store``: HDF5, ``format = "pyjam-store"``, written by :mod:`pyjam.ensemble` (``pyjam jam -o``);
+- ``shear-run``: HDF5, ``format = "pyjam-shear-run"``, written by :meth:`pyjam.ShearRun.save`;
+- ``gsd``: GSD (HOOMD-blue), not HDF5, written by :func:`pyjam.save_gsd` (``pyjam export``).
 
 Reading (:func:`open_for_reading`): HDF5 files are opened read-only with
 HDF5's file locking off (a reader never blocks or kills a writer, and a file
