@@ -94,7 +94,8 @@ step (200 calls: pyjam ``minimize(ftol=1.0)``, its evaluation and the verdict's;
 1.0 0 0``, its setup with one evaluation), both with the early-exit check armed (threshold 1e-300,
 never met; LAMMPS's fix halt evaluates its variable at every step), alternating between the codes,
 medians; and the model
-calls x call cost + FIRE iterations x step cost against the measured wall time of each run.
+calls x call cost + FIRE iterations x step cost against the measured CPU time of each run (CPU time
+here: it is steadier than wall time on a loaded machine).
 """
 from __future__ import annotations
 
@@ -196,6 +197,7 @@ def fire_commands(fire: FireParams, box: float, style: str = "pyjam") -> list[st
 _LOG_STATS = re.compile(r"Iterations, force evaluations = (\d+) (\d+)")
 _LOG_STOP = re.compile(r"Stopping criterion = (.*)")
 _LOG_LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on")
+_LOG_E0 = re.compile(r"Energy initial, next-to-last, final =\s*\n\s*(\S+)")
 
 
 class LammpsDisks:
@@ -360,9 +362,10 @@ class LammpsDisks:
         # LAMMPS's own count (Min::neval) leaves out the setup evaluation of every minimize and, after a stop
         # other than "max iterations", the re-evaluation of Min::run; both are counted here (checked with a
         # fix external callback: 0 iterations -> 1 call, neval 0; 115 iterations ended by ftol -> 119, neval 117)
+        e0 = [float(x) for x in _LOG_E0.findall(text)]
         return [{"iterations": it, "lammps_evaluations": ev, "stop": st.strip(), "loop_time": lt,
-                 "evaluations": ev + 1 + (st.strip() != "max iterations")}
-                for (it, ev), st, lt in zip(stats, stops, loops)]
+                 "evaluations": ev + 1 + (st.strip() != "max iterations"), "energy_initial": e}
+                for (it, ev), st, lt, e in zip(stats, stops, loops, e0)]
 
 
 # -- the equivalence check ----------------------------------------------------------------
@@ -396,6 +399,14 @@ def jam_options(vtol, method=None):
     return opts if method is None else opts.replace(method=method)
 
 
+def fire_params(opts):
+    """The FireParams pyjam's relaxations use under ``opts`` (``minimize_options``: fire_params, dt_start, dt_max)."""
+    mo = opts.minimize_options
+    fp = FireParams.coerce(mo.get("fire_params"))
+    over = {k: mo[k] for k in ("dt_start", "dt_max") if mo.get(k) is not None}
+    return dataclasses.replace(fp, **over) if over else fp
+
+
 def initial_packing(n, seed, opts):
     """The random initial state pyjam.jam starts from for this seed (disks)."""
     return random_packing("disk", 1.0, n, opts.phi0, seed, overlap_free=opts.initial_for("disk") == "rsa")
@@ -405,7 +416,7 @@ def lammps_jam(lammps, n, seed, opts, *, fire_style="pyjam", skin=0.3):
     """The compress/decompress protocol of :func:`pyjam.jam`, relaxed by LAMMPS (module docstring)."""
     t0, c0 = time.perf_counter(), time.process_time()
     p0 = initial_packing(n, seed, opts)
-    fire = FireParams.coerce(opts.minimize_options.get("fire_params"))
+    fire = fire_params(opts)
     sim = LammpsDisks(lammps, p0, fire=fire, fire_style=fire_style, skin=skin)
     setup_wall = time.perf_counter() - t0
     try:
@@ -461,11 +472,14 @@ def lammps_jam(lammps, n, seed, opts, *, fire_style="pyjam", skin=0.3):
         sim.close()
     stats = q.contact_statistics()
     e_pyjam = q.energy()
+    e0_pyjam = p0.energy()          # the same initial state: LAMMPS's first energy against pyjam's
+    e0_lammps = log[0]["energy_initial"] if log else math.nan
     out = {"code": "lammps", "seed": seed, "n": n, "wall": wall, "cpu": cpu, "setup_wall": setup_wall,
            "converged": converged, "message": message, "steps": len(history), "minimizations": n_min,
            "iterations": iters, "retries": retries, "verifications": verifies,
            "evaluations": sum(s["evaluations"] for s in log) if len(log) == n_min else None,
            "lammps_reported_evaluations": sum(s["lammps_evaluations"] for s in log),
+           "initial_energy_rel_diff": abs(e0_lammps - e0_pyjam) / e0_pyjam,
            "log_minimizations": len(log), "lammps_loop_time": sum(s["loop_time"] for s in log),
            "lammps_stops": _count(s["stop"] for s in log),
            "phi_J": q.packing_fraction(), "v_per_n": history[-1]["v_per_n"] if history else math.nan,
@@ -512,35 +526,37 @@ def _count(items):
     return out
 
 
-def inner_loop(lammps, packing, *, steps=2000, calls=200, repeats=5, fire_style="pyjam", skin=0.3):
-    """Seconds per FIRE step and per relaxation call that takes no step, both codes, at ``packing`` (medians).
+def inner_loop(lammps, packing, *, fire=None, steps=2000, calls=200, repeats=5, fire_style="pyjam", skin=0.3):
+    """CPU seconds per FIRE step and per relaxation call that takes no step, both codes, at ``packing`` (medians).
 
     Module docstring ("Where the time goes"); the repeats alternate between the codes.
     """
-    sim = LammpsDisks(lammps, packing, fire=FireParams(), fire_style=fire_style, skin=skin, log=False)
+    fire = FireParams() if fire is None else fire
+    sim = LammpsDisks(lammps, packing, fire=fire, fire_style=fire_style, skin=skin, log=False)
     res = {k: [] for k in ("pyjam_step", "lammps_step", "pyjam_call", "lammps_call")}
     try:
         sim._set_halt(1e-300)     # the early-exit check costs LAMMPS a variable evaluation per step: keep it
         sim.lmp.command("minimize 0.0 1.0 0 0")          # warm-up (first setup)
         for _ in range(repeats):
             q = packing.copy()
-            t = time.perf_counter()
-            _, m = pyjam.minimize(q, "fire", ftol=1e-300, etol=1e-300, max_steps=steps, copy=False)
-            res["pyjam_step"].append((time.perf_counter() - t) / m.iterations)
+            t = time.process_time()
+            _, m = pyjam.minimize(q, "fire", ftol=1e-300, etol=1e-300, max_steps=steps, fire_params=fire,
+                                  copy=False)
+            res["pyjam_step"].append((time.process_time() - t) / m.iterations)
             step0 = sim.lmp.extract_global("ntimestep")
-            t = time.perf_counter()
+            t = time.process_time()
             sim.lmp.command(f"minimize 0.0 0.0 {steps} {10 * steps}")
-            dt = time.perf_counter() - t
+            dt = time.process_time() - t
             res["lammps_step"].append(dt / (sim.lmp.extract_global("ntimestep") - step0))
             q = packing.copy()
-            t = time.perf_counter()
+            t = time.process_time()
             for _ in range(calls):
-                pyjam.minimize(q, "fire", ftol=1.0, etol=1e-300, copy=False)
-            res["pyjam_call"].append((time.perf_counter() - t) / calls)
-            t = time.perf_counter()
+                pyjam.minimize(q, "fire", ftol=1.0, etol=1e-300, fire_params=fire, copy=False)
+            res["pyjam_call"].append((time.process_time() - t) / calls)
+            t = time.process_time()
             for _ in range(calls):
                 sim.lmp.command("minimize 0.0 1.0 0 0")
-            res["lammps_call"].append((time.perf_counter() - t) / calls)
+            res["lammps_call"].append((time.process_time() - t) / calls)
     finally:
         sim.close()
     out = {k: _median(v) for k, v in res.items()}
@@ -550,10 +566,10 @@ def inner_loop(lammps, packing, *, steps=2000, calls=200, repeats=5, fire_style=
 
 
 def time_model(runs, inner):
-    """Per run: relaxation calls x call cost + FIRE iterations x step cost (s), and its share of the wall time."""
+    """Per run: relaxation calls x call cost + FIRE iterations x step cost (CPU s), and its share of the run's CPU."""
     rows = []
     for r in runs:
-        if r["code"] not in ("pyjam", "lammps") or not r.get("iterations") or not math.isfinite(r["wall"]):
+        if r["code"] not in ("pyjam", "lammps") or not r.get("iterations") or not math.isfinite(r["cpu"]):
             continue
         calls = r.get("minimizations")
         if calls is None:
@@ -562,7 +578,7 @@ def time_model(runs, inner):
         model = calls * t_call + r["iterations"] * t_step
         rows.append({"code": r["code"], "seed": r["seed"], "calls": calls, "iterations": r["iterations"],
                      "calls_s": calls * t_call, "steps_s": r["iterations"] * t_step, "model_s": model,
-                     "wall": r["wall"], "model_fraction": model / r["wall"]})
+                     "cpu": r["cpu"], "model_fraction": model / r["cpu"]})
     return rows
 
 
@@ -603,6 +619,8 @@ def summarize(runs):
     out["median_per_seed_ratio"] = _median(per_seed)
     out["per_seed_ratios"] = per_seed
     out["evaluation_ratio"] = lm["median_evaluations"] / pj["median_evaluations"]
+    e0 = [r["initial_energy_rel_diff"] for r in runs if r.get("initial_energy_rel_diff") is not None]
+    out["initial_energy_max_rel_diff"] = max(e0) if e0 else math.nan
     n_a, n_b = pj["converged"], lm["converged"]
     if n_a > 1 and n_b > 1:
         diff = lm["phi_J_mean"] - pj["phi_J_mean"]
@@ -649,6 +667,8 @@ def verdict_lines(summary, n, vtol, full_row):
            f"force evaluations LAMMPS / pyjam: {summary['evaluation_ratio']:.2f}x (medians); time per evaluation "
            f"(whole wall time / evaluations): pyjam {summary['pyjam']['us_per_evaluation']:.1f} us, LAMMPS "
            f"{summary['lammps']['us_per_evaluation']:.1f} us"]
+    out.append(f"the same initial state in both codes: LAMMPS's first energy (its log, 15 digits) equals pyjam's "
+               f"V at phi0 to {summary['initial_energy_max_rel_diff']:.1e} relative (largest over seeds)")
     if "phi_J_diff" in summary:
         d, se = summary["phi_J_diff"], summary["phi_J_diff_se"]
         out.append(f"phi_J(LAMMPS) - phi_J(pyjam), means: {d:+.5f} +- {se:.5f} (standard error; "
@@ -670,9 +690,9 @@ def inner_lines(inner, model, jammed):
     us = {k: 1e6 * inner[k] for k in ("pyjam_step", "lammps_step", "pyjam_call", "lammps_call")}
     out = ["## Where the time goes", "",
            f"At pyjam's jammed seed-{jammed.jam_result.seed} state (phi = {inner['phi']:.6f}, {inner['contacts']} "
-           f"contacts), medians of {inner['repeats']} alternating repeats: one FIRE step ({inner['steps']} steps "
-           f"without a stopping rule) and one relaxation call that takes no step ({inner['calls']} calls; pyjam: "
-           "`minimize(ftol=1.0)`, LAMMPS: `minimize 0.0 1.0 0 0`).", "",
+           f"contacts), CPU time, medians of {inner['repeats']} alternating repeats: one FIRE step "
+           f"({inner['steps']} steps without a stopping rule) and one relaxation call that takes no step "
+           f"({inner['calls']} calls; pyjam: `minimize(ftol=1.0)`, LAMMPS: `minimize 0.0 1.0 0 0`).", "",
            "| code | us per FIRE step | us per call |", "|---|---|---|",
            f"| pyjam | {us['pyjam_step']:.1f} | {us['pyjam_call']:.1f} |",
            f"| lammps | {us['lammps_step']:.1f} | {us['lammps_call']:.1f} |",
@@ -681,10 +701,10 @@ def inner_lines(inner, model, jammed):
     if model:
         out += ["Model of each run: relaxation calls x call cost + FIRE iterations x step cost (the step cost at "
                 "the jammed state; fewer contacts in the approach make it an upper bound there).", "",
-                "| seed | code | calls | FIRE iterations | calls s | steps s | model s | wall s | model / wall |",
+                "| seed | code | calls | FIRE iterations | calls s | steps s | model s | CPU s | model / CPU |",
                 "|---|---|---|---|---|---|---|---|---|"]
         out += [f"| {m['seed']} | {m['code']} | {m['calls']} | {m['iterations']:,} | {m['calls_s']:.2f} | "
-                f"{m['steps_s']:.2f} | {m['model_s']:.2f} | {m['wall']:.2f} | {m['model_fraction']:.2f} |"
+                f"{m['steps_s']:.2f} | {m['model_s']:.2f} | {m['cpu']:.2f} | {m['model_fraction']:.2f} |"
                 for m in model]
     return out
 
@@ -776,7 +796,7 @@ def main(argv=None):
             "pyjam_version": pyjam.__version__, "git_commit": _git_commit(), **lammps_versions(lammps),
             "jam_options": opts.to_dict(), "ftol": opts.resolved_ftol(), "verify_ftol": opts.verify_ftol(),
             "pyjam_method": opts.method, "pyjam_default_method": pyjam.JamOptions().method,
-            "fire_params": dataclasses.asdict(FireParams.coerce(opts.minimize_options.get("fire_params"))),
+            "fire_params": dataclasses.asdict(fire_params(opts)),
             "lammps_fire": args.lammps_fire, "skin": args.skin, "equivalence_check": equiv,
             "order": "alternating: for each seed pyjam then LAMMPS, in one process"}
     print(f"bench_lammps: N = {n}, vtol = {args.vtol:g}, seeds {seeds[0]}..{seeds[-1]}, pyjam method "
@@ -804,7 +824,8 @@ def main(argv=None):
                   + ("ok" if r["converged"] else f"NOT CONVERGED: {r['message']}"), flush=True)
     inner, model = None, []
     if args.inner_repeats > 0 and jammed is not None:
-        inner = inner_loop(lammps, jammed, repeats=args.inner_repeats, fire_style=args.lammps_fire, skin=args.skin)
+        inner = inner_loop(lammps, jammed, fire=fire_params(opts), repeats=args.inner_repeats,
+                           fire_style=args.lammps_fire, skin=args.skin)
         model = time_model(runs, inner)
     meta["elapsed"] = time.perf_counter() - t_all
     meta["loadavg_end"] = list(os.getloadavg())
@@ -824,7 +845,9 @@ def main(argv=None):
           f"{meta['numpy']}; {meta['platform']}, {meta['cpu_count']} CPUs shared with other jobs, load average "
           f"{meta['loadavg_start'][0]:.2f} at start / {meta['loadavg_end'][0]:.2f} at end. Single thread each "
           "(OMP_NUM_THREADS = OPENBLAS_NUM_THREADS = 1, one MPI rank), alternating per seed in one process, so the "
-          "ratio is meaningful under load even when the absolute times are not.", "",
+          "ratio is meaningful under load even when the absolute times are not; the issue's measure is the ratio "
+          "of median wall times, the CPU-time ratio (time.process_time) is the steadier one under load. Rerun: "
+          "`pip install -e '.[bench]'`, then the command above.", "",
           f"Row: N = {n} bidisperse disks (2:1, diameters 1 and 1.4), vtol = {args.vtol:g} (band [vtol, 2 vtol]), "
           f"seeds {seeds[0]}-{seeds[-1]}, phi0 = {opts.phi0:g}, first dphi = {opts.dphi:g}, force rule max_i |F_i| "
           f"< ftol = {opts.resolved_ftol():.1e}, early exit below vtol: {opts.early_exit}, verification at "
@@ -871,7 +894,7 @@ def main(argv=None):
 def _lammps_commands(lammps, n, opts, args):
     """The input LAMMPS runs for this row (from a throw-away instance), with the per-step commands."""
     p0 = initial_packing(n, 1, opts)
-    sim = LammpsDisks(lammps, p0, fire=FireParams.coerce(opts.minimize_options.get("fire_params")),
+    sim = LammpsDisks(lammps, p0, fire=fire_params(opts),
                       fire_style=args.lammps_fire, skin=args.skin, log=False)
     try:
         sim._set_halt(opts.vtol if opts.early_exit else None)
