@@ -12,7 +12,7 @@ from .options import MAX_SHEAR_STEPS, ShearOptions, check_minimize_options
 from .record import FIELDS as STEP_FIELDS
 from .record import ShearRecord
 from .step import quasistatic_shear, shear_step
-from .run import FORMAT_NAME, FORMAT_VERSION, ShearRun, shear_run
+from .run import ShearRun, shear_run
 
 __all__ = ["ShearOptions", "MAX_SHEAR_STEPS", "shear_step", "quasistatic_shear", "ShearRecord",
-           "check_minimize_options", "shear_run", "ShearRun", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
+           "check_minimize_options", "shear_run", "ShearRun", "STEP_FIELDS"]

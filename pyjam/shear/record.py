@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from ..io.gsd import register_record_type
 from ..measure import (contact_changes, contact_reference, is_jammed, love_stress, monomer_virial_stress,
                        packing_nematic_order, pressure, virial_stress)
 from ..packing import contact_network
@@ -65,7 +66,8 @@ def _same(a, b):
     return a == b
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+@register_record_type                  # load_gsd rebuilds the records of a GSD trajectory
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class ShearRecord:
     """One relaxed state along a quasistatic shear run (the fields of :data:`FIELDS`).
 
@@ -109,12 +111,13 @@ class ShearRecord:
         The rule that ended the relaxation and the minimizer's message
         (:class:`pyjam.MinimizeResult`); ``""`` when no relaxation ran.
 
-    Two records are equal when every field but ``wall_time`` is, NaN matching NaN.
+    Two records are equal when every field but ``wall_time`` is, NaN matching NaN. Made with
+    keywords only (``ShearRecord(gamma=..., ...)``; :meth:`from_dict`).
     """
     gamma: float
     sigma_xy: float
-    sigma_xy_love: float | None
-    sigma_xy_monomer: float | None
+    sigma_xy_love: float | None = None
+    sigma_xy_monomer: float | None = None
     pressure: float
     energy: float
     energy_per_particle: float
@@ -165,11 +168,6 @@ class ShearRecord:
                 v = v.decode("utf-8")
             kw[name] = _TYPES[dtype](v)
         return cls(**kw)
-
-    @classmethod
-    def is_complete(cls, values) -> bool:
-        """``values`` hold every field a record always has (a record of pyjam before these fields does not)."""
-        return all(name in values for name, (_, when, _) in FIELDS.items() if when == "always")
 
 
 def reference_contacts(packing):

@@ -180,7 +180,6 @@ def test_record_dict_round_trip_and_equality():
     assert rec != ShearRecord.from_dict(dict(d, f_r=0.0))                  # NaN is not 0
     with pytest.raises(ValueError, match="'energy'"):
         ShearRecord.from_dict({k: v for k, v in d.items() if k != "energy"})
-    assert not ShearRecord.is_complete({"gamma": 0.0, "energy_per_particle": 1.0})
     with pytest.raises(TypeError):
         hash(rec)
 
