@@ -82,7 +82,6 @@ py.install_sources([
     'pyjam/plot.py',
     'pyjam/compression.py',
     'pyjam/measure.py',
-    'pyjam/figures.py',
     'pyjam/space.py',
     'pyjam/shapes.py',
     'pyjam/options.py',
@@ -108,6 +107,17 @@ py.install_sources([
     'pyjam/shear/run.py',
   ],
   subdir: 'pyjam/shear',
+)
+
+py.install_sources([
+    'pyjam/figures/__init__.py',
+    'pyjam/figures/study.py',
+    'pyjam/figures/stats.py',
+    'pyjam/figures/tables.py',
+    'pyjam/figures/plotting.py',
+    'pyjam/figures/scripts.py',
+  ],
+  subdir: 'pyjam/figures',
 )
 
 py.install_sources([

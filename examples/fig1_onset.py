@@ -49,7 +49,7 @@ def grid(n, seeds, alphas, vtol):
     tasks = []
     for alpha in sorted(set(alphas)):
         shapes = ["disk"] if alpha == 1.0 else ["ellipse", "dimer"]
-        tasks += jam_tasks(shapes, [alpha], n, seeds, **dict(F.JAM_OPTIONS, vtol=vtol))
+        tasks += jam_tasks(shapes, [alpha], n, seeds, vtol=vtol)
     return tasks
 
 

@@ -48,7 +48,7 @@ def main(argv=None):
     ap.add_argument("--contacts", action="store_true", help="draw the contact network")
     args = F.finish_args(ap.parse_args(argv))
     n = args.n if args.n is not None else (240 if args.full else 120)
-    tasks = jam_tasks(["dimer", "ellipse"], [args.alpha], n, [args.seed], **dict(F.JAM_OPTIONS, vtol=args.vtol))
+    tasks = jam_tasks(["dimer", "ellipse"], [args.alpha], n, [args.seed], vtol=args.vtol)
     F.run_into(tasks, args, f"fig4 N={n}")
     with Store(args.store) as s:
         missing = [t.label() for t in tasks if t.key not in s]

@@ -171,7 +171,7 @@ def main(argv=None):
         tasks += F.shear_study(spec.replace(n_dimer=n), shapes=("dimer",), alphas=(alpha,), dphis=(DPHI,))
         if args.paper_rule:
             tasks += F.shear_study(paper.replace(n_dimer=n), shapes=("dimer",), alphas=(alpha,), dphis=(DPHI,),
-                                   minimize={"rule": "energy"})
+                                   minimize_options={"rule": "energy"})
     F.run_into(tasks, args, "fig9 finite size")
     if args.onset and not args.plot_only:
         with Store(args.store) as s:

@@ -104,7 +104,7 @@ def _jam_line(many_alphas):
 def _jam_summary(store, keys):
     """Per (shape, alpha, N, protocol) of the given jam tasks: count, phi_J and z_J mean +- sem, failures."""
     from .ensemble import Store
-    from .ensemble.task import jam_protocol
+    from .ensemble.kinds import jam_protocol
     groups = {}
     with Store(store) as s:
         for rec in s.records(kind="jam"):
@@ -155,9 +155,10 @@ def _cmd_jam(args):
 # --------------------------------------------------------------------------------------------------
 def _sources(args):
     from .ensemble import Store
-    from .io import file_kind
+    from .io import describe, file_kind
     if file_kind(args.store) != "store":
-        raise ValueError(f"{args.store} is a packing file, not a result store: make one with `pyjam jam -o STORE`")
+        raise ValueError(f"{args.store} is {describe(args.store)}, not a result store: make one with "
+                         "`pyjam jam -o STORE`")
     match = {k: v for k, v in (("shape", args.shape), ("alpha", args.alpha), ("n", args.n)) if v is not None}
     with Store(args.store) as s:
         labels = {r.key: f"{r.params['shape']} alpha={r.params['alpha']:g} N={r.params['n']} seed={r.params['seed']}"
@@ -252,7 +253,7 @@ def _info_packings(path):
 
 def _info_store(path, list_tasks=False):
     from .ensemble import Store
-    from .ensemble.task import jam_protocol
+    from .ensemble.kinds import jam_protocol
     with Store(path) as s:
         recs = list(s.records())
         damaged = s.damaged
@@ -300,10 +301,36 @@ def _info_store(path, list_tasks=False):
     return 0
 
 
+def _info_shear_run(path):
+    from .shear import ShearRun
+    run = ShearRun.load(path)
+    prm, st = run.params, run.steps
+    print(f"{path}: shear run, {run.shape} alpha={run.alpha:g} N={run.n}, dphi={run.dphi:.3g} "
+          f"(phi={run.phi:.7f}, phi_J={run.phi_j:.7f}), {run.n_done} of {prm['n_planned']} steps of "
+          f"dgamma={prm['dgamma']:g}" + ("" if run.complete else " (unfinished: resume with shear_run(resume=...))"))
+    print(f"  method={prm['method']} ftol={prm['ftol']:g}  G={run.modulus:.4e}  final gamma={st['gamma'][-1]:.4f} "
+          f"sigma_xy={st['sigma_xy'][-1]:.4e}  unjammed fraction {run.unjammed_fraction:.2f}, "
+          f"{int((~st['converged']).sum())} unconverged, pyjam {run.pyjam_version}")
+    return 0
+
+
+def _info_gsd(path):
+    from .io import load_gsd
+    frames = load_gsd(path)
+    kinds = sorted({f"{p.shape} alpha={p.alpha:g} N={p.n}" for p in frames})
+    print(f"{path}: GSD file, {len(frames)} frame(s): " + ", ".join(kinds))
+    return 0
+
+
 def _cmd_info(args):
     from .io import file_kind
-    if file_kind(args.file) == "store":
+    kind = file_kind(args.file)
+    if kind == "store":
         return _info_store(args.file, args.tasks)
+    if kind == "shear-run":
+        return _info_shear_run(args.file)
+    if kind == "gsd":
+        return _info_gsd(args.file)
     return _info_packings(args.file)
 
 
@@ -332,8 +359,11 @@ def _cmd_export(args):
     import os
 
     from . import io
-    from .interop import save_gsd
+    from .io import save_gsd
     out = args.output or os.path.splitext(args.file)[0] + ".gsd"
+    if os.path.exists(out) and os.path.exists(args.file) and os.path.samefile(out, args.file):
+        raise ValueError(f"the output {out} is the input file {args.file}: choose another -o")
+    io.check_replaceable(out, "gsd", what="output", hint="remove it yourself")     # before any reading
     selecting = any(v is not None for v in (args.kind, args.packing, args.task, args.shape, args.alpha, args.n,
                                             args.seeds))
     if io.file_kind(args.file) == "store":
@@ -494,3 +524,6 @@ def main(argv=None) -> int:
         except (OSError, ValueError, AttributeError):
             pass
         return 141
+    except OSError as e:                   # e.g. a full disk (a store says what is kept and how to resume)
+        print(f"pyjam: error: {e}", file=sys.stderr)
+        return 1

@@ -16,16 +16,16 @@ store), :mod:`~pyjam.ensemble.executors` (where tasks run),
 :mod:`~pyjam.ensemble.engine` (the run loop), :mod:`~pyjam.ensemble.progress`.
 """
 from .task import Task, task_key, canonical_json
-from .kinds import Outcome, register_kind, get_kind, jam_outcome, shear_run_of
+from .kinds import Outcome, register_kind, get_kind, jam_outcome, shear_run_of, resolve_params, jam_protocol
 from .grid import (parse_seeds, parse_floats, jam_tasks, ladder_tasks, compress_tasks, shear_tasks,
                    shear_study_tasks, call_tasks)
 from .store import Store, StoreWriter, Record, StoreLockedError
-from .executors import SerialExecutor, ProcessExecutor, DaskExecutor, default_workers
+from .executors import SerialExecutor, ProcessExecutor, DaskExecutor, ExecutorError, default_workers
 from .engine import run, execute, RunSummary
 from .progress import Progress
 
 __all__ = ["Task", "task_key", "canonical_json", "Outcome", "register_kind", "get_kind", "jam_outcome",
-           "shear_run_of", "parse_seeds", "parse_floats", "jam_tasks", "ladder_tasks", "compress_tasks",
-           "shear_tasks", "shear_study_tasks", "call_tasks",
+           "shear_run_of", "resolve_params", "jam_protocol", "parse_seeds", "parse_floats", "jam_tasks",
+           "ladder_tasks", "compress_tasks", "shear_tasks", "shear_study_tasks", "call_tasks",
            "Store", "StoreWriter", "Record", "StoreLockedError", "SerialExecutor", "ProcessExecutor",
-           "DaskExecutor", "default_workers", "run", "execute", "RunSummary", "Progress"]
+           "DaskExecutor", "ExecutorError", "default_workers", "run", "execute", "RunSummary", "Progress"]

@@ -22,6 +22,7 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import datetime
+import os
 import signal
 import threading
 import time
@@ -29,23 +30,24 @@ import traceback
 import warnings
 
 from ..io import encode_packing
-from .executors import make_executor
-from .kinds import Outcome, get_kind
+from .executors import DASK_WORKER_TIMEOUT, ExecutorError, make_executor
+from .kinds import Outcome, get_kind, resolve_params
 from .store import StoreWriter, TaskResult, provenance
 from .task import Task
 
 __all__ = ["run", "execute", "RunSummary"]
 
-_DETAIL_QUEUE = None           # set in worker processes by the executor: progress lines of long tasks
 _DETAIL_INTERVAL = 1.0         # seconds between two progress lines of one task
 
 
-def execute(run_fn, spec, source, report=None, history=True, checkpoint=None, resumable=False):
+def execute(run_fn, spec, source, history=True, checkpoint=None, resumable=False, *, report=None):
     """Run one task (on a worker) and return its :class:`~pyjam.ensemble.store.TaskResult`.
 
     ``resumable``: call ``run_fn(params, source, report, checkpoint)`` (a
     resumable kind; ``checkpoint`` is None or the task's last partial outcome
-    as ``{"values", "packings"}``).
+    as ``{"values", "packings"}``). ``report``: the progress channel the
+    executor passes, ``report(key, text)`` (None: progress lines are dropped);
+    the kind sees ``report(text)``, at most one line per second.
 
     The packings of the outcome are encoded here (:func:`pyjam.io.encode_packing`,
     with or without the protocol ``history``), so that the JSON encoding of
@@ -61,11 +63,6 @@ def execute(run_fn, spec, source, report=None, history=True, checkpoint=None, re
         last[0] = now
         if report is not None:
             report(key, text)
-        elif _DETAIL_QUEUE is not None:
-            try:
-                _DETAIL_QUEUE.put_nowait((key, text))
-            except Exception:  # noqa: BLE001 - progress is best effort
-                pass
 
     started = datetime.datetime.now(datetime.timezone.utc).isoformat()
     t0 = time.perf_counter()
@@ -150,7 +147,7 @@ class _NullProgress:
 
 
 def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=False, progress=None,
-        history=False, max_in_flight=None, command=None, merge_every=200):
+        history=False, max_in_flight=None, command=None, merge_every=200, worker_timeout=DASK_WORKER_TIMEOUT):
     """Run ``tasks`` into ``store`` and return a :class:`RunSummary`.
 
     Parameters
@@ -176,17 +173,27 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
         encoding costs a few % of an N = 120 disk jam).
     max_in_flight : int, optional
         Tasks submitted at once (default 2 x workers).
+    worker_timeout : float or None
+        A Dask executor made here (``"local"``, an address, a Client) gives up with
+        :class:`~pyjam.ensemble.executors.ExecutorError` once its cluster has had no worker
+        for this many seconds (default 600; None: wait forever, e.g. for queued SLURM jobs).
+        Meanwhile the running tasks' progress says it is waiting.
+
+    Every task's parameters are checked by its kind's resolver before anything runs (a bad
+    value raises ValueError naming the task). A store this call creates is removed again if
+    the run stops before anything was written (e.g. an unreachable Dask scheduler).
     """
     t_start = time.perf_counter()
     tasks = _distinct(tasks)
     progress = progress or _NullProgress()
     summary = RunSummary(total=len(tasks))
     own_writer = not isinstance(store, StoreWriter)
-    # validate everything before any computing starts (a bad kind, a bad path, a locked store)
-    for t in tasks:
-        get_kind(t.kind)
+    # validate everything before any computing starts (a bad kind or parameter, a bad path, a locked store)
+    _check_tasks(tasks)
+    created = own_writer and (fresh or not os.path.exists(os.fspath(store)))
     writer = StoreWriter(store, fresh=fresh, history=history, command=command, merge_every=merge_every) \
         if own_writer else store
+    wrote = aborted = False
     ex = None
     ctrl_c = _CtrlC()
     try:
@@ -215,38 +222,40 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
         ctrl_c.check()
         if not ready and not waiting:
             return summary
-        ex = make_executor(executor, workers=workers)
+        by_key = {t.key: t for t in todo}
+
+        def report(key, text):                  # the progress channel of the running tasks
+            if key in by_key:
+                progress.detail(by_key[key], text)
+
+        ex = make_executor(executor, workers=workers, report=report, worker_timeout=worker_timeout)
         ctrl_c.raise_now = ex.name == "serial"
         limit = max_in_flight or 2 * ex.workers
         in_flight = {}
         results_from_pool = 0
         ready.reverse()                     # pop() from the end keeps the caller's order
-        details = getattr(ex, "details", None)
         while ready or in_flight:
             while ready and len(in_flight) < limit:
                 t = ready.pop()
                 kind = get_kind(t.kind)
                 src = writer.packing(*_split_source(t.source)) if t.source is not None else None
                 ckpt = writer.checkpoint(t.key) if kind.resumable and writer.status(t.key) == "partial" else None
-                report = (lambda key, text, t=t: progress.detail(t, text)) if ex.name == "serial" else None
-                args = (execute, kind.run, t.spec(), src, report, history, ckpt, kind.resumable)
+                args = (execute, kind.run, t.spec(), src, history, ckpt, kind.resumable)
                 try:
                     fut = ex.submit(*args)
                 except concurrent.futures.BrokenExecutor:
                     # a worker died (its tasks in flight are stored as failures): start a fresh pool
                     ex.close(cancel=True)
-                    ex = make_executor(executor, workers=workers)
-                    details = getattr(ex, "details", None)
+                    ex = make_executor(executor, workers=workers, report=report, worker_timeout=worker_timeout)
                     results_from_pool = 0
                     fut = ex.submit(*args)
                 in_flight[fut] = t
             fut = ex.next_done(timeout=0.5)
             ctrl_c.check()
-            if details is not None:
-                for key, text in details():
-                    for t in in_flight.values():
-                        if t.key == key:
-                            progress.detail(t, text)
+            notice = ex.poll() if hasattr(ex, "poll") else None
+            if notice:
+                for t in in_flight.values():
+                    progress.detail(t, notice)
             if fut is None:
                 continue
             t = in_flight.pop(fut)
@@ -256,7 +265,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             except concurrent.futures.BrokenExecutor as e:
                 if results_from_pool == 0:
                     # the workers die before finishing anything: the environment, not a task (say so, store nothing)
-                    raise RuntimeError(f"the worker processes died before finishing any task ({e}); tasks in flight: "
+                    raise ExecutorError(f"the worker processes died before finishing any task ({e}); tasks in flight: "
                                        + ", ".join(x.label() for x in [t, *in_flight.values()])
                                        + " (run with executor='serial' / --serial to see the error; a script that "
                                          "runs workers must call pyjam.ensemble.run under "
@@ -265,6 +274,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             except Exception as e:  # noqa: BLE001 - an unpicklable result, a lost Dask worker: a stored failure
                 res = _worker_failure(t.spec(), e)
             writer.write(res)
+            wrote = True
             if res.partial:                 # a chunk of a resumable task: stored; continue it next
                 summary.chunks += 1
                 progress.detail(t, f"checkpoint stored: {res.outcome.message}")
@@ -281,6 +291,7 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
         for deps in waiting.values():
             summary.blocked += [d.key for d in deps]
     except BaseException as e:             # Ctrl-C, or the store failed (disk full): stop the workers now
+        aborted = True
         summary.interrupted = isinstance(e, KeyboardInterrupt)
         if ex is not None:
             ex.close(cancel=True)
@@ -292,9 +303,44 @@ def run(tasks, store, *, executor=None, workers=None, retry_failed=False, fresh=
             ex.close()
         if own_writer:
             writer.close()
+            if created and not wrote and aborted:
+                _discard_empty(writer.path)   # e.g. the Dask scheduler was unreachable: leave no empty store
         summary.wall_time = time.perf_counter() - t_start
         progress.close(summary)
     return summary
+
+
+def _check_tasks(tasks):
+    """Every task's kind is registered and its parameters pass the kind's resolver (ValueError naming the task).
+
+    Tasks of equal kind and parameters are checked once (e.g. the ladders of many sources).
+    """
+    from .task import canonical_json
+    seen = set()
+    for t in tasks:
+        kind = get_kind(t.kind)
+        if kind.resolve is None:
+            continue
+        text = canonical_json([t.kind, t.params])
+        if text in seen:
+            continue
+        seen.add(text)
+        try:
+            resolve_params(t.kind, t.params)
+        except ValueError as e:
+            raise ValueError(f"task {t.label()}: {e}") from None
+
+
+def _discard_empty(path):
+    """Remove a store this run created and wrote nothing into (it holds no task)."""
+    from .store import Store
+    try:
+        with Store(path) as s:
+            empty = len(s) == 0
+        if empty:
+            os.unlink(path)
+    except (OSError, ValueError):
+        pass
 
 
 class _CtrlC:

@@ -13,61 +13,106 @@ it waits for it.)
 """
 from __future__ import annotations
 
+import math
 import re
+import warnings
 
-from .._validate import check_alpha, check_n, check_positive_scalar, check_shape
-from .kinds import function_name, get_kind
+from .kinds import MAX_RUNGS, check_dphis, function_name, get_kind, resolve_params
 from .task import Task
 
 __all__ = ["parse_seeds", "parse_floats", "jam_tasks", "ladder_tasks", "compress_tasks", "shear_tasks",
-           "shear_study_tasks", "call_tasks", "source_keys"]
+           "shear_study_tasks", "call_tasks", "source_keys", "MAX_SEEDS", "SEED_LIMIT", "MAX_VALUES"]
 
 _RANGE = re.compile(r"^\s*(\d+)\s*-\s*(\d+)\s*$")
 _INT = re.compile(r"^\s*(\d+)\s*$")
+
+#: Most seeds one spec may give. A study has hundreds of seeds per point; a larger count is almost surely a
+#: typo (``0-1000000000``), and the list of a billion seeds alone would fill the memory before anything ran.
+MAX_SEEDS = 100_000
+#: Seeds are below 2^63: a store keeps them as 64-bit integers.
+SEED_LIMIT = 2 ** 63
+#: Most values of one :func:`parse_floats` spec (as many as the rungs of one ladder).
+MAX_VALUES = MAX_RUNGS
+
+
+def _too_many(count, spec):
+    return ValueError(f"seeds: {spec!r} gives {count:,} seeds, more than MAX_SEEDS = {MAX_SEEDS:,} "
+                      "(a typo? a study has hundreds of seeds per point)")
+
+
+def _repeated(intervals) -> list:
+    """The seeds that two of the inclusive intervals ``[(lo, hi), ...]`` share (at most 10)."""
+    out = []
+    spans = sorted(intervals)
+    reach = -1                                     # largest hi so far
+    for lo, hi in spans:
+        if lo <= reach:
+            out.extend(range(lo, min(hi, reach) + 1)[:10 - len(out)])
+            if len(out) >= 10:
+                break
+        reach = max(reach, hi)
+    return sorted(set(out))
 
 
 def parse_seeds(spec) -> list:
     """Seeds from a spec: ``"0-99"`` (inclusive), ``"0,3,7"``, ``"0-9,20-29"``, ``"5"``, or an iterable of ints.
 
     Raises ValueError (naming the bad part) for negative numbers, reversed
-    ranges, junk or duplicates; the result keeps the order given.
+    ranges, junk, duplicates, seeds of 2^63 or more, and specs of more than
+    :data:`MAX_SEEDS` seeds; a range is counted (and checked for overlaps)
+    before it is expanded, so ``"0-1000000000"`` is refused at once. The
+    result keeps the order given.
     """
     if isinstance(spec, int) and not isinstance(spec, bool):
         spec = [spec]
     if isinstance(spec, str):
         if not spec.strip():
             raise ValueError("seeds: empty spec (use e.g. '0-99' or '0,3,7')")
-        out = []
+        intervals = []
         for part in spec.split(","):
-            m = _RANGE.match(part)
-            if m:
-                lo, hi = int(m[1]), int(m[2])
-                if hi < lo:
-                    raise ValueError(f"seeds: range {part.strip()!r} is reversed (use '{hi}-{lo}')")
-                out.extend(range(lo, hi + 1))
-                continue
-            m = _INT.match(part)
+            m = _RANGE.match(part) or _INT.match(part)
             if not m:
                 raise ValueError(f"seeds: {part.strip()!r} is not a non-negative integer or a range like '0-99'")
-            out.append(int(m[1]))
-    else:
-        out = []
-        for s in spec:
-            if isinstance(s, bool) or not float(s).is_integer() or int(s) < 0:
-                raise ValueError(f"seeds must be non-negative integers, got {s!r}")
-            out.append(int(s))
+            lo, hi = int(m[1]), int(m[m.re.groups])
+            if hi < lo:
+                raise ValueError(f"seeds: range {part.strip()!r} is reversed (use '{hi}-{lo}')")
+            if hi >= SEED_LIMIT:
+                raise ValueError(f"seeds: {hi} is not below 2**63 (a store keeps seeds as 64-bit integers)")
+            intervals.append((lo, hi))
+        count = sum(hi - lo + 1 for lo, hi in intervals)
+        if count > MAX_SEEDS:
+            raise _too_many(count, spec)
+        dup = _repeated(intervals)
+        if dup:
+            raise ValueError(f"seeds: repeated seed(s) {dup}")
+        return [s for lo, hi in intervals for s in range(lo, hi + 1)]
+    if hasattr(spec, "__len__") and len(spec) > MAX_SEEDS:
+        raise _too_many(len(spec), f"{type(spec).__name__} of {len(spec):,}")
+    out, seen, dup = [], set(), []
+    for s in spec:
+        if isinstance(s, bool) or not float(s).is_integer() or int(s) < 0:
+            raise ValueError(f"seeds must be non-negative integers, got {s!r}")
+        s = int(s)
+        if s >= SEED_LIMIT:
+            raise ValueError(f"seeds: {s} is not below 2**63 (a store keeps seeds as 64-bit integers)")
+        if s in seen:
+            dup.append(s)
+        seen.add(s)
+        out.append(s)
+        if len(out) > MAX_SEEDS:
+            raise _too_many(f"more than {MAX_SEEDS:,}", "the seeds given")
     if not out:
         raise ValueError("seeds: no seeds given")
-    dup = sorted({s for s in out if out.count(s) > 1})
     if dup:
-        raise ValueError(f"seeds: repeated seed(s) {dup[:10]}")
+        raise ValueError(f"seeds: repeated seed(s) {sorted(set(dup))[:10]}")
     return out
 
 
 def parse_floats(spec, name="values") -> list:
-    """``"1.1,1.5,2"`` -> [1.1, 1.5, 2.0] (also ``"LO:HI:PER_DECADE"`` -> a log-spaced list)."""
-    import math
+    """``"1.1,1.5,2"`` -> [1.1, 1.5, 2.0] (also ``"LO:HI:PER_DECADE"`` -> a log-spaced list).
 
+    At most :data:`MAX_VALUES` values: ``1e-7:1e-1:1000000000`` is refused before anything is allocated.
+    """
     import numpy as np
     if not isinstance(spec, str):
         return [float(v) for v in spec]
@@ -78,9 +123,11 @@ def parse_floats(spec, name="values") -> list:
             lo, hi, per = float(lo), float(hi), int(per)
         except ValueError:
             raise ValueError(f"{name}: {spec!r} is not LO:HI:PER_DECADE (e.g. 1e-7:1e-1:4)") from None
-        if not (0 < lo < hi) or per < 1:
+        if not (0 < lo < hi < math.inf) or per < 1:
             raise ValueError(f"{name}: need 0 < LO < HI and PER_DECADE >= 1, got {spec!r}")
         k = int(round(per * math.log10(hi / lo)))
+        if k + 1 > MAX_VALUES:
+            raise ValueError(f"{name}: {spec!r} gives {k + 1:,} values, more than MAX_VALUES = {MAX_VALUES:,}")
         return [float(v) for v in np.logspace(math.log10(lo), math.log10(hi), k + 1)]
     out = []
     for part in spec.split(","):
@@ -91,49 +138,34 @@ def parse_floats(spec, name="values") -> list:
         if not math.isfinite(v):
             raise ValueError(f"{name}: {part.strip()!r} is not finite")
         out.append(v)
-    if not out:
-        raise ValueError(f"{name}: no values given")
+    if len(out) > MAX_VALUES:
+        raise ValueError(f"{name}: {len(out):,} values, more than MAX_VALUES = {MAX_VALUES:,}")
     return out
 
 
-def jam_tasks(shapes, alphas, n, seeds, *, vtol=1e-12, **options) -> list:
+def jam_tasks(shapes, alphas, n, seeds, *, vtol=None, **options) -> list:
     """Jam tasks for every shape x alpha x seed (``pyjam.jam(shape, alpha, n, seed, vtol, **options)``).
 
     ``shapes`` is a shape or a list (disks take only alpha = 1; alpha = 1 for
     an ellipse or a dimer is a different system, with a free rotation, and is
-    kept). Every parameter is checked here, before anything runs. ``options`` are :func:`pyjam.jam` keywords; they
-    and ``vtol`` enter the task key (the stored packing records every option
-    jam used, defaults included).
+    kept). ``vtol``: None for :class:`pyjam.JamOptions`' default (1e-12);
+    ``options`` are :func:`pyjam.jam` keywords. Every parameter is checked
+    here, before anything runs, and the tasks hold them resolved
+    (:func:`pyjam.ensemble.kinds.resolve_jam`: every option with its default),
+    so that equal computations have equal keys however they were asked for.
     """
     shapes = [shapes] if isinstance(shapes, str) else list(shapes)
     alphas = [alphas] if isinstance(alphas, (int, float)) else list(alphas)
     seeds = parse_seeds(seeds)
-    n = check_n(n)
-    vtol = check_positive_scalar("vtol", vtol)
-    _check_jam_options(vtol, options)
+    given = dict(options, **({} if vtol is None else {"vtol": vtol}))
     out = []
     for shape in shapes:
-        shape = check_shape(shape)
         for alpha in alphas:
-            alpha = check_alpha(shape, alpha)
-            for seed in seeds:
-                out.append(Task("jam", {"shape": shape, "alpha": alpha, "n": n, "seed": seed, "vtol": vtol,
-                                        **options}))
+            base = resolve_params("jam", {"shape": shape, "alpha": alpha, "n": n, "seed": seeds[0], **given})
+            out += [Task("jam", dict(base, seed=seed)) for seed in seeds]
     if not out:
         raise ValueError("no jam tasks: give at least one shape and one alpha")
     return out
-
-
-def _check_jam_options(vtol, options):
-    """Unknown option names and bad values fail here, not once per task on the workers."""
-    from ..options import JamOptions
-    from ..protocol import _OPTION_NAMES, _PACKING_OPTION_NAMES
-    for k in options:
-        if k in ("progress", "packing", "options", "sizes"):
-            raise ValueError(f"jam option {k!r} cannot be a task parameter (give the options one by one)")
-        if k not in _OPTION_NAMES | _PACKING_OPTION_NAMES:
-            raise ValueError(f"unknown jam option {k!r}; known: {sorted(_OPTION_NAMES | _PACKING_OPTION_NAMES)}")
-    JamOptions(vtol=vtol, **{k: v for k, v in options.items() if k in _OPTION_NAMES})    # checks every value
 
 
 def source_keys(sources, kind="jam"):
@@ -150,14 +182,13 @@ def source_keys(sources, kind="jam"):
 def ladder_tasks(sources, dphis, **options) -> list:
     """One ladder task per source: compress through ``dphis`` (:func:`pyjam.compression_ladder`).
 
-    ``options``: ``method``, ``ftol``, ``max_ratio``, ``max_steps`` (the
-    ladder), ``shear_modulus`` (a dict of :func:`pyjam.shear_modulus` options), ``keep_packings`` (store each
-    rung's packing as ``rung_NNN``, to shear it later).
+    ``options``: ``method``, ``ftol``, ``max_ratio``, ``max_steps``, ``resolution``, ``on_failure``,
+    ``phi_j`` (the ladder), ``shear_modulus`` (a dict of :func:`pyjam.shear_modulus` options),
+    ``keep_packings`` (store each rung's packing as ``rung_NNN``, to shear it later). Checked here and
+    held resolved (:func:`pyjam.ensemble.kinds.resolve_ladder`).
     """
-    dphis = sorted(float(d) for d in dphis)
-    if not dphis or dphis[0] <= 0:
-        raise ValueError(f"dphis must be positive, got {dphis}")
-    return [Task("ladder", {"dphis": dphis, **options}, key) for key in source_keys(sources)]
+    params = resolve_params("ladder", {"dphis": dphis, **options})
+    return [Task("ladder", params, key) for key in source_keys(sources)]
 
 
 def compress_tasks(sources, dphis, **options) -> list:
@@ -169,11 +200,10 @@ def compress_tasks(sources, dphis, **options) -> list:
     pressure are stored with it; its packing is ``KEY/rung_000``. ``options``
     as :func:`ladder_tasks`.
     """
-    dphis = [float(d) for d in ([dphis] if isinstance(dphis, (int, float)) else dphis)]
-    if not dphis or min(dphis) <= 0:
-        raise ValueError(f"dphis must be positive, got {dphis}")
-    options = dict(options, keep_packings=True)
-    return [Task("ladder", {"dphis": [d], **options}, key) for d in dphis for key in source_keys(sources)]
+    dphis = check_dphis(dphis)
+    params = [resolve_params("ladder", {**options, "dphis": [d], "keep_packings": True}) for d in dphis]
+    keys = source_keys(sources)
+    return [Task("ladder", p, key) for p in params for key in keys]
 
 
 def _shear_source(s):
@@ -188,21 +218,7 @@ def _shear_source(s):
     return str(s)
 
 
-def _check_shear_options(options):
-    """Validate a shear task's parameters before any task runs (:class:`pyjam.shear.ShearOptions`)."""
-    from ..shear.options import ShearOptions
-    from .kinds import SHEAR_TASK_PARAMS
-    unknown = sorted(set(options) - set(SHEAR_TASK_PARAMS))
-    if unknown:
-        raise ValueError(f"unknown shear option(s) {unknown}; known: {sorted(SHEAR_TASK_PARAMS)}")
-    run_options = {k: v for k, v in options.items() if k not in ("minimize", "chunk_steps", "modulus")}
-    ShearOptions(**run_options, minimize_options=options.get("minimize") or {})
-    chunk = options.get("chunk_steps")
-    if chunk is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
-        raise ValueError(f"chunk_steps must be a positive integer or None, got {chunk!r}")
-
-
-def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, chunk_steps=100, **options) -> list:
+def shear_tasks(sources, *, dgamma=None, gamma_max=None, dphi=0.0, chunk_steps=100, **options) -> list:
     """One :func:`pyjam.shear_run` task per source (the whole :class:`pyjam.ShearRun` is stored).
 
     Parameters
@@ -210,8 +226,8 @@ def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, chunk_steps=10
     sources : Tasks, keys (``"KEY"`` or ``"KEY/NAME"``) or a Store
         What to shear: a jam task's onset packing, a ladder / compress task's
         (last) rung, any stored packing.
-    dgamma, gamma_max : float
-        Strain step and total strain.
+    dgamma, gamma_max : float, optional
+        Strain step and total strain (None: :class:`pyjam.shear.ShearOptions`' defaults, 1e-3 and 1).
     dphi : float or list of float
         0: shear the sources as stored. > 0: compress each source to
         phi_J + dphi first; the returned list then holds those
@@ -223,30 +239,35 @@ def shear_tasks(sources, *, dgamma=1e-3, gamma_max=1.0, dphi=0.0, chunk_steps=10
     **options
         :func:`pyjam.shear_run` keywords (``method``, ``ftol``, ``max_steps``,
         ``love``, ``rattler_threshold``, ``p_min``, ``snapshot_every``,
-        ``modulus``) and ``minimize`` (a dict of further :func:`pyjam.minimize`
-        keywords, e.g. ``{"rule": "energy"}``).
+        ``modulus``) and ``minimize_options`` (a dict of further :func:`pyjam.minimize`
+        keywords, e.g. ``{"rule": "energy"}``; the old name ``minimize`` is accepted with a
+        DeprecationWarning). Every parameter is checked here (:class:`pyjam.shear.ShearOptions`)
+        and held resolved (:func:`pyjam.ensemble.kinds.resolve_shear`).
     """
-    dphis = [float(d) for d in ([dphi] if isinstance(dphi, (int, float)) else dphi)]
-    if any(d < 0 for d in dphis):
-        raise ValueError(f"dphi must be >= 0, got {dphi}")
-    params = {"dgamma": float(dgamma), "gamma_max": float(gamma_max), "chunk_steps": chunk_steps, **options}
-    _check_shear_options(params)
+    dphis = [dphi] if isinstance(dphi, (int, float)) else list(dphi)
+    bad = [d for d in dphis if not (isinstance(d, (int, float)) and math.isfinite(d) and d >= 0)]
+    if bad or not dphis:
+        raise ValueError(f"dphi must be >= 0 (0: shear the sources as stored), got {dphi!r}")
+    if "minimize" in options:
+        warnings.warn("shear_tasks: 'minimize' is deprecated; use 'minimize_options'", DeprecationWarning,
+                      stacklevel=2)
+    given = dict(options, chunk_steps=chunk_steps, **{k: v for k, v in (("dgamma", dgamma), ("gamma_max", gamma_max))
+                                                     if v is not None})
+    params = resolve_params("shear", given)
     if isinstance(sources, Task) or isinstance(sources, str):
         sources = [sources]
     if not isinstance(sources, (list, tuple)):
         sources = source_keys(sources)
-    out, compress = [], []
+    compress_to = [d for d in dphis if d > 0]
+    compress = {d: compress_tasks(list(sources), [d]) for d in compress_to}
+    out = []
     for d in dphis:
-        starts = list(sources)
-        if d > 0:
-            c = compress_tasks(starts, [d])
-            compress += c
-            starts = c
+        starts = compress[d] if d > 0 else list(sources)
         out += [Task("shear", params, _shear_source(s)) for s in starts]
-    return compress + out
+    return [t for d in compress_to for t in compress[d]] + out
 
 
-def shear_study_tasks(shapes, alphas, n, seeds, dphis, *, dgamma=1e-3, gamma_max=1.0, love="dimer",
+def shear_study_tasks(shapes, alphas, n, seeds, dphis, *, dgamma=None, gamma_max=None, love="dimer",
                       compress=None, jam=None, **options) -> list:
     """The paper's shear study as one grid: jam -> compress to each phi_J + dphi -> shear.
 
@@ -286,14 +307,12 @@ def shear_study_tasks(shapes, alphas, n, seeds, dphis, *, dgamma=1e-3, gamma_max
             jams = jam_tasks(s, [alpha], size, seeds, **(jam or {}))
             with_love = (s == "dimer") if love == "dimer" else bool(love)
             comp = compress_tasks(jams, dphis, **(compress or {}))
-            # love only when asked, as `pyjam shear --love` does: the same runs have the same keys
-            out += jams + comp + shear_tasks(comp, dgamma=dgamma, gamma_max=gamma_max,
-                                             **({"love": True} if with_love else {}), **options)
+            out += jams + comp + shear_tasks(comp, dgamma=dgamma, gamma_max=gamma_max, love=with_love, **options)
     return out
 
 
 def call_tasks(function, sources, kind="call", **kwargs) -> list:
     """One task per source: ``function(packing, **kwargs)`` (an importable function) -> dict of results."""
     get_kind(kind)
-    name = function_name(function)
-    return [Task(kind, {"function": name, "kwargs": kwargs}, key) for key in source_keys(sources)]
+    params = resolve_params(kind, {"function": function_name(function), "kwargs": kwargs})
+    return [Task(kind, params, key) for key in source_keys(sources)]

@@ -4,7 +4,10 @@ A task's result is a deterministic function of ``(kind, params, source)``
 alone, so the three together name the result: :attr:`Task.key` is a hash of
 their canonical JSON (sorted keys, floats written with ``repr``, so a value
 round-trips exactly). Two tasks with equal parameters have equal keys on
-every machine and in every run, which is what makes a store resumable.
+every machine and in every run, which is what makes a store resumable. The
+grid functions (:mod:`pyjam.ensemble.grid`) give a task its parameters
+*resolved* (every option with its default, :func:`pyjam.ensemble.kinds.resolve_params`),
+so the key names the whole computation; a Task made by hand hashes what it is given.
 """
 from __future__ import annotations
 
@@ -15,7 +18,7 @@ import math
 
 import numpy as np
 
-__all__ = ["Task", "canonical", "canonical_json", "task_key", "jam_protocol", "KEY_LENGTH"]
+__all__ = ["Task", "canonical", "canonical_json", "task_key", "KEY_LENGTH"]
 
 #: Hex digits of SHA-256 kept in a key (80 bits: no collision in any feasible store).
 KEY_LENGTH = 20
@@ -59,19 +62,14 @@ def canonical_json(value) -> str:
     return json.dumps(canonical(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def jam_protocol(params: dict) -> str:
-    """The jam parameters other than shape, alpha, N and seed, as ``"method=fire vtol=1e-12"``.
-
-    Jams that differ in these (a vtol, a method, any jam option) are different ensembles:
-    summaries group by ``(shape, alpha, n, jam_protocol(params))`` and never average across.
-    """
-    return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                    for k, v in sorted(params.items()) if k not in ("shape", "alpha", "n", "seed"))
-
-
 def task_key(kind: str, params: dict, source) -> str:
     """The stable key of a task (first :data:`KEY_LENGTH` hex digits of SHA-256)."""
-    text = canonical_json({"kind": kind, "params": params, "source": source})
+    return _key_of_canonical(kind, canonical(params), source)
+
+
+def _key_of_canonical(kind, params, source):
+    text = json.dumps({"kind": kind, "params": params, "source": source}, sort_keys=True, separators=(",", ":"),
+                      allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
 
 
@@ -102,10 +100,12 @@ class Task:
         if self.source is not None and not isinstance(self.source, str):
             raise ValueError(f"source must be a task key (str) or None, got {self.source!r}")
         object.__setattr__(self, "params", canonical(dict(self.params)))
+        object.__setattr__(self, "_key", _key_of_canonical(self.kind, self.params, self.source))
 
     @property
     def key(self) -> str:
-        return task_key(self.kind, self.params, self.source)
+        """:func:`task_key` of the task (computed once: a Task is frozen)."""
+        return self._key
 
     def spec(self) -> dict:
         """``{"kind", "params", "source"}``: what the key hashes and the store records."""
