@@ -3,17 +3,24 @@
 ``jam``, ``ladder`` and ``shear`` run tasks into a result store
 (:mod:`pyjam.ensemble`): rerunning the same command resumes it. Results go
 to stdout, progress to stderr (a bar on a terminal, plain lines otherwise,
-nothing with ``-q``). Exit codes: 0 success, 1 some task failed, 2 bad
-input, 130 interrupted (Ctrl-C), 141 broken pipe.
+nothing with ``-q``). Every task's parameters are checked before the first
+one runs. Exit codes: 0 success, 1 some task failed (or the workers were
+lost), 2 bad input, 130 interrupted (Ctrl-C), 141 broken pipe. ``pyjam``
+alone prints the help.
 """
 from __future__ import annotations
 
 import argparse
-import math
 import os
+import re
 import sys
 
 SHAPES = ["ellipse", "dimer", "disk"]
+#: A negative number, also in scientific notation (argparse's own rule misses ``-1e-3``: it takes it for an
+#: option and refuses ``--dphi -1e-3`` unless written ``--dphi=-1e-3``).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+#: Largest --dpi of ``pyjam show``: a 7-inch figure at 1000 dpi is 7000 x 7000 pixels (~200 MB to render).
+MAX_DPI = 1000
 
 
 # --------------------------------------------------------------------------------------------------
@@ -31,12 +38,25 @@ def _positive_int(name):
     return parse
 
 
+def _positive_seconds(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--dask-wait must be a number of seconds, got {text!r}") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"--dask-wait must be >= 0 (0: wait forever), got {text}")
+    return v
+
+
 def _add_executor_options(p):
     p.add_argument("--workers", type=_positive_int("--workers"), default=None,
                    help="worker processes, local or of --dask local (default: the usable cores)")
     p.add_argument("--dask", metavar="ADDRESS",
                    help="run on Dask: 'local' (a LocalCluster on this machine) or a scheduler address such as "
-                        "tcp://host:8786 (needs pyjam[dask]; see docs/file-format.md for SLURM)")
+                        "tcp://host:8786 (needs pyjam[dask]; see docs/ensembles.md for SLURM)")
+    p.add_argument("--dask-wait", type=_positive_seconds, default=600.0, metavar="SECONDS",
+                   help="with --dask: give up after this long without any Dask worker (default 600; 0: wait "
+                        "forever, e.g. for SLURM jobs still queued); finished tasks stay stored")
     p.add_argument("--serial", action="store_true", help="run in this process (debugging)")
     p.add_argument("--retry-failed", action="store_true", help="run again the tasks stored as failures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output (results still on stdout)")
@@ -58,19 +78,32 @@ def _command_line():
     return " ".join(["pyjam"] + sys.argv[1:])
 
 
-def _mean_sem(x):
-    import numpy as np
-    x = np.asarray([v for v in x if v is not None], dtype=float)
-    if x.size == 0:
-        return math.nan, math.nan
-    return float(x.mean()), (float(x.std(ddof=1)) / math.sqrt(x.size) if x.size > 1 else math.nan)
+def _estimate(values, decimals):
+    """``"mean +- sem"`` of the values (:func:`pyjam.figures.stats.mean_sem`), honest for one value or none:
+    ``"0.838232 (one packing: no error bar)"``, ``"- (none)"``."""
+    from .figures.stats import mean_sem
+    m, sem, _, count = mean_sem(values)
+    if count == 0:
+        return "- (none)"
+    if count == 1:
+        return f"{m:.{decimals}f} (one packing: no error bar)"
+    return f"{m:.{decimals}f} +- {sem:.{decimals}f}"
+
+
+def _columns(values, decimals, width, sem_width):
+    """Mean and sem of the values as two table cells (``-`` where undefined: no value, or only one)."""
+    from .figures.stats import mean_sem
+    m, sem, _, count = mean_sem(values)
+    return (f"{m:{width}.{decimals}f}" if count else f"{'-':>{width}s}",
+            f"{sem:{sem_width}.{decimals}f}" if count > 1 else f"{'-':>{sem_width}s}")
 
 
 def _run(tasks, store, args, label, format_result, fresh=False, history=False):
     from .ensemble import Progress, run
     progress = Progress(label, format_result=format_result, quiet=args.quiet)
     return run(tasks, store, executor=_executor(args), workers=args.workers, retry_failed=args.retry_failed,
-               fresh=fresh, progress=progress, history=history, command=_command_line())
+               fresh=fresh, progress=progress, history=history, command=_command_line(),
+               worker_timeout=args.dask_wait or None)
 
 
 def _finish(summary, store):
@@ -114,11 +147,10 @@ def _jam_summary(store, keys):
     several = len({k[3] for k in groups}) > 1
     for (shape, alpha, n, protocol), recs in sorted(groups.items()):
         ok = [r for r in recs if r.ok]
-        phi, phi_e = _mean_sem(r.values.get("phi_J") for r in ok)
-        z, z_e = _mean_sem(r.values.get("z_J") for r in ok)
         print(f"{shape} alpha={alpha:g} N={n}" + (f" ({protocol})" if several else "")
-              + f": mean over {len(ok)}: phi_J = {phi:.6f} +- {phi_e:.6f}  "
-              f"z_J = {z:.4f} +- {z_e:.4f}" + (f"  ({len(recs) - len(ok)} failed)" if len(ok) < len(recs) else ""))
+              + f": mean over {len(ok)}: phi_J = {_estimate([r.values.get('phi_J') for r in ok], 6)}  "
+              f"z_J = {_estimate([r.values.get('z_J') for r in ok], 4)}"
+              + (f"  ({len(recs) - len(ok)} failed)" if len(ok) < len(recs) else ""))
 
 
 def _cmd_jam(args):
@@ -134,7 +166,7 @@ def _cmd_jam(args):
         first = 0 if args.seed is None else args.seed
         if first < 0:
             raise ValueError(f"--seed must be >= 0, got {first}")
-        seeds = list(range(first, first + (1 if args.count is None else args.count)))
+        seeds = parse_seeds(range(first, first + (1 if args.count is None else args.count)))
     options = {"method": args.method}
     if args.accelerate:
         options["accelerate"] = True
@@ -155,17 +187,26 @@ def _cmd_jam(args):
 # --------------------------------------------------------------------------------------------------
 def _sources(args):
     from .ensemble import Store
-    from .io import describe, file_kind
+    from .io import file_kind
     if file_kind(args.store) != "store":
-        raise ValueError(f"{args.store} is {describe(args.store)}, not a result store: make one with "
-                         "`pyjam jam -o STORE`")
+        raise ValueError(f"{args.store} is a packing file, not a result store: make one with `pyjam jam -o STORE`")
     match = {k: v for k, v in (("shape", args.shape), ("alpha", args.alpha), ("n", args.n)) if v is not None}
     with Store(args.store) as s:
-        labels = {r.key: f"{r.params['shape']} alpha={r.params['alpha']:g} N={r.params['n']} seed={r.params['seed']}"
-                  for r in s.records(kind="jam", status="ok", **match)}
+        recs = list(s.records(kind="jam", status="ok", **match))
+    labels = {r.key: f"{r.params['shape']} alpha={r.params['alpha']:g} N={r.params['n']} seed={r.params['seed']}"
+              for r in recs}
     if not labels:
         raise ValueError(f"{args.store} holds no successful jam task" + (f" with {match}" if match else ""))
-    return labels
+    return labels, {r.key: r.values["phi_J"] for r in recs}
+
+
+def _check_room(phi_j, dphis, option):
+    """phi_J + dphi must stay below 1 for every source (else each task would fail on its own, exit 1)."""
+    key = max(phi_j, key=phi_j.get)
+    top = phi_j[key] + max(dphis)
+    if not top < 1.0:
+        raise ValueError(f"{option}: phi_J + dphi = {top:.6g} for the densest source (phi_J = {phi_j[key]:.6f}): a "
+                         "packing fraction stays below 1")
 
 
 def _add_source_filters(p):
@@ -183,8 +224,9 @@ def _cmd_ladder(args):
         opts["method"] = args.method
     if args.keep_packings:
         opts["keep_packings"] = True
-    labels = _sources(args)
+    labels, phi_j = _sources(args)
     tasks = ladder_tasks(list(labels), dphis, **opts)
+    _check_room(phi_j, dphis, "--dphis")
 
     def fmt(task, result):
         v = result.outcome.values
@@ -199,7 +241,7 @@ def _cmd_ladder(args):
 def _cmd_shear(args):
     from .ensemble import parse_floats, shear_tasks
     dphis = parse_floats(args.dphi, "--dphi")
-    labels = _sources(args)
+    labels, phi_j = _sources(args)
     opts = {"ftol": args.ftol}
     if args.method is not None:                      # else the shape's default (pyjam.policy.quasistatic_method)
         opts["method"] = args.method
@@ -209,6 +251,7 @@ def _cmd_shear(args):
         opts["snapshot_every"] = args.snapshot_every
     tasks = shear_tasks(list(labels), dgamma=args.dgamma, gamma_max=args.gamma_max, dphi=dphis,
                         chunk_steps=args.chunk_steps, **opts)
+    _check_room(phi_j, dphis, "--dphi")
     where = {}                                       # task key -> (jam label, dphi)
     for t in tasks:
         if t.kind == "ladder":
@@ -223,7 +266,7 @@ def _cmd_shear(args):
         v = result.outcome.values
         if task.kind == "ladder":
             return None if result.ok else f"compression of {label} to dphi {dphi:g}: FAILED: {result.outcome.message}"
-        head = f"shear of {label} at dphi {dphi:g}"
+        head = f"shear of {label} at dphi {dphi:g}" + (" (the onset packing)" if dphi == 0 else "")
         if "steps" not in v:
             return f"{head}: FAILED: {result.outcome.message}"
         st = v["steps"]
@@ -274,10 +317,10 @@ def _info_store(path, list_tasks=False):
               f"{'z_J':>7s} {'+- sem':>7s}  protocol")
     for (shape, alpha, n, protocol), rs in sorted(jams.items()):    # other jam parameters: separate rows
         ok = [r for r in rs if r.ok]
-        phi, phi_e = _mean_sem(r.values.get("phi_J") for r in ok)
-        z, z_e = _mean_sem(r.values.get("z_J") for r in ok)
-        print(f"  {shape:8s} {alpha:6g} {n:5d} {len(ok):5d} {len(rs) - len(ok):6d} {phi:10.6f} {phi_e:9.6f} "
-              f"{z:7.4f} {z_e:7.4f}  {protocol}")
+        phi, phi_e = _columns([r.values.get("phi_J") for r in ok], 6, 10, 9)
+        z, z_e = _columns([r.values.get("z_J") for r in ok], 4, 7, 7)
+        print(f"  {shape:8s} {alpha:6g} {n:5d} {len(ok):5d} {len(rs) - len(ok):6d} {phi} {phi_e} {z} {z_e}  "
+              f"{protocol}")
     for kind in sorted(k for k in kinds if k != "jam"):
         rs = kinds[kind]
         part = [r for r in rs if r.partial]
@@ -301,45 +344,32 @@ def _info_store(path, list_tasks=False):
     return 0
 
 
-def _info_shear_run(path):
-    from .shear import ShearRun
-    run = ShearRun.load(path)
-    prm, st = run.params, run.steps
-    print(f"{path}: shear run, {run.shape} alpha={run.alpha:g} N={run.n}, dphi={run.dphi:.3g} "
-          f"(phi={run.phi:.7f}, phi_J={run.phi_j:.7f}), {run.n_done} of {prm['n_planned']} steps of "
-          f"dgamma={prm['dgamma']:g}" + ("" if run.complete else " (unfinished: resume with shear_run(resume=...))"))
-    print(f"  method={prm['method']} ftol={prm['ftol']:g}  G={run.modulus:.4e}  final gamma={st['gamma'][-1]:.4f} "
-          f"sigma_xy={st['sigma_xy'][-1]:.4e}  unjammed fraction {run.unjammed_fraction:.2f}, "
-          f"{int((~st['converged']).sum())} unconverged, pyjam {run.pyjam_version}")
-    return 0
-
-
-def _info_gsd(path):
-    from .io import load_gsd
-    frames = load_gsd(path)
-    kinds = sorted({f"{p.shape} alpha={p.alpha:g} N={p.n}" for p in frames})
-    print(f"{path}: GSD file, {len(frames)} frame(s): " + ", ".join(kinds))
-    return 0
-
-
 def _cmd_info(args):
     from .io import file_kind
-    kind = file_kind(args.file)
-    if kind == "store":
+    if file_kind(args.file) == "store":
         return _info_store(args.file, args.tasks)
-    if kind == "shear-run":
-        return _info_shear_run(args.file)
-    if kind == "gsd":
-        return _info_gsd(args.file)
     return _info_packings(args.file)
 
 
 # --------------------------------------------------------------------------------------------------
 # pyjam show / random
 # --------------------------------------------------------------------------------------------------
-def _cmd_show(args):
-    import os
+def _show_target(args):
+    """The file ``pyjam show`` writes: ``-o`` (``.png`` added when it has no suffix, as matplotlib does; a
+    directory is refused) or ``FILE-INDEX.png``."""
+    out = args.output or os.path.splitext(args.file)[0] + f"-{args.index}.png"
+    if os.path.isdir(out):
+        raise ValueError(f"-o {out} is a directory: give a file name, e.g. {os.path.join(out, 'packing.png')}")
+    if not os.path.splitext(out)[1]:
+        out += ".png"
+    return out
 
+
+def _cmd_show(args):
+    if not 1 <= args.dpi <= MAX_DPI:
+        raise ValueError(f"--dpi must be between 1 and {MAX_DPI} (a 7-inch figure at {MAX_DPI} dpi is "
+                         f"{7 * MAX_DPI} x {7 * MAX_DPI} pixels), got {args.dpi}")
+    out = _show_target(args)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -349,8 +379,10 @@ def _cmd_show(args):
     fig, ax = plt.subplots(figsize=(7, 7))
     plot.draw_packing(p, ax, contacts=args.contacts, forces=args.forces, color=args.color,
                       colorbar=args.color != "size")
-    out = args.output or os.path.splitext(args.file)[0] + f"-{args.index}.png"
-    fig.savefig(out, dpi=args.dpi, bbox_inches="tight")
+    try:
+        fig.savefig(out, dpi=args.dpi, bbox_inches="tight")
+    finally:
+        plt.close(fig)
     print(f"wrote {out}")
     return 0
 
@@ -359,11 +391,8 @@ def _cmd_export(args):
     import os
 
     from . import io
-    from .io import save_gsd
+    from .interop import save_gsd
     out = args.output or os.path.splitext(args.file)[0] + ".gsd"
-    if os.path.exists(out) and os.path.exists(args.file) and os.path.samefile(out, args.file):
-        raise ValueError(f"the output {out} is the input file {args.file}: choose another -o")
-    io.check_replaceable(out, "gsd", what="output", hint="remove it yourself")     # before any reading
     selecting = any(v is not None for v in (args.kind, args.packing, args.task, args.shape, args.alpha, args.n,
                                             args.seeds))
     if io.file_kind(args.file) == "store":
@@ -438,7 +467,9 @@ def build_parser():
     sh = sub.add_parser("shear", help="quasistatic shear runs (pyjam.shear_run) of the jam packings of a store, "
                                       "first compressed to phi_J + dphi; resumable chunk by chunk")
     _add_source_filters(sh)
-    sh.add_argument("--dphi", default="0", help="compression(s) phi - phi_J before shearing, comma-separated")
+    sh.add_argument("--dphi", default="0",
+                    help="compression(s) phi - phi_J before shearing, comma-separated (default 0: shear the onset "
+                         "packings as stored, at phi_J; the paper shears at 1e-1,1e-2,1e-3)")
     sh.add_argument("--dgamma", type=float, default=1e-3, help="strain step (default 1e-3)")
     sh.add_argument("--gamma-max", type=float, default=1.0, help="total strain (default 1)")
     sh.add_argument("--ftol", type=float, default=1e-13, help="force tolerance of each relaxation")
@@ -458,14 +489,16 @@ def build_parser():
     i.set_defaults(func=_cmd_info)
     s = sub.add_parser("show", help="draw a packing to scale")
     s.add_argument("file")
-    s.add_argument("--index", type=int, default=0)
+    s.add_argument("--index", type=int, default=0,
+                   help="which packing of the file to draw (default 0, the first; `pyjam info FILE` lists them)")
     s.add_argument("--contacts", action="store_true", help="draw the contact network")
     s.add_argument("--forces", action="store_true", help="draw force chains (line width proportional to the force)")
     s.add_argument("--color", default="size", choices=["size", "contacts", "orientation", "nematic"],
                    help="colour particles by size, contact number, orientation (theta mod pi) or nematic "
                         "alignment cos 2(theta - theta_0)")
-    s.add_argument("--dpi", type=int, default=150)
-    s.add_argument("-o", "--output")
+    s.add_argument("--dpi", type=int, default=150, help=f"resolution (default 150; at most {MAX_DPI})")
+    s.add_argument("-o", "--output", help="PNG (or PDF, SVG, by suffix) to write (default FILE-INDEX.png; no "
+                                          "suffix: .png is added)")
     s.set_defaults(func=_cmd_show)
     e = sub.add_parser("export", help="write a pyjam HDF5 file or result store as a GSD trajectory (HOOMD-blue, "
                                       "OVITO, freud), one frame per packing",
@@ -491,26 +524,29 @@ def build_parser():
     r.add_argument("--phi", type=float, default=0.88)
     r.add_argument("--seed", type=int, default=0)
     r.set_defaults(func=_cmd_random)
+    for parser in (ap, *sub.choices.values()):
+        parser._negative_number_matcher = _NEGATIVE_NUMBER        # --dphi -1e-3 is a value, not an option
     return ap
 
 
 def main(argv=None) -> int:
     ap = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv:
-        argv = ["jam"]
     args = ap.parse_args(argv)
-    if args.cmd is None:
+    if args.cmd is None:                 # bare `pyjam`: say what there is (it used to run a default jam)
         ap.print_help()
         return 0
     if args.cmd == "random" and args.alpha is None:
         args.alpha = 1.0 if args.shape == "disk" else 1.5
-    from .ensemble import StoreLockedError
+    from .ensemble import ExecutorError, StoreLockedError
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError, StoreLockedError) as e:
         print(f"pyjam: error: {e}", file=sys.stderr)
         return 2
+    except ExecutorError as e:           # the workers died or left: what finished is stored
+        print(f"pyjam: error: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         out = getattr(args, "output", None) or getattr(args, "store", None)
         print("\npyjam: interrupted" + (f"; finished tasks are in {out}: rerun the same command to resume"
@@ -524,6 +560,3 @@ def main(argv=None) -> int:
         except (OSError, ValueError, AttributeError):
             pass
         return 141
-    except OSError as e:                   # e.g. a full disk (a store says what is kept and how to resume)
-        print(f"pyjam: error: {e}", file=sys.stderr)
-        return 1
