@@ -1,29 +1,13 @@
-"""Helpers of the command-line tests (tests/cli/): run ``pyjam.cli.main`` in-process with captured output, or
-``python -m pyjam`` in a subprocess."""
-import io as _io
+"""Helpers of the command-line tests (tests/cli/): ``run_main(argv)`` is ``cli_capture.run_cli`` (``pyjam.cli.main``
+in this process: exit code, stdout, stderr); ``python -m pyjam`` in a subprocess."""
 import signal
 import subprocess
 import sys
 
-import pytest
-
-from pyjam.cli import main
+from cli_capture import run_cli as run_main  # noqa: E402,F401  (tests/ is on sys.path)
 
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-def run_main(argv):
-    """main(argv) with stdout and stderr captured: (rc, stdout, stderr)."""
-    mp = pytest.MonkeyPatch()
-    out, err = _io.StringIO(), _io.StringIO()
-    mp.setattr(sys, "stdout", out)
-    mp.setattr(sys, "stderr", err)
-    try:
-        rc = main(argv)
-    finally:
-        mp.undo()
-    return rc, out.getvalue(), err.getvalue()
 
 
 def pyjam_subprocess(args, cwd, **kw):

@@ -21,7 +21,7 @@ from .kinds import MAX_RUNGS, check_dphis, function_name, get_kind, resolve_para
 from .task import Task
 
 __all__ = ["parse_seeds", "parse_floats", "jam_tasks", "ladder_tasks", "compress_tasks", "shear_tasks",
-           "shear_study_tasks", "call_tasks", "source_keys", "MAX_SEEDS", "SEED_LIMIT", "MAX_VALUES"]
+           "shear_study_tasks", "call_tasks", "source_keys", "MAX_SEEDS", "MAX_VALUES"]
 
 _RANGE = re.compile(r"^\s*(\d+)\s*-\s*(\d+)\s*$")
 _INT = re.compile(r"^\s*(\d+)\s*$")
@@ -29,8 +29,6 @@ _INT = re.compile(r"^\s*(\d+)\s*$")
 #: Most seeds one spec may give. A study has hundreds of seeds per point; a larger count is almost surely a
 #: typo (``0-1000000000``), and the list of a billion seeds alone would fill the memory before anything ran.
 MAX_SEEDS = 100_000
-#: Seeds are below 2^63: a store keeps them as 64-bit integers.
-SEED_LIMIT = 2 ** 63
 #: Most values of one :func:`parse_floats` spec (as many as the rungs of one ladder).
 MAX_VALUES = MAX_RUNGS
 
@@ -58,10 +56,10 @@ def parse_seeds(spec) -> list:
     """Seeds from a spec: ``"0-99"`` (inclusive), ``"0,3,7"``, ``"0-9,20-29"``, ``"5"``, or an iterable of ints.
 
     Raises ValueError (naming the bad part) for negative numbers, reversed
-    ranges, junk, duplicates, seeds of 2^63 or more, and specs of more than
-    :data:`MAX_SEEDS` seeds; a range is counted (and checked for overlaps)
-    before it is expanded, so ``"0-1000000000"`` is refused at once. The
-    result keeps the order given.
+    ranges, junk, duplicates, and specs of more than :data:`MAX_SEEDS`
+    seeds; a range is counted (and checked for overlaps) before it is
+    expanded, so ``"0-1000000000"`` is refused at once. The result keeps
+    the order given.
     """
     if isinstance(spec, int) and not isinstance(spec, bool):
         spec = [spec]
@@ -76,8 +74,6 @@ def parse_seeds(spec) -> list:
             lo, hi = int(m[1]), int(m[m.re.groups])
             if hi < lo:
                 raise ValueError(f"seeds: range {part.strip()!r} is reversed (use '{hi}-{lo}')")
-            if hi >= SEED_LIMIT:
-                raise ValueError(f"seeds: {hi} is not below 2**63 (a store keeps seeds as 64-bit integers)")
             intervals.append((lo, hi))
         count = sum(hi - lo + 1 for lo, hi in intervals)
         if count > MAX_SEEDS:
@@ -93,8 +89,6 @@ def parse_seeds(spec) -> list:
         if isinstance(s, bool) or not float(s).is_integer() or int(s) < 0:
             raise ValueError(f"seeds must be non-negative integers, got {s!r}")
         s = int(s)
-        if s >= SEED_LIMIT:
-            raise ValueError(f"seeds: {s} is not below 2**63 (a store keeps seeds as 64-bit integers)")
         if s in seen:
             dup.append(s)
         seen.add(s)

@@ -12,16 +12,14 @@ so the key names the whole computation; a Task made by hand hashes what it is gi
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 
 import numpy as np
 
-__all__ = ["Task", "canonical", "canonical_json", "task_key", "KEY_LENGTH"]
+from ..io.store_format import key_of
 
-#: Hex digits of SHA-256 kept in a key (80 bits: no collision in any feasible store).
-KEY_LENGTH = 20
+__all__ = ["Task", "canonical", "canonical_json", "task_key"]
 
 
 def canonical(value, where="params"):
@@ -63,14 +61,14 @@ def canonical_json(value) -> str:
 
 
 def task_key(kind: str, params: dict, source) -> str:
-    """The stable key of a task (first :data:`KEY_LENGTH` hex digits of SHA-256)."""
+    """The stable key of a task: :func:`pyjam.io.store_format.key_of` of its canonical JSON (SHA-256, 20 hex digits)."""
     return _key_of_canonical(kind, canonical(params), source)
 
 
 def _key_of_canonical(kind, params, source):
-    text = json.dumps({"kind": kind, "params": params, "source": source}, sort_keys=True, separators=(",", ":"),
-                      allow_nan=False)
-    return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
+    """:func:`task_key` of parameters already canonical (:func:`canonical`): their JSON text is hashed as is."""
+    return key_of(json.dumps({"kind": kind, "params": params, "source": source}, sort_keys=True,
+                             separators=(",", ":"), allow_nan=False))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -172,7 +172,6 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
 @pytest.mark.parametrize("argv, match", [
     (["--seeds", "0-1000000000"], "1,000,000,001 seeds, more than MAX_SEEDS"),     # grew to 11.5 GB first
     (["--seed", "0", "--count", "1000000000"], "more than MAX_SEEDS"),
-    (["--seeds", str(2 ** 64)], r"below 2\*\*63"),                                  # crashed the store's write
     (["--alpha", "1e9"], r"n = 12 is too small for a periodic box"),               # each was a stored failure, exit 1
     (["--alpha", "1e308"], r"alpha = 1e\+308 is too large"),                       # stored as "cannot convert NaN"
     (["-n", "3"], r"n = 3 is too small for a periodic box"),

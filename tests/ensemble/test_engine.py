@@ -19,9 +19,9 @@ import pytest
 import pyjam
 import pyjam.cli
 from pyjam import ensemble as ens
-from pyjam.ensemble.store import JOURNAL_SUFFIX
+from pyjam.io.store_format import JOURNAL_SUFFIX, LOCK_SUFFIX
 
-from ensemble_helpers import (DISKS, content, ctrl_c_in_a_finalizer, die, fail_always, mixed_values,  # noqa: E402
+from ensemble_helpers import (DISKS, content, strip_times, ctrl_c_in_a_finalizer, die, fail_always, mixed_values,  # noqa: E402
                               grid_with_ladder, same_run, small_grid)
 
 
@@ -369,3 +369,128 @@ def test_engine_and_executors_do_not_import_each_other():
         if name == "executors":
             assert not any(m and other in m for m in imported), imported
     assert not hasattr(ens.engine, "_DETAIL_QUEUE")
+
+
+# --------------------------------------------------------------------------------------------------
+# kill -9 at random moments, readers during a run (the store's schema and writer: tests/io/, tests/test_store.py)
+# --------------------------------------------------------------------------------------------------
+def test_history_only_when_asked(tmp_path):
+    direct = pyjam.jam("disk", 1.0, 24, 0, 1e-12)
+    ens.run(small_grid("0"), tmp_path / "a.h5", executor="serial")
+    ens.run(small_grid("0"), tmp_path / "b.h5", executor="serial", history=True)
+    a, b = pyjam.load(tmp_path / "a.h5")[0], pyjam.load(tmp_path / "b.h5")[0]
+    assert a.jam_result.history is None and a.jam_result.steps == direct.jam_result.steps
+    assert strip_times(list(b.jam_result.history)) == strip_times(list(direct.jam_result.history))
+
+
+_RUNNER = """
+import sys
+from pyjam import ensemble as ens
+tasks = ens.jam_tasks("disk", [1.0], 24, sys.argv[2])
+tasks += ens.ladder_tasks(tasks[::3], [1e-3])
+print("start", flush=True)
+s = ens.run(tasks, sys.argv[1], executor=sys.argv[3], workers=2, merge_every=3)
+print("done", s.done, s.skipped, s.failed, flush=True)
+"""
+
+
+def _runner(path, seeds, executor="serial"):
+    return subprocess.Popen([sys.executable, "-c", _RUNNER, str(path), seeds, executor], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=os.path.dirname(path))
+
+
+def _check_readable(path):
+    """Every task visible to a reader reads completely."""
+    if not os.path.exists(path):
+        return 0
+    with ens.Store(path) as s:
+        recs = list(s.records())
+        assert not s.damaged, s.damaged
+        for r in recs:
+            for name in r.packing_names:
+                r.packing(name)
+    return len(recs)
+
+
+def _stored(path):
+    """How many tasks a reader sees in the store now."""
+    if not os.path.exists(path) and not os.path.isdir(str(path) + JOURNAL_SUFFIX):
+        return 0
+    with ens.Store(path) as s:
+        return len(s.status())
+
+
+def _kill_after_progress(p, path, target, rng):
+    """``kill -9`` the runner at a random moment after the store holds ``target`` tasks.
+
+    The moment is chosen relative to the run's observed pace, not to the clock: wait (polling the
+    store) until ``target`` tasks are stored, then a random fraction of the time one task took so
+    far, so that the kill lands anywhere inside the next task (or its write) on a fast or a loaded
+    machine alike. Returns whether the runner was still running when killed.
+    """
+    t_start = time.monotonic()
+    arrivals = []                                   # (time, count) whenever the count grew
+    count = _stored(path)
+    while p.poll() is None and count < target:
+        time.sleep(0.005)
+        c = _stored(path)
+        if c > count:
+            arrivals.append((time.monotonic(), c))
+        count = c
+    if len(arrivals) >= 2:                          # the pace of this run, start-up excluded
+        per_task = (arrivals[-1][0] - arrivals[0][0]) / (arrivals[-1][1] - arrivals[0][1])
+    else:                                           # one task so far: its time, start-up included (an overestimate)
+        per_task = (arrivals[-1][0] if arrivals else time.monotonic()) - t_start
+        per_task /= max(count, 1)
+    time.sleep(rng.uniform(0.0, 1.0) * per_task)
+    alive = p.poll() is None
+    p.kill()
+    p.wait()
+    return alive
+
+
+def test_kill_9_at_random_moments_then_resume_gives_the_uninterrupted_result(tmp_path):
+    seeds = "0-11"                                   # 12 jams and 4 ladders
+    ref = tmp_path / "ref.h5"
+    p = _runner(ref, seeds)
+    assert p.communicate(timeout=300)[0].split()[-3:] == ["16", "0", "0"]
+    path = tmp_path / "killed.h5"
+    rng = np.random.default_rng(20261216)
+    seen, alive = [0], []
+    for _ in range(4):
+        p = _runner(path, seeds)
+        assert p.stdout.readline().strip() == "start"
+        alive.append(_kill_after_progress(p, path, seen[-1] + int(rng.integers(2, 4)), rng))
+        seen.append(_check_readable(path))            # never a damaged or partial task
+    assert seen == sorted(seen) and seen[-1] < 16, seen     # progress between kills, work left at the end
+    assert any(alive), "no kill landed while the runner was working: the test exercised nothing"
+    p = _runner(path, seeds)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert content(path) == content(ref)
+    names = os.listdir(tmp_path)
+    assert not [n for n in names if n.endswith(".part") or n.endswith(JOURNAL_SUFFIX) or n.endswith(LOCK_SUFFIX)]
+
+
+def test_reader_polling_during_a_run_never_stops_it_nor_sees_a_partial_task(tmp_path):
+    path = tmp_path / "busy.h5"
+    p = _runner(path, "0-14", "processes")
+    assert p.stdout.readline().strip() == "start"
+    counts = []
+    while p.poll() is None:
+        counts.append(_check_readable(path))
+        with h5py.File(path, "r") if path.exists() else _null():   # a plain h5py reader, with HDF5 locking
+            pass
+    out, err = p.communicate()
+    assert p.returncode == 0, err
+    assert out.split()[-3:] == ["20", "0", "0"]
+    assert len(counts) > 3 and counts == sorted(counts)
+    assert _check_readable(path) == 20
+
+
+class _null:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
