@@ -38,6 +38,7 @@ fcore_src = files(
   'fsrc/pyjam_checks.f90',
   'fsrc/pyjam_fire.f90',
   'fsrc/pyjam_hessian.f90',
+  'fsrc/pyjam_ldl.f90',
   'fsrc/pyjam_api.f90',
 )
 pyjam_core = static_library('pyjam_core', fcore_src,
@@ -76,6 +77,7 @@ py.install_sources([
     'pyjam/cli.py',
     'pyjam/minimize.py',
     'pyjam/newton.py',
+    'pyjam/linalg.py',
     'pyjam/protocol.py',
     'pyjam/io.py',
     'pyjam/interop.py',

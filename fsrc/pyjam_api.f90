@@ -40,12 +40,15 @@
 !!       finite; axes not 0 < b <= a finite; axes of a pair spanning more
 !!       than a factor 2^100 (`bad` = first offending pair)
 !!  -50  (hessian_coo) rows, cols, vals hold fewer than 4 nd^2 maxp entries
+!!  -51 .. -56  (hessian_blocks, ldl_*) block size, block pattern, permutation,
+!!       rattler threshold, symbolic analysis, factor size invalid
 !! Counters that can pass 2^31 (Newton updates, pair-list builds, FIRE steps
 !! and evaluations) are 64-bit.
 module pyjam_api
     use, intrinsic :: iso_c_binding, only: c_double, c_int, c_int64_t
     use pyjam_status, only: status_text, status_ok, status_contacts_full, err_n, &
-        err_shape_id, err_maxit, err_tol, err_m, err_maxc, err_q, err_nnz_size
+        err_shape_id, err_maxit, err_tol, err_m, err_maxc, err_q, err_nnz_size, err_block_size, &
+        err_pattern, err_perm, err_threshold, err_analysis, err_factor_size
     use pyjam_contact, only: pw_contact_distance
     use pyjam_interactions, only: evaluate, evaluate_contacts, n_contact_reals, &
         n_sites, n_work_columns, shape_disk, shape_ellipse, prepare_evaluation
@@ -56,6 +59,7 @@ module pyjam_api
     public :: status_message, workspace_sizes, contact_record_size, contact_distance
     public :: energy_gradient, contacts, fire
     public :: hessian_coo   ! appended at the end (pyjam_hessian)
+    public :: hessian_blocks, ldl_analyse, ldl_factor, ldl_solve, ldl_direction, ldl_matvec
 
 contains
 
@@ -317,5 +321,262 @@ contains
                 e_gg, e_ss, nsingular, nfailed)
         end if
     end subroutine hessian_coo
+
+    !> The Hessian in the minimizer's scaled coordinates (q as energy_gradient,
+    !! with rot_len) and the Gauss-Newton matrix, assembled into a fixed block
+    !! pattern in one pass over the pair list (pyjam_hessian::system_hessian_blocks
+    !! has the rules; the pattern is pyjam_ldl's storage of the matrix
+    !! permuted by iperm: block k of the permuted matrix is particle perm(k),
+    !! iperm(perm(k)) = k; every column holds its diagonal block, last).
+    !!
+    !! Arguments as energy_gradient, plus: threshold (rattlers: fewer
+    !! contacts, recursively; 0 = none), iperm(n), ap(n + 1), ai(nnzb);
+    !! outputs hx, gx (nd, nd, nnzb), pk(21, maxp) and hitp(maxp) (pair terms
+    !! and contact flags of the first npairs listed pairs), slotp(maxp),
+    !! iwork(n + maxp) (workspaces), rattler(n), npairs (listed pairs),
+    !! nmiss (contacts without a block: then hx, gx are not assembled; build
+    !! the pattern of the flagged contacts and call again), nsingular,
+    !! nfailed (as hessian_coo), hmax, gmax (largest |diagonal| of hx, gx).
+    !! info as energy_gradient, -52 / -53 / -54 for an invalid pattern,
+    !! permutation or threshold.
+    subroutine hessian_blocks(shape_id, nd, n, q, rot_len, a, b, box, g, skin, tol, maxit, &
+            nref, ref, g_ref, maxp, pairs, nstate, state, nwork, work, threshold, iperm, ap, &
+            nnzb, ai, hx, gx, pk, hitp, slotp, iwork, rattler, npairs, nmiss, nsingular, &
+            nfailed, hmax, gmax, info)
+        use pyjam_hessian, only: system_hessian_blocks
+        integer(c_int), intent(in) :: shape_id, nd, n, maxit, nref, maxp, nstate, nwork
+        integer(c_int), intent(in) :: threshold, nnzb
+        real(c_double), intent(in) :: q(nd, n), rot_len(n), a(n), b(n), box, g, skin, tol
+        real(c_double), intent(inout) :: ref(2, nref), g_ref(1), work(2, nwork)
+        integer(c_int), intent(inout) :: pairs(2, maxp)
+        integer(c_int64_t), intent(inout) :: state(nstate)
+        integer(c_int), intent(in) :: iperm(n), ap(n + 1), ai(nnzb)
+        real(c_double), intent(inout) :: hx(nd, nd, nnzb), gx(nd, nd, nnzb), pk(21, maxp)
+        integer(c_int), intent(inout) :: hitp(maxp), slotp(maxp), iwork(n + maxp)
+        integer(c_int), intent(out) :: rattler(n), npairs, nmiss, nsingular, nfailed, info
+        real(c_double), intent(out) :: hmax, gmax
+        integer :: col
+        rattler = 0
+        npairs = 0
+        nmiss = 0
+        nsingular = 0
+        nfailed = 0
+        hmax = 0.0_c_double
+        gmax = 0.0_c_double
+        call check_system(shape_id, nd, n, rot_len, a, b, box, g, skin, tol, maxit, &
+            nref, maxp, nstate, state, nwork, 3, info)
+        if (info /= status_ok) return
+        if (threshold < 0) then
+            info = err_threshold
+            return
+        end if
+        call check_pattern(n, ap, nnzb, ai, info)
+        if (info /= status_ok) return
+        call check_inverse(n, iperm, iwork, info)
+        if (info /= status_ok) return
+        call prepare_evaluation(shape_id, nd, n, q, rot_len, a, b, box, g, skin, ref, &
+            g_ref, maxp, pairs, state, work, col, info)
+        if (info /= status_ok) return
+        npairs = int(state(1), c_int)
+        if (col > 0) then
+            call system_hessian_blocks(shape_id, nd, n, 2, work(1, col), rot_len, a, b, box, g, &
+                tol, maxit, npairs, pairs, work, threshold, iperm, ap, ai, hx, gx, pk, hitp, &
+                slotp, iwork, rattler, nmiss, nsingular, nfailed, hmax, gmax)
+        else
+            call system_hessian_blocks(shape_id, nd, n, nd, q, rot_len, a, b, box, g, tol, &
+                maxit, npairs, pairs, work, threshold, iperm, ap, ai, hx, gx, pk, hitp, &
+                slotp, iwork, rattler, nmiss, nsingular, nfailed, hmax, gmax)
+        end if
+    end subroutine hessian_blocks
+
+    !> Symbolic analysis of a block pattern (pyjam_ldl::ldl_symbolic): the
+    !! elimination tree parent(n) and the column pointers lp(n + 1) of L
+    !! (nnzl = lp(n + 1) - 1 blocks). iwork(2 n): workspace. info -52 for an
+    !! invalid pattern (see hessian_blocks).
+    subroutine ldl_analyse(n, ap, nnzb, ai, parent, lp, iwork, info)
+        use pyjam_ldl, only: ldl_symbolic
+        integer(c_int), intent(in) :: n, nnzb, ap(n + 1), ai(nnzb)
+        integer(c_int), intent(out) :: parent(n), lp(n + 1), info
+        integer(c_int), intent(inout) :: iwork(2 * n)
+        parent = 0
+        lp = 1
+        call check_pattern(n, ap, nnzb, ai, info)
+        if (info /= status_ok) return
+        call ldl_symbolic(n, ap, ai, parent, lp, iwork(1), iwork(n + 1), info)
+        if (info /= status_ok) info = err_pattern
+    end subroutine ldl_analyse
+
+    !> Numeric block LDL^T of A + shift I (pyjam_ldl::ldl_numeric) on the
+    !! analysis (parent, lp) of the pattern (ap, ai): L (li, lx), the diagonal
+    !! blocks' factors dl and pivots dpiv; nneg = pivots below
+    !! -neg_tol (the inertia); zpivot = the block column of a zero or NaN
+    !! pivot (0 if none; then nothing after it is valid). y(nb, nb, n),
+    !! iwork(3 n): workspaces. info -51, -52, -55, -56 for an invalid block
+    !! size, pattern, analysis or factor size.
+    subroutine ldl_factor(nb, n, ap, nnzb, ai, ax, shift, neg_tol, parent, lp, nnzl, li, lx, &
+            dl, dpiv, y, iwork, nneg, zpivot, info)
+        use pyjam_ldl, only: ldl_numeric
+        integer(c_int), intent(in) :: nb, n, nnzb, nnzl, ap(n + 1), ai(nnzb), parent(n), lp(n + 1)
+        real(c_double), intent(in) :: ax(nb, nb, nnzb), shift, neg_tol
+        integer(c_int), intent(inout) :: li(nnzl), iwork(3 * n)
+        real(c_double), intent(inout) :: lx(nb, nb, nnzl), y(nb, nb, n)
+        real(c_double), intent(inout) :: dl(nb, nb, n), dpiv(nb, n)
+        integer(c_int), intent(out) :: nneg, zpivot, info
+        integer :: k
+        nneg = 0
+        zpivot = 0
+        dl = 0.0_c_double
+        dpiv = 0.0_c_double
+        info = status_ok
+        if (nb < 1 .or. nb > 3) then
+            info = err_block_size
+            return
+        end if
+        call check_pattern(n, ap, nnzb, ai, info)
+        if (info /= status_ok) return
+        call check_factor_size(n, lp, nnzl, info)
+        if (info /= status_ok) return
+        do k = 1, n
+            if (parent(k) /= 0 .and. (parent(k) <= k .or. parent(k) > n)) then
+                info = err_analysis
+                return
+            end if
+        end do
+        call ldl_numeric(nb, n, ap, ai, ax, shift, neg_tol, parent, lp, li, lx, dl, dpiv, &
+            y, iwork, nneg, zpivot)
+        if (zpivot < 0) then
+            zpivot = 0
+            info = err_analysis
+        end if
+    end subroutine ldl_factor
+
+    !> x = (A + shift I)^-1 b from ldl_factor; b, x (nb, n) in the original
+    !! block order (block k of the permuted matrix is perm(k)). y(nb, n):
+    !! workspace. info -51, -53, -55, -56 as ldl_factor.
+    subroutine ldl_solve(nb, n, perm, lp, nnzl, li, lx, dl, dpiv, b, x, y, info)
+        use pyjam_ldl, only: block_solve
+        integer(c_int), intent(in) :: nb, n, nnzl, perm(n), lp(n + 1), li(nnzl)
+        real(c_double), intent(in) :: lx(nb, nb, nnzl), dl(nb, nb, n), dpiv(nb, n), b(nb, n)
+        real(c_double), intent(out) :: x(nb, n)
+        real(c_double), intent(inout) :: y(nb, n)
+        integer(c_int), intent(out) :: info
+        x = 0.0_c_double
+        call check_factor(nb, n, perm, lp, nnzl, li, info)
+        if (info /= status_ok) return
+        call block_solve(nb, n, perm, lp, li, lx, dl, dpiv, b, x, y)
+    end subroutine ldl_solve
+
+    !> A direction of negative curvature from ldl_factor
+    !! (pyjam_ldl::block_direction): v^T (A + shift I) v = pivot, the most
+    !! negative scalar pivot (v = 0 if none is negative; pivot = the smallest).
+    !! y(nb, n): workspace. info as ldl_solve.
+    subroutine ldl_direction(nb, n, perm, lp, nnzl, li, lx, dl, dpiv, v, y, pivot, info)
+        use pyjam_ldl, only: block_direction
+        integer(c_int), intent(in) :: nb, n, nnzl, perm(n), lp(n + 1), li(nnzl)
+        real(c_double), intent(in) :: lx(nb, nb, nnzl), dl(nb, nb, n), dpiv(nb, n)
+        real(c_double), intent(out) :: v(nb, n), pivot
+        real(c_double), intent(inout) :: y(nb, n)
+        integer(c_int), intent(out) :: info
+        v = 0.0_c_double
+        pivot = 0.0_c_double
+        call check_factor(nb, n, perm, lp, nnzl, li, info)
+        if (info /= status_ok) return
+        call block_direction(nb, n, perm, lp, li, lx, dl, dpiv, v, y, pivot)
+    end subroutine ldl_direction
+
+    !> y = (A + shift I) x for the block pattern (ap, ai, ax) of the matrix
+    !! permuted by perm (pyjam_ldl::block_matvec); x, y in the original order.
+    subroutine ldl_matvec(nb, n, perm, ap, nnzb, ai, ax, shift, x, y, info)
+        use pyjam_ldl, only: block_matvec
+        integer(c_int), intent(in) :: nb, n, nnzb, perm(n), ap(n + 1), ai(nnzb)
+        real(c_double), intent(in) :: ax(nb, nb, nnzb), shift, x(nb, n)
+        real(c_double), intent(out) :: y(nb, n)
+        integer(c_int), intent(out) :: info
+        integer :: k
+        y = 0.0_c_double
+        info = status_ok
+        if (nb < 1 .or. nb > 3) then
+            info = err_block_size
+            return
+        end if
+        call check_pattern(n, ap, nnzb, ai, info)
+        if (info /= status_ok) return
+        do k = 1, n
+            if (perm(k) < 1 .or. perm(k) > n) then
+                info = err_perm
+                return
+            end if
+        end do
+        call block_matvec(nb, n, perm, ap, ai, ax, shift, x, y)
+    end subroutine ldl_matvec
+
+    !> A valid block pattern: ap(1) = 1, nondecreasing, ap(n + 1) = nnzb + 1;
+    !! in column k the rows strictly ascending within 1..k, the last one k.
+    pure subroutine check_pattern(n, ap, nnzb, ai, info)
+        integer(c_int), intent(in) :: n, nnzb, ap(n + 1), ai(nnzb)
+        integer(c_int), intent(out) :: info
+        integer :: k, p
+        info = err_pattern
+        if (n < 1 .or. ap(1) /= 1 .or. ap(n + 1) /= nnzb + 1) return
+        do k = 1, n
+            if (ap(k + 1) <= ap(k)) return
+            if (ai(ap(k + 1) - 1) /= k .or. ai(ap(k)) < 1) return
+            do p = ap(k) + 1, ap(k + 1) - 1
+                if (ai(p) <= ai(p - 1)) return
+            end do
+        end do
+        info = status_ok
+    end subroutine check_pattern
+
+    !> iperm a permutation of 1..n (flag: workspace of n entries).
+    pure subroutine check_inverse(n, iperm, flag, info)
+        integer(c_int), intent(in) :: n, iperm(n)
+        integer(c_int), intent(inout) :: flag(*)
+        integer(c_int), intent(out) :: info
+        integer :: k
+        info = err_perm
+        flag(1:n) = 0
+        do k = 1, n
+            if (iperm(k) < 1 .or. iperm(k) > n) return
+            if (flag(iperm(k)) /= 0) return
+            flag(iperm(k)) = 1
+        end do
+        info = status_ok
+    end subroutine check_inverse
+
+    !> lp(1) = 1, nondecreasing, lp(n + 1) = nnzl + 1.
+    pure subroutine check_factor_size(n, lp, nnzl, info)
+        integer(c_int), intent(in) :: n, lp(n + 1), nnzl
+        integer(c_int), intent(out) :: info
+        integer :: k
+        info = err_factor_size
+        if (n < 1 .or. lp(1) /= 1 .or. lp(n + 1) /= nnzl + 1) return
+        do k = 1, n
+            if (lp(k + 1) < lp(k)) return
+        end do
+        info = status_ok
+    end subroutine check_factor_size
+
+    !> The factor's indices in range (block size, perm, lp, li).
+    pure subroutine check_factor(nb, n, perm, lp, nnzl, li, info)
+        integer(c_int), intent(in) :: nb, n, nnzl, perm(n), lp(n + 1), li(nnzl)
+        integer(c_int), intent(out) :: info
+        integer :: k
+        if (nb < 1 .or. nb > 3) then
+            info = err_block_size
+            return
+        end if
+        call check_factor_size(n, lp, nnzl, info)
+        if (info /= status_ok) return
+        do k = 1, n
+            if (perm(k) < 1 .or. perm(k) > n) then
+                info = err_perm
+                return
+            end if
+        end do
+        if (nnzl > 0) then
+            if (any(li < 1 .or. li > n)) info = err_analysis
+        end if
+    end subroutine check_factor
 
 end module pyjam_api

@@ -53,7 +53,7 @@ module pyjam_hessian
     use pyjam_interactions, only: shape_disk, shape_dimer, shape_ellipse, disk_kernel
     implicit none
     private
-    public :: system_hessian, disk_pair_hessian, dimer_pair_hessian, ellipse_pair_hessian
+    public :: system_hessian, system_hessian_blocks, disk_pair_hessian, dimer_pair_hessian, ellipse_pair_hessian
 
 contains
 
@@ -61,11 +61,12 @@ contains
     !! The overlap decision, h and dV/drho are the energy loop's own
     !! (pyjam_interactions::disk_pair, through disk_kernel). singular: coincident centres
     !! (overlapping, no direction: left out).
-    pure subroutine disk_pair_hessian(dx, dy, sig, hit, singular, gv, kv)
+    pure subroutine disk_pair_hessian(dx, dy, sig, hit, singular, gv, kv, h)
         real(dp), intent(in) :: dx, dy, sig
         logical, intent(out) :: hit, singular
         real(dp), intent(out) :: gv(2), kv(2, 2)
-        real(dp) :: r2, r, h, ex, ey, c, v
+        real(dp), intent(out) :: h         !! overlap 1 - r/sigma
+        real(dp) :: r2, r, ex, ey, c, v
         call disk_kernel(dx, dy, sig, hit, v, gv(1), gv(2), h)
         singular = .false.
         kv = 0.0_dp
@@ -89,15 +90,16 @@ contains
     !! p = (r_x, r_y, theta_i, theta_j), r the centre separation.
     !! (mx, my): monomer separation rho = r + o_i - o_j; o_i, o_j the signed
     !! monomer offsets s d u of the two sites.
-    pure subroutine dimer_pair_hessian(mx, my, oix, oiy, ojx, ojy, sig, hit, singular, gp, kp)
+    pure subroutine dimer_pair_hessian(mx, my, oix, oiy, ojx, ojy, sig, hit, singular, gp, kp, h)
         real(dp), intent(in) :: mx, my, oix, oiy, ojx, ojy, sig
         logical, intent(out) :: hit, singular
         real(dp), intent(out) :: gp(4), kp(4, 4)
+        real(dp), intent(out) :: h         !! overlap of the monomers
         real(dp) :: gv(2), kv(2, 2), jac(2, 4), kj(2, 4)
         integer :: k, l
         gp = 0.0_dp
         kp = 0.0_dp
-        call disk_pair_hessian(mx, my, sig, hit, singular, gv, kv)
+        call disk_pair_hessian(mx, my, sig, hit, singular, gv, kv, h)
         if (.not. hit .or. singular) return
         ! d rho / dp: columns e_x, e_y, s_i d_i u'_i = (-o_iy, o_ix), -s_j d_j u'_j
         jac(:, 1) = [1.0_dp, 0.0_dp]
@@ -123,15 +125,16 @@ contains
     !! Same overlap decision as the energy loop (pyjam_interactions::ellipse_pair).
     !! singular: coincident centres. iters > maxit flags an unconverged PW solve.
     pure subroutine ellipse_pair_hessian(dx, dy, ci, si, ai, bi, cj, sj, aj, bj, tol, maxit, &
-            hit, singular, gp, kp, iters)
+            hit, singular, gp, kp, iters, h)
         real(dp), intent(in) :: dx, dy, ci, si, ai, bi, cj, sj, aj, bj, tol
         integer, intent(in) :: maxit
         logical, intent(out) :: hit, singular
         real(dp), intent(out) :: gp(4), kp(4, 4)
         integer, intent(out) :: iters
+        real(dp), intent(out) :: h         !! overlap 1 - sqrt(F*) (1 for coincident centres)
         real(dp) :: r2, rmax, na, nb, da, db, cab, lam0, lam, fstar, fmin, proj(4)
         real(dp) :: dfdr(2), dfdti, dfdtj, wx, wy
-        real(dp) :: ai2, bi2, aj2, bj2, epi, epj, om, phi, phi1, det, s, h
+        real(dp) :: ai2, bi2, aj2, bj2, epi, epj, om, phi, phi1, det, s
         real(dp) :: wui, wvi, wuj, wvj, z(2, 5), pz(4, 5), wt(4), gram(5, 5)
         real(dp) :: fk(4), fkl(4, 4), fkl_lam(4), fll, qk(4), qkl_lam(4)
         integer :: k, l
@@ -141,12 +144,14 @@ contains
         gp = 0.0_dp
         kp = 0.0_dp
         iters = 0
+        h = 0.0_dp
         r2 = dx * dx + dy * dy
         rmax = 0.5_dp * (ai + aj)
         if (r2 >= rmax * rmax) return
         if (r2 <= 0.0_dp) then
             hit = .true.
             singular = .true.
+            h = 1.0_dp
             return
         end if
         call pw_coefficients(dx, dy, ci, si, ai, bi, cj, sj, aj, bj, &
@@ -256,10 +261,9 @@ contains
         real(dp), intent(inout) :: vals(maxnnz)
         integer, intent(out) :: nnz, nsingular, nfailed
         real(dp), intent(out) :: xi(nd, n), xi_c(nd, n), e_gg, e_ss
-        real(dp) :: dx, dy, shift, inv_box, gv(2), kv(2, 2), gp(4), kp(4, 4)
-        real(dp) :: oix, oiy, ojx, ojy, di, dj, rx, ry, sgi, sgj
+        real(dp) :: shift, inv_box, gp(4), kp(4, 4), rx, ry, h
         real(dp) :: sg(3, 2)
-        integer :: p, i, j, si, sj, iters, idx(3, 2), own(2)
+        integer :: p, i, j, iters, idx(3, 2), own(2)
         logical :: hit, singular
 
         ! particle coordinate c of the pair's particle A (1 = i, 2 = j) is the
@@ -278,64 +282,18 @@ contains
         xi_c = 0.0_dp
         e_gg = 0.0_dp
         e_ss = 0.0_dp
-        select case (shape)
-        case (shape_disk)
-            do p = 1, npairs
-                i = pairs(1, p)
-                j = pairs(2, p)
-                dx = xs(1, i) - xs(1, j)
-                dy = xs(2, i) - xs(2, j)
-                call min_image(dx, dy, box, inv_box, shift)
-                call disk_pair_hessian(dx, dy, 0.5_dp * (b(i) + b(j)), hit, singular, gv, kv)
-                if (singular) nsingular = nsingular + 1
-                if (.not. hit .or. singular) cycle
-                gp = 0.0_dp
-                kp = 0.0_dp
-                gp(1:2) = gv
-                kp(1:2, 1:2) = kv
-                call add_pair(i, j, dx, dy, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp)
-            end do
-        case (shape_dimer)
-            do p = 1, npairs
-                si = pairs(1, p)
-                sj = pairs(2, p)
-                dx = xs(1, si) - xs(1, sj)
-                dy = xs(2, si) - xs(2, sj)
-                call min_image(dx, dy, box, inv_box, shift)
-                i = (si + 1) / 2
-                j = (sj + 1) / 2
-                sgi = merge(1.0_dp, -1.0_dp, mod(si, 2) == 1)
-                sgj = merge(1.0_dp, -1.0_dp, mod(sj, 2) == 1)
-                di = sgi * 0.5_dp * (a(i) - b(i))
-                dj = sgj * 0.5_dp * (a(j) - b(j))
-                oix = di * work(1, i)
-                oiy = di * work(2, i)
-                ojx = dj * work(1, j)
-                ojy = dj * work(2, j)
-                call dimer_pair_hessian(dx, dy, oix, oiy, ojx, ojy, 0.5_dp * (b(i) + b(j)), &
-                    hit, singular, gp, kp)
-                if (singular) nsingular = nsingular + 1
-                if (.not. hit .or. singular) cycle
-                ! centre separation r = rho - o_i + o_j
-                rx = dx - oix + ojx
-                ry = dy - oiy + ojy
+        do p = 1, npairs
+            call pair_term(shape, n, ldx, xs, a, b, work, box, inv_box, shift, tol, maxit, &
+                pairs(1, p), pairs(2, p), i, j, rx, ry, hit, singular, gp, kp, h, iters)
+            if (iters > maxit) nfailed = nfailed + 1
+            if (singular) nsingular = nsingular + 1
+            if (.not. hit .or. singular) cycle
+            if (nd == 2) then
+                call add_pair(i, j, rx, ry, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp)
+            else
                 call add_pair(i, j, rx, ry, work(1, i), work(2, i), work(1, j), work(2, j))
-            end do
-        case (shape_ellipse)
-            do p = 1, npairs
-                i = pairs(1, p)
-                j = pairs(2, p)
-                dx = xs(1, i) - xs(1, j)
-                dy = xs(2, i) - xs(2, j)
-                call min_image(dx, dy, box, inv_box, shift)
-                call ellipse_pair_hessian(dx, dy, work(1, i), work(2, i), a(i), b(i), &
-                    work(1, j), work(2, j), a(j), b(j), tol, maxit, hit, singular, gp, kp, iters)
-                if (iters > maxit) nfailed = nfailed + 1
-                if (singular) nsingular = nsingular + 1
-                if (.not. hit .or. singular) cycle
-                call add_pair(i, j, dx, dy, work(1, i), work(2, i), work(1, j), work(2, j))
-            end do
-        end select
+            end if
+        end do
 
     contains
 
@@ -391,5 +349,283 @@ contains
         end subroutine put_block
 
     end subroutine system_hessian
+
+    !> The term of one listed pair (sites si, sj) in the pair coordinates
+    !! p = (r_x, r_y, theta_i, theta_j): the particles i, j, the centre
+    !! separation (rx, ry) (minimum image), hit, singular (coincident
+    !! centres), dV/dp, d2V/dp2, the overlap h and the PW updates (ellipses;
+    !! > maxit flags an unconverged solve). xs, work as in system_hessian.
+    pure subroutine pair_term(shape, n, ldx, xs, a, b, work, box, inv_box, shift, tol, maxit, &
+            si, sj, i, j, rx, ry, hit, singular, gp, kp, h, iters)
+        integer, intent(in) :: shape, n, ldx, maxit, si, sj
+        real(dp), intent(in) :: xs(ldx, *), a(n), b(n), work(2, *), box, inv_box, shift, tol
+        integer, intent(out) :: i, j, iters
+        real(dp), intent(out) :: rx, ry, gp(4), kp(4, 4), h
+        logical, intent(out) :: hit, singular
+        real(dp) :: dx, dy, gv(2), kv(2, 2), oix, oiy, ojx, ojy, di, dj
+        dx = xs(1, si) - xs(1, sj)
+        dy = xs(2, si) - xs(2, sj)
+        call min_image(dx, dy, box, inv_box, shift)
+        iters = 0
+        gp = 0.0_dp
+        kp = 0.0_dp
+        select case (shape)
+        case (shape_disk)
+            i = si
+            j = sj
+            call disk_pair_hessian(dx, dy, 0.5_dp * (b(i) + b(j)), hit, singular, gv, kv, h)
+            gp(1:2) = gv
+            kp(1:2, 1:2) = kv
+            rx = dx
+            ry = dy
+        case (shape_dimer)
+            ! (si, sj) are monomer sites, (dx, dy) their separation
+            i = (si + 1) / 2
+            j = (sj + 1) / 2
+            di = merge(1.0_dp, -1.0_dp, mod(si, 2) == 1) * 0.5_dp * (a(i) - b(i))
+            dj = merge(1.0_dp, -1.0_dp, mod(sj, 2) == 1) * 0.5_dp * (a(j) - b(j))
+            oix = di * work(1, i)
+            oiy = di * work(2, i)
+            ojx = dj * work(1, j)
+            ojy = dj * work(2, j)
+            call dimer_pair_hessian(dx, dy, oix, oiy, ojx, ojy, 0.5_dp * (b(i) + b(j)), &
+                hit, singular, gp, kp, h)
+            ! centre separation r = rho - o_i + o_j
+            rx = dx - oix + ojx
+            ry = dy - oiy + ojy
+        case default
+            i = si
+            j = sj
+            call ellipse_pair_hessian(dx, dy, work(1, i), work(2, i), a(i), b(i), &
+                work(1, j), work(2, j), a(j), b(j), tol, maxit, hit, singular, gp, kp, iters, h)
+            rx = dx
+            ry = dy
+        end select
+    end subroutine pair_term
+
+    !> The particle blocks (i, i), (j, j), (i, j) of a pair term kq (in the pair
+    !! coordinates (r_x, r_y, theta_i, theta_j), r = r_i - r_j: dr/dq_j = -1),
+    !! the theta rows and columns scaled by si, sj (nd = 3).
+    pure subroutine particle_blocks(nd, kq, si, sj, bii, bjj, bij)
+        integer, intent(in) :: nd
+        real(dp), intent(in) :: kq(4, 4), si, sj
+        real(dp), intent(out) :: bii(nd, nd), bjj(nd, nd), bij(nd, nd)
+        bii(1:2, 1:2) = kq(1:2, 1:2)
+        bjj(1:2, 1:2) = kq(1:2, 1:2)
+        bij(1:2, 1:2) = -kq(1:2, 1:2)
+        if (nd == 3) then
+            bii(1:2, 3) = si * kq(1:2, 3)
+            bii(3, 1:2) = si * kq(3, 1:2)
+            bii(3, 3) = si * si * kq(3, 3)
+            bjj(1:2, 3) = -sj * kq(1:2, 4)
+            bjj(3, 1:2) = -sj * kq(4, 1:2)
+            bjj(3, 3) = sj * sj * kq(4, 4)
+            bij(1:2, 3) = sj * kq(1:2, 4)
+            bij(3, 1:2) = -si * kq(3, 1:2)
+            bij(3, 3) = si * sj * kq(3, 4)
+        end if
+    end subroutine particle_blocks
+
+    !> Position of block row r in block column c of the pattern (ap, ai; rows
+    !! sorted ascending), 0 if absent.
+    pure integer function block_slot(ap, ai, r, c)
+        integer, intent(in) :: ap(*), ai(*), r, c
+        integer :: lo, hi, mid
+        block_slot = 0
+        lo = ap(c)
+        hi = ap(c + 1) - 1
+        do while (lo <= hi)
+            mid = (lo + hi) / 2
+            if (ai(mid) == r) then
+                block_slot = mid
+                return
+            else if (ai(mid) < r) then
+                lo = mid + 1
+            else
+                hi = mid - 1
+            end if
+        end do
+    end function block_slot
+
+    !> The Hessian in the minimizer's scaled coordinates (x, y[, theta l]),
+    !! assembled in one pass over the pair list into a fixed block pattern
+    !! (pyjam_ldl's storage: the upper block triangle of the matrix permuted
+    !! by iperm, block column k holding block rows ap(k) .. ap(k+1) - 1 of ai,
+    !! sorted), together with the Gauss-Newton matrix J^T J (J = dh/dq over the
+    !! contacts, h > 0) on the same pattern.
+    !!
+    !! hx: the exact Hessian; with threshold > 0 the rattlers (particles with
+    !! fewer than `threshold` contacts, recursively) take their Gauss-Newton
+    !! blocks instead, decoupled from the rest (their blocks with
+    !! non-rattlers are zero). gx: the Gauss-Newton matrix of every contact.
+    !! Scaling: the theta coordinate of particle i is l_i theta_i, so its rows
+    !! and columns are divided by rot_len(i).
+    !!
+    !! Pass 1 evaluates every pair (the pair kernels of system_hessian) into
+    !! pk(1:16) = d2V/dp2, pk(17:20) = dV/dp, pk(21) = h, flags contacts
+    !! (hitp = 1) and finds each contact's block; pass 2 scatters. nmiss > 0:
+    !! that many contacts have no block in the pattern: hx, gx are not
+    !! assembled (the caller builds the pattern of the contacts, hitp, and
+    !! calls again). rattler(i) = 1 for rattlers. hmax, gmax: the largest
+    !! |diagonal entry| of hx and gx. iwork(n + npairs): workspace.
+    subroutine system_hessian_blocks(shape, nd, n, ldx, xs, rot_len, a, b, box, g, tol, maxit, &
+            npairs, pairs, work, threshold, iperm, ap, ai, hx, gx, pk, hitp, slotp, iwork, &
+            rattler, nmiss, nsingular, nfailed, hmax, gmax)
+        integer, intent(in) :: shape, nd, n, ldx, maxit, npairs, threshold
+        real(dp), intent(in) :: xs(ldx, *), rot_len(n), a(n), b(n), box, g, tol
+        integer, intent(in) :: pairs(2, npairs), iperm(n), ap(n + 1), ai(*)
+        real(dp), intent(in) :: work(2, *)
+        real(dp), intent(inout) :: hx(nd, nd, *), gx(nd, nd, *), pk(21, npairs)
+        integer, intent(inout) :: hitp(npairs), slotp(npairs), iwork(n + npairs)
+        integer, intent(out) :: rattler(n), nmiss, nsingular, nfailed
+        real(dp), intent(out) :: hmax, gmax
+        real(dp) :: shift, inv_box, gp(4), kp(4, 4), gh(4), kg(4, 4), rx, ry, h, si, sj
+        real(dp) :: hii(nd, nd), hjj(nd, nd), hij(nd, nd), gii(nd, nd), gjj(nd, nd), gij(nd, nd)
+        integer :: p, i, j, iters, pi, pj, c, nnzb, k, di, dj
+        logical :: hit, singular, changed
+
+        shift = g * box
+        inv_box = 1.0_dp / box
+        nmiss = 0
+        nsingular = 0
+        nfailed = 0
+        hmax = 0.0_dp
+        gmax = 0.0_dp
+        rattler = 0
+        ! pass 1: the pair terms, the contacts and their blocks
+        do p = 1, npairs
+            call pair_term(shape, n, ldx, xs, a, b, work, box, inv_box, shift, tol, maxit, &
+                pairs(1, p), pairs(2, p), i, j, rx, ry, hit, singular, gp, kp, h, iters)
+            if (iters > maxit) nfailed = nfailed + 1
+            if (singular) nsingular = nsingular + 1
+            hitp(p) = 0
+            slotp(p) = 0
+            if (.not. hit .or. singular) cycle
+            hitp(p) = 1
+            do k = 1, 4
+                pk(4 * k - 3:4 * k, p) = kp(:, k)
+            end do
+            pk(17:20, p) = gp
+            pk(21, p) = h
+            pi = iperm(i)
+            pj = iperm(j)
+            slotp(p) = block_slot(ap, ai, min(pi, pj), max(pi, pj))
+            if (slotp(p) == 0) nmiss = nmiss + 1
+        end do
+        if (nmiss > 0) return
+        ! rattlers: recursively fewer than threshold contacts (iwork(1:n) counts,
+        ! iwork(n + p) = 1 while pair p is a contact between non-rattlers)
+        if (threshold > 0) then
+            iwork(n + 1:n + npairs) = hitp
+            do
+                iwork(1:n) = 0
+                do p = 1, npairs
+                    if (iwork(n + p) == 0) cycle
+                    call owners(p, i, j)
+                    iwork(i) = iwork(i) + 1
+                    iwork(j) = iwork(j) + 1
+                end do
+                changed = .false.
+                do i = 1, n
+                    if (rattler(i) == 0 .and. iwork(i) < threshold) then
+                        rattler(i) = 1
+                        changed = .true.
+                    end if
+                end do
+                if (.not. changed) exit
+                do p = 1, npairs
+                    if (iwork(n + p) == 0) cycle
+                    call owners(p, i, j)
+                    if (rattler(i) == 1 .or. rattler(j) == 1) iwork(n + p) = 0
+                end do
+            end do
+        end if
+        ! pass 2: scatter (hx, gx zero outside the blocks written)
+        nnzb = ap(n + 1) - 1
+        hx(:, :, 1:nnzb) = 0.0_dp
+        gx(:, :, 1:nnzb) = 0.0_dp
+        do p = 1, npairs
+            if (hitp(p) == 0) cycle
+            call owners(p, i, j)
+            do k = 1, 4
+                kp(:, k) = pk(4 * k - 3:4 * k, p)
+            end do
+            h = pk(21, p)
+            if (h > 0.0_dp) then
+                gh = pk(17:20, p) / h
+            else
+                gh = 0.0_dp
+            end if
+            do k = 1, 4
+                kg(:, k) = gh * gh(k)
+            end do
+            si = 1.0_dp
+            sj = 1.0_dp
+            if (nd == 3) then
+                si = 1.0_dp / rot_len(i)
+                sj = 1.0_dp / rot_len(j)
+            end if
+            call particle_blocks(nd, kp, si, sj, hii, hjj, hij)
+            call particle_blocks(nd, kg, si, sj, gii, gjj, gij)
+            pi = iperm(i)
+            pj = iperm(j)
+            di = ap(pi + 1) - 1
+            dj = ap(pj + 1) - 1
+            ! diagonal blocks: the Hessian of a non-rattler, Gauss-Newton of a rattler
+            if (rattler(i) == 1) then
+                hx(:, :, di) = hx(:, :, di) + gii
+            else
+                hx(:, :, di) = hx(:, :, di) + hii
+            end if
+            if (rattler(j) == 1) then
+                hx(:, :, dj) = hx(:, :, dj) + gjj
+            else
+                hx(:, :, dj) = hx(:, :, dj) + hjj
+            end if
+            gx(:, :, di) = gx(:, :, di) + gii
+            gx(:, :, dj) = gx(:, :, dj) + gjj
+            ! the block between them (i, j), or (j, i) if j comes first in the order:
+            ! the Hessian's if neither is a rattler, Gauss-Newton's if both are
+            k = slotp(p)
+            if (pi < pj) then
+                if (rattler(i) == 0 .and. rattler(j) == 0) then
+                    hx(:, :, k) = hx(:, :, k) + hij
+                else if (rattler(i) == 1 .and. rattler(j) == 1) then
+                    hx(:, :, k) = hx(:, :, k) + gij
+                end if
+                gx(:, :, k) = gx(:, :, k) + gij
+            else
+                if (rattler(i) == 0 .and. rattler(j) == 0) then
+                    hx(:, :, k) = hx(:, :, k) + transpose(hij)
+                else if (rattler(i) == 1 .and. rattler(j) == 1) then
+                    hx(:, :, k) = hx(:, :, k) + transpose(gij)
+                end if
+                gx(:, :, k) = gx(:, :, k) + transpose(gij)
+            end if
+        end do
+        do k = 1, n
+            p = ap(k + 1) - 1
+            do c = 1, nd
+                hmax = max(hmax, abs(hx(c, c, p)))
+                gmax = max(gmax, abs(gx(c, c, p)))
+            end do
+        end do
+
+    contains
+
+        !> The particles of pair p.
+        subroutine owners(p, i, j)
+            integer, intent(in) :: p
+            integer, intent(out) :: i, j
+            if (shape == shape_dimer) then
+                i = (pairs(1, p) + 1) / 2
+                j = (pairs(2, p) + 1) / 2
+            else
+                i = pairs(1, p)
+                j = pairs(2, p)
+            end if
+        end subroutine owners
+
+    end subroutine system_hessian_blocks
 
 end module pyjam_hessian

@@ -53,6 +53,12 @@ module pyjam_status
     integer, parameter, public :: err_pair_axes = -43
     integer, parameter, public :: err_axis_span = -44
     integer, parameter, public :: err_nnz_size = -50
+    integer, parameter, public :: err_block_size = -51
+    integer, parameter, public :: err_pattern = -52
+    integer, parameter, public :: err_perm = -53
+    integer, parameter, public :: err_threshold = -54
+    integer, parameter, public :: err_analysis = -55
+    integer, parameter, public :: err_factor_size = -56
 
 contains
 
@@ -137,6 +143,18 @@ contains
             text = "the axes of a pair must lie within a factor 2^100 of each other"
         case (err_nnz_size)
             text = "rows, cols and vals must hold 4 nd^2 maxp entries (hessian_coo)"
+        case (err_block_size)
+            text = "the block size nb must be 1, 2 or 3 (nd for the Hessian)"
+        case (err_pattern)
+            text = "invalid block pattern (ap from 1 to nnzb + 1; rows ascending in 1..k, the diagonal last)"
+        case (err_perm)
+            text = "perm and iperm must be inverse permutations of 1..n"
+        case (err_threshold)
+            text = "the rattler threshold must be >= 0"
+        case (err_analysis)
+            text = "the symbolic analysis (parent, lp, li) does not belong to this pattern"
+        case (err_factor_size)
+            text = "nnzl must be lp(n + 1) - 1 with lp(1) = 1 and lp nondecreasing"
         case default
             text = "unknown status code"
         end select

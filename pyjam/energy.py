@@ -334,7 +334,7 @@ class EnergyModel:
 
     def __getstate__(self):
         d = self.__dict__.copy()
-        for k in ("_ref", "_gref", "_pairs", "_state", "_work"):
+        for k in ("_ref", "_gref", "_pairs", "_state", "_work", "_hb_work"):
             d.pop(k, None)
         return d
 
@@ -572,3 +572,74 @@ class EnergyModel:
             warnings.warn(f"hessian_coo: {nfail} Perram-Wertheim solve(s) did not meet newton_tol = "
                           f"{self.newton_tol:g} in {self.newton_maxit} updates", ConvergenceWarning, stacklevel=2)
         return (rows[:nnz], cols[:nnz], vals[:nnz], xi.T.ravel(), xi_c.T.ravel(), float(e_gg), float(e_ss))
+
+    def hessian_blocks(self, q, rot_len, pattern, threshold=0):
+        """Hessian and Gauss-Newton matrix in the scaled coordinates, on a fixed block pattern.
+
+        One Fortran call (``pyjam_api.hessian_blocks``): the scratch and the pair
+        list made current for ``q`` exactly as :meth:`energy_gradient` does, every
+        listed pair evaluated once (the pair kernels of :meth:`hessian_coo`) and
+        scattered into the blocks of ``pattern`` (a :class:`pyjam.linalg.BlockPattern`
+        of ``n`` blocks of ``nd``): no Python per pair, no sparse conversion.
+
+        Parameters
+        ----------
+        q, rot_len : ndarray
+            As :meth:`energy_gradient` (``q[:, 2] = rot_len * theta``); the matrices
+            are ``d2V / dq dq`` in these coordinates (the theta rows and columns
+            divided by ``rot_len``).
+        pattern : pyjam.linalg.BlockPattern
+        threshold : int
+            Rattlers (recursively fewer contacts than this) take their Gauss-Newton
+            blocks in ``hx``, decoupled from the rest; 0: none.
+
+        Returns
+        -------
+        dict
+            ``hx``, ``gx``: the values on the pattern (Fortran-ordered ``(nd, nd,
+            nnzb)``; the model's workspace: overwritten by the next call), ``hmax``,
+            ``gmax`` (largest ``|diagonal|``), ``rattlers`` (bool (N,)), ``missing``
+            (contacts without a block in ``pattern``: then ``hx``, ``gx`` are not
+            assembled, and ``contacts`` = ``(i, j)`` of every contact, 0-based
+            particle indices, to build a pattern from).
+        """
+        self._check_q(q, rot_len)
+        if pattern.n != self.n or pattern.nb != self.nd:
+            raise ValueError(f"pattern must have {self.n} blocks of {self.nd}, got {pattern.n} of {pattern.nb}")
+        ws = self.__dict__.setdefault("_hb_work", {})
+        if ws.get("pattern") is not pattern:
+            ws["pattern"] = pattern
+            ws["hx"], ws["gx"] = pattern.zeros(), pattern.zeros()
+        for _ in range(3):
+            if ws.get("maxp") != self._maxp:
+                ws["maxp"] = self._maxp
+                ws["pk"] = np.zeros((21, self._maxp), order="F")
+                ws["hitp"] = np.zeros(self._maxp, dtype=np.int32)
+                ws["slotp"] = np.zeros(self._maxp, dtype=np.int32)
+                ws["iwork"] = np.zeros(self.n + self._maxp, dtype=np.int32)
+            rattler, npairs, nmiss, nsing, nfail, hmax, gmax, info = _api.hessian_blocks(
+                self.shape_id, q.T, rot_len, self.a, self.b, self._box, self.g, self.skin, self.newton_tol,
+                self.newton_maxit, self._ref.T, self._gref, self._pairs.T, self._state, self._work.T,
+                int(threshold), pattern.iperm, pattern.ap, pattern.ai, ws["hx"], ws["gx"], ws["pk"], ws["hitp"],
+                ws["slotp"], ws["iwork"])
+            if info == STATUS_OK:
+                break
+            if info != STATUS_PAIRS_FULL:
+                _raise_for_status(info, "hessian_blocks")
+            self._grow_pairs()
+        else:
+            raise RuntimeError("pyjam core: the pair list still overflowed after enlarging it; this is a bug")
+        if nsing:
+            raise ValueError(f"hessian_blocks: {nsing} overlapping pair(s) with coincident centres: the Hessian "
+                             f"is undefined there")
+        if nfail:
+            warnings.warn(f"hessian_blocks: {nfail} Perram-Wertheim solve(s) did not meet newton_tol = "
+                          f"{self.newton_tol:g} in {self.newton_maxit} updates", ConvergenceWarning, stacklevel=2)
+        out = {"hx": ws["hx"], "gx": ws["gx"], "hmax": float(hmax), "gmax": float(gmax),
+               "rattlers": rattler.astype(bool), "missing": int(nmiss), "contacts": None}
+        if nmiss:
+            hit = self._pairs[:npairs][ws["hitp"][:npairs] == 1].astype(np.int64)
+            if self.shape == "dimer":
+                hit = (hit + 1) // 2
+            out["contacts"] = (hit[:, 0] - 1, hit[:, 1] - 1)
+        return out

@@ -24,7 +24,7 @@ The linear (non-affine) shear modulus of a packing at force balance is
 
 .. math:: G = L^{-2}\left(E_{\gamma\gamma} - \Xi^T H^+ \Xi\right),
 
-computed by a sparse LU solve (SuperLU, symmetric mode) with the zero modes
+computed by a sparse LDL^T solve (:mod:`pyjam.linalg`) with the zero modes
 pinned: the x, y of one particle (``Xi`` is orthogonal to the two global
 translations, so pinning them changes nothing else), the angle of every
 rotational rattler of dimers (a dimer whose contacts all sit on one monomer
@@ -52,7 +52,7 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import shapes
+from . import linalg, shapes
 from .errors import check_on_failure, report_failure
 from .geometry import minimum_image, squared_distance_ratios
 
@@ -338,22 +338,18 @@ def _pins(h):
     return np.unique(np.concatenate(pins).astype(int))
 
 
-def _factorize(A):
-    """Sparse LU in SuperLU's symmetric mode (diagonal pivots, A = P^T L U P).
+def _factorize_pinned(H, pins, dof, scale):
+    """LDL^T (:func:`pyjam.linalg.factorize`, blocks of ``dof``) of H with the coordinates ``pins`` pinned.
 
-    Measured on the pinned Hessian of N = 7680 ellipses (23038 coordinates): minimum degree on
-    A^T + A with diagonal pivots 0.48 s and 4.4e6 entries in L + U; the default COLAMD 1.6 s
-    and 1.3e7; CG to 1e-12 5.1 s."""
-    return spla.splu(sp.csc_array(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                     options={"SymmetricMode": True})
-
-
-def _negative_pivots(lu, scale):
-    """Number of negative eigenvalues of the factorized symmetric matrix (Sylvester), or None
-    if SuperLU pivoted off the diagonal (then the pivots do not give the inertia)."""
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return None
-    return int(np.sum(lu.U.diagonal() < -1e-12 * scale))
+    A pinned coordinate's row and column are replaced by ``scale`` on the diagonal (a positive
+    pivot, so the inertia is that of the free block ``H_ff``; a right-hand side that is zero there
+    gives the solve of ``H_ff`` on the free coordinates), which keeps the particle blocks for the
+    block factorization. Negative pivots are counted below ``-1e-12 scale``."""
+    keep = np.ones(H.shape[0])
+    keep[pins] = 0.0
+    d = sp.diags_array(keep)
+    a = d @ H @ d + sp.diags_array((1.0 - keep) * scale)
+    return linalg.factorize(a, block=dof, neg_tol=1e-12 * scale)
 
 
 def _relaxation_solve(h, on_failure):
@@ -364,20 +360,22 @@ def _relaxation_solve(h, on_failure):
     Hff = H[free][:, free]
     xi_f = h.xi[free]
     scale = float(np.max(np.abs(H.diagonal())))
-    try:
-        lu = _factorize(Hff)
-    except RuntimeError as exc:     # exactly singular: a zero mode that is not pinned
+    lu = _factorize_pinned(H, pins, h.dof, max(scale, 1e-300))
+    if lu.n_negative is None:       # a zero pivot: a zero mode that is not pinned
         report_failure(f"shear_modulus: the Hessian with {len(pins)} pinned coordinates (translations, "
-                       f"rotational rattlers, zero rows) is still singular ({exc}): the packing has a floppy "
-                       f"mode; G from MINRES (a least-squares solve) is not reliable", on_failure, stacklevel=4)
+                       f"rotational rattlers, zero rows) is still singular (a zero pivot in its LDL^T): the "
+                       f"packing has a floppy mode; G from MINRES (a least-squares solve) is not reliable",
+                       on_failure, stacklevel=4)
         u, _ = spla.minres(Hff, xi_f, rtol=1e-12, maxiter=20 * len(free))
         return float(xi_f @ u), pins, None, None
-    u = lu.solve(xi_f)
+    rhs = np.zeros(H.shape[0])
+    rhs[free] = xi_f
+    u = lu.solve(rhs)[free]
     resid = float(np.max(np.abs(Hff @ u - xi_f)))
     if not np.all(np.isfinite(u)) or resid > 1e-6 * max(float(np.max(np.abs(xi_f))), 1e-300):
         report_failure(f"shear_modulus: the pinned Hessian is numerically singular (solve residual {resid:.3g}): "
                        f"a floppy mode that is not pinned; G is not reliable", on_failure, stacklevel=4)
-    return float(xi_f @ u), pins, _negative_pivots(lu, scale), lu
+    return float(xi_f @ u), pins, lu.n_negative, lu
 
 
 def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, strain_step=1e-6, n_steps=4,
@@ -389,7 +387,7 @@ def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, 
     ----------
     method : {"hessian", "strain"}
         "hessian": ``G = (E_gg - Xi^T H^+ Xi) / L^2`` (module docstring), by a sparse
-        LU solve with the zero modes pinned. "strain": apply ``n_steps`` affine shear
+        LDL^T solve with the zero modes pinned. "strain": apply ``n_steps`` affine shear
         steps of ``strain_step`` in each direction with full relaxation (``relax_method``,
         ``ftol``) after each, and take the slope of Sigma_xy against gamma at gamma = 0 (a
         quadratic fit, i.e. the derivative extrapolated to zero strain).
@@ -436,7 +434,7 @@ def shear_modulus(packing, method="hessian", *, hessian_method=None, step=None, 
         if h.n_coordinates <= dense_limit:
             w = np.linalg.eigvalsh(h.matrix.toarray())
         else:
-            w = _lowest_sparse(h.matrix, None, min(len(pins) + 6, h.n_coordinates - 2))[0]
+            w = _lowest_sparse(h.matrix, None, min(len(pins) + 6, h.n_coordinates - 2), block=h.dof)[0]
         if nneg is None:
             wmax = float(np.max(np.abs(w)))
             nneg = int(np.sum(w < -1e-10 * wmax))
@@ -510,14 +508,15 @@ def _mass_diagonal(packing, h, mass_weighted):
     return np.column_stack(cols)[h.particles].ravel()
 
 
-def _lowest_sparse(H, mdiag, k, sigma_rel=1e-8):
-    """The k eigenpairs of H e = w M e nearest sigma = -sigma_rel * max(diag H / M) (shift-invert)."""
+def _lowest_sparse(H, mdiag, k, sigma_rel=1e-8, block=1):
+    """The k eigenpairs of H e = w M e nearest sigma = -sigma_rel * max(diag H / M) (shift-invert;
+    ``H - sigma M`` factorized by :func:`pyjam.linalg.factorize` in blocks of ``block``)."""
     n = H.shape[0]
     md = np.ones(n) if mdiag is None else mdiag
     scale = float(np.max(H.diagonal() / md))
     sigma = -sigma_rel * scale
     shifted = sp.csc_array(H - sigma * sp.diags_array(md))
-    lu = _factorize(shifted)
+    lu = linalg.factorize(shifted, block=block)
     opinv = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
     Mop = None if mdiag is None else sp.diags_array(md).tocsr()
     w, v = spla.eigsh(H, k=k, M=Mop, sigma=sigma, which="LM", OPinv=opinv, tol=0.0,
@@ -544,7 +543,7 @@ def modes(packing, k=None, *, hessian_method=None, step=None, mass_weighted=True
         Up to this many coordinates (default :data:`DENSE_LIMIT` = 2000) dense
         ``scipy.linalg.eigh``; above, the lowest k by sparse shift-invert
         (``scipy.sparse.linalg.eigsh``, sigma slightly below 0, the shifted matrix
-        factorized by SuperLU).
+        factorized by :func:`pyjam.linalg.factorize`).
     """
     if hessian_method is None:
         hessian_method = "fd" if step is not None else "analytic"
@@ -568,7 +567,7 @@ def modes(packing, k=None, *, hessian_method=None, step=None, mass_weighted=True
         else:
             w, v = scipy.linalg.eigh(Hs, subset_by_index=[0, k - 1])
         return Modes(w, v * s[:, None], h.particles, h.dof, "dense")
-    w, v = _lowest_sparse(h.matrix, mdiag if mass_weighted else None, k)
+    w, v = _lowest_sparse(h.matrix, mdiag if mass_weighted else None, k, block=h.dof)
     # M-orthonormal columns (ARPACK's are to its tolerance; make it exact)
     v = v / np.sqrt(np.sum(v * v * mdiag[:, None], axis=0))[None, :]
     return Modes(w, v, h.particles, h.dof, "shift-invert")

@@ -76,8 +76,8 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+
+from . import linalg
 
 __all__ = ["NewtonParams", "NewtonOutcome", "relax", "MATRICES", "QUASISTATIC_METHODS", "quasistatic_method"]
 
@@ -208,6 +208,7 @@ class NewtonOutcome:
     fallbacks: int = 0
     negative_curvature_steps: int = 0
     gauss_newton_steps: int = 0
+    patterns: int = 0              # block patterns (and symbolic factorizations) built
     stable: bool | None = None
     fallback: str | None = None
 
@@ -219,106 +220,77 @@ def _generalized_max(g):
     return f
 
 
-def _coordinate_scale(n, nd, rl):
-    s = np.ones((n, nd))
-    if nd == 3:
-        s[:, 2] = 1.0 / rl
-    return s.ravel()
+class _Matrices:
+    """The Hessian, Gauss-Newton matrix and their factorization on a cached block pattern.
 
-
-def _raw(q, rl):
-    qr = np.array(q, dtype=float, order="C", copy=True)
-    if q.shape[1] == 3:
-        qr[:, 2] = q[:, 2] / rl
-    return qr
-
-
-def _hessian(model, q, rl, s):
-    """Exact Hessian in the scaled coordinates, CSC."""
-    rows, cols, vals, *_ = model.hessian_coo(_raw(q, rl))
-    m = q.size
-    return sp.csc_array((vals * s[rows] * s[cols], (rows, cols)), shape=(m, m))
-
-
-def _gauss_newton(model, q, rl, s, c=None):
-    """``J^T J`` with ``J = dh/dq`` (scaled) from the contact records.
-
-    ``dh/dr_i = -F_ij / h``, ``dh/dtheta = -tau / h``.
+    The pattern is the contact graph (each contact's particle block; the
+    diagonal blocks), built when a contact appears that it lacks (``pattern
+    misses``): contacts that open keep their (then zero) blocks, so the
+    pattern, its minimum-degree order and the symbolic analysis of the LDL^T
+    are reused until the network gains a contact (or the pair list is
+    rebuilt, which the assembly follows by itself: it looks every contact's
+    block up). Why the contact graph and not the Verlet pair list: measured
+    fill of L at N = 480 near jamming, ``benchmarks/results/newton_iteration.md``.
     """
-    n, nd = q.shape
-    if c is None:
-        c = model.contacts(_raw(q, rl), np.ones(n))
-    keep = c["overlap"] > 0.0
-    c = {k: v[keep] for k, v in c.items()}
-    h = c["overlap"]
-    m = q.size
-    if h.size == 0:
-        return sp.csc_array((m, m))
-    f = c["force"] / h[:, None]
-    i, j = c["i"], c["j"]
-    r = np.arange(h.size)
-    if nd == 2:
-        rows = np.concatenate([r] * 4)
-        cols = np.concatenate([2 * i, 2 * i + 1, 2 * j, 2 * j + 1])
-        vals = np.concatenate([-f[:, 0], -f[:, 1], f[:, 0], f[:, 1]])
-    else:
-        rows = np.concatenate([r] * 6)
-        cols = np.concatenate([3 * i, 3 * i + 1, 3 * i + 2, 3 * j, 3 * j + 1, 3 * j + 2])
-        vals = np.concatenate([-f[:, 0], -f[:, 1], -c["torque_i"] / h, f[:, 0], f[:, 1], -c["torque_j"] / h])
-    J = sp.csr_array((vals * s[cols], (rows, cols)), shape=(h.size, m))
-    return (J.T @ J).tocsc()
 
+    #: reorder when more than this fraction of the ordered pattern's blocks are new
+    REORDER = 0.05
 
-def _rattler_coordinates(model, q, rl, nd, threshold=3):
-    """Coordinate mask of the rattlers (recursively fewer than ``threshold`` contacts) and the contacts."""
-    n = q.shape[0]
-    c = model.contacts(_raw(q, rl), np.ones(n))
-    i, j = c["i"], c["j"]
-    alive = np.ones(i.size, dtype=bool)
-    rattler = np.zeros(n, dtype=bool)
-    while True:
-        counts = np.bincount(i[alive], minlength=n) + np.bincount(j[alive], minlength=n)
-        new = (~rattler) & (counts < threshold)
-        if not new.any():
-            break
-        rattler |= new
-        alive &= ~(rattler[i] | rattler[j])
-    return np.repeat(rattler, nd), c
+    def __init__(self, model, rl, threshold):
+        self.model, self.rl = model, rl
+        self.threshold = threshold
+        self.pattern = None
+        self.ldl = None
+        self.patterns = 0                 # patterns built (symbolic analyses)
+        self.orders = 0                   # fill-reducing orders computed
+        self._order_edges = 0
+        self._new_since_order = 0
+        self.assemblies = 0
+        self.values = None                # the last assembly (dict of energy.EnergyModel.hessian_blocks)
 
+    def assemble(self, q, threshold=None):
+        """Assemble at ``q`` (a new pattern on a miss). Returns the model's dict."""
+        thr = self.threshold if threshold is None else threshold
+        model = self.model
+        if self.pattern is None:
+            self._build(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        for _ in range(2):
+            hb = model.hessian_blocks(q, self.rl, self.pattern, thr)
+            self.assemblies += 1
+            if not hb["missing"]:
+                self.values = hb
+                return hb
+            self._build(*hb["contacts"])
+        raise RuntimeError("pyjam.newton: a contact is missing from the pattern built from the contacts; "
+                           "this is a bug")
 
-def _split_matrix(H, G, mask):
-    """The exact Hessian on the non-rattlers, the Gauss-Newton matrix on the rattlers (block diagonal)."""
-    Hc, Gc = H.tocoo(), G.tocoo()
-    keep_h = ~(mask[Hc.row] | mask[Hc.col])
-    keep_g = mask[Gc.row] & mask[Gc.col]
-    rows = np.concatenate([Hc.row[keep_h], Gc.row[keep_g]])
-    cols = np.concatenate([Hc.col[keep_h], Gc.col[keep_g]])
-    vals = np.concatenate([Hc.data[keep_h], Gc.data[keep_g]])
-    return sp.csc_array((vals, (rows, cols)), shape=H.shape)
+    def _build(self, i, j):
+        """A pattern of the contacts (i, j); the previous order kept while few blocks are new.
 
+        A new minimum-degree order costs a few times a factorization; one that
+        lacks a few of the new blocks costs little fill. The order is computed
+        afresh when more than ``REORDER`` of the contacts are new since it was."""
+        old = self.pattern
+        perm = None
+        if old is not None and self._order_edges:
+            new = int(np.count_nonzero(old.slots(i, j) < 0))
+            self._new_since_order += new
+            if self._new_since_order <= self.REORDER * max(self._order_edges, 1):
+                perm = old.perm.astype(np.int64) - 1
+        self.pattern = linalg.BlockPattern(self.model.n, self.model.nd, i, j, perm=perm)
+        if perm is None:
+            self._order_edges = self.pattern.edges
+            self._new_since_order = 0
+            self.orders += 1
+        self.ldl = linalg.LDL(self.pattern)
+        self.patterns += 1
 
-def _factorize(A):
-    """SuperLU in symmetric mode, diagonal pivots.
+    def factor(self, vals, shift):
+        """Number of negative pivots of ``vals + shift I`` (None: a zero pivot)."""
+        return self.ldl.factor(vals, shift)
 
-    Returns (lu, number of negative pivots, or None if it pivoted off the diagonal).
-    """
-    try:
-        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    except RuntimeError:            # exactly singular (cannot happen with mu > 0 unless NaN)
-        return None, None
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return lu, None
-    return lu, int(np.sum(lu.U.diagonal() < 0.0))
-
-
-def _negative_direction(lu, m):
-    """``v`` with ``v^T A v = D_kk < 0`` for the most negative pivot (A = Pc L D L^T Pc^T)."""
-    k = int(np.argmin(lu.U.diagonal()))
-    e = np.zeros(m)
-    e[k] = 1.0
-    w = spla.spsolve_triangular(lu.L.T.tocsr(), e, lower=False, unit_diagonal=True)
-    # scipy: Pr A Pc = L U with Pc = csc((1, (arange, perm_c))), so (Pc w)_i = w[perm_c[i]]
-    return w[lu.perm_c]
+    def matvec(self, vals, x):
+        return self.ldl.matvec(vals, x)
 
 
 def _project(d):
@@ -352,8 +324,7 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
     """
     n, nd = q.shape
     m = q.size
-    s = _coordinate_scale(n, nd, rl)
-    eye = sp.eye_array(m, format="csc")
+    mats = _Matrices(model, rl, 3 if params.rattlers == "gauss-newton" and params.matrix == "full" else 0)
     out = NewtonOutcome("max_steps", "")
     e, g = model.energy_gradient(q, rl)
     out.evaluations += 1
@@ -399,18 +370,19 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
             if not params.check_stability:
                 out.stop = "force"
                 break
-            H = _hessian(model, q, rl, s)
-            floor = params.mu_floor * max(float(np.max(np.abs(H.diagonal()))), 1e-300)
-            lu, nneg = _factorize((H + floor * eye).tocsc())
+            hb = mats.assemble(q, threshold=0)          # the exact Hessian, rattlers included
+            H = hb["hx"]
+            floor = params.mu_floor * max(hb["hmax"], 1e-300)
+            nneg = mats.factor(H, floor)
             out.factorizations += 1
             if nneg == 0:
                 out.stop, out.stable = "force", True
                 break
-            if lu is None or nneg is None or escapes >= params.max_escapes:
+            if nneg is None or escapes >= params.max_escapes:
                 out.stop, out.stable = "force", False if nneg else None
                 break
             escapes += 1
-            if not _curvature_step(model, q, rl, e, g, H, lu, m, params, out):
+            if not _curvature_step(model, q, rl, e, g, H, mats, m, params, out):
                 out.stop, out.stable = "force", False
                 break
             e, g = model.energy_gradient(q, rl)
@@ -435,40 +407,34 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         gv = _project(g.copy())
         gf = gv.ravel()
         gnorm = float(np.linalg.norm(gf))
+        hb = mats.assemble(q)
         if params.matrix == "full":
-            H, kind = _hessian(model, q, rl, s), "N"
-            if params.rattlers == "gauss-newton":
-                mask, contacts = _rattler_coordinates(model, q, rl, nd)
-                if mask.any():
-                    H = _split_matrix(H, _gauss_newton(model, q, rl, s, contacts), mask)
-                    kind = "R"
+            H, kind, scale = hb["hx"], ("R" if hb["rattlers"].any() else "N"), hb["hmax"]
         else:
-            H, kind = _gauss_newton(model, q, rl, s), "G"
-        scale = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
-        floor = params.mu_floor * scale
+            H, kind, scale = hb["gx"], "G", hb["gmax"]
+        floor = params.mu_floor * max(scale, 1e-300)
         noise = _noise(e, m)
         accepted = False
         for _ in range(60):
             mu = max(theta * gnorm, floor)
-            lu, nneg = _factorize((H + mu * eye).tocsc())
+            nneg = mats.factor(H, mu)
             out.factorizations += 1
             if nneg and kind in "NR" and params.indefinite == "gauss-newton":
                 # H + mu I indefinite: the Gauss-Newton matrix J^T J (positive semi-definite; it pushes a
-                # rattler out of its contacts instead of rolling it around them)
-                H, kind = _gauss_newton(model, q, rl, s), "G"
-                scale = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
-                floor = params.mu_floor * scale
+                # rattler out of its contacts instead of rolling it around them); same pattern
+                H, kind = hb["gx"], "G"
+                floor = params.mu_floor * max(hb["gmax"], 1e-300)
                 out.gauss_newton_steps += 1
                 continue
-            if lu is None or nneg or nneg is None:
+            if nneg is None or nneg:
                 theta *= 16.0
                 continue
-            d = _project(-lu.solve(gf).reshape(n, nd))
+            d = _project(-mats.ldl.solve(gf).reshape(n, nd))
             dmax = float(np.max(np.abs(d)))
             if dmax > params.max_step:
                 d *= params.max_step / dmax
             df = d.ravel()
-            pred = -(float(gf @ df) + 0.5 * float(df @ (H @ df)))
+            pred = -(float(gf @ df) + 0.5 * float(df @ mats.matvec(H, df)))
             qn = q + d
             en, gn = model.energy_gradient(qn, rl)
             out.evaluations += 1
@@ -497,6 +463,7 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         e, g = model.energy_gradient(q, rl)
         out.evaluations += 1
     out.iterations = out.newton_iterations + out.fire_iterations
+    out.patterns = mats.patterns
     gm = _generalized_max(g)
     if not out.message:
         if out.stop == "force":
@@ -517,11 +484,11 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
     return out
 
 
-def _curvature_step(model, q, rl, e, g, H, lu, m, params, out):
+def _curvature_step(model, q, rl, e, g, H, mats, m, params, out):
     """Step along a direction of negative curvature (from the LDL^T pivots); True if V fell clearly."""
     n, nd = q.shape
-    v = _negative_direction(lu, m)
-    kappa = float(v @ (H @ v))
+    v, _ = mats.ldl.negative_direction()
+    kappa = float(v @ mats.matvec(H, v))
     if not (kappa < 0.0 and np.all(np.isfinite(v))):
         return False
     v = _project(v.reshape(n, nd).copy())

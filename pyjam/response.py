@@ -185,7 +185,7 @@ def _predict(p, phi_new):
     of 1e-12 max diag H; the net translation removed). Returns ``max |dq|`` (0 if H is not positive
     definite: then only the affine part is applied).
     """
-    from .newton import _factorize
+    from .linalg import factorize
     model = p.model()
     q = p.coordinates()
     rows, cols, vals, _, xi_c, _, _ = model.hessian_coo(q)
@@ -197,8 +197,8 @@ def _predict(p, phi_new):
     import scipy.sparse as sp
     H = sp.csc_array((vals, (rows, cols)), shape=(m, m))
     floor = 1e-12 * float(np.max(np.abs(H.diagonal())))
-    lu, nneg = _factorize((H + floor * sp.eye_array(m, format="csc")).tocsc())
-    if lu is None or nneg != 0:
+    lu = factorize(H, block=q.shape[1], shift=floor)
+    if lu.n_negative != 0:
         return 0.0
     dq = (-lu.solve(xi_c * dlns)).reshape(q.shape)
     dq[:, :2] -= dq[:, :2].mean(axis=0)
@@ -233,7 +233,7 @@ def _branch_step(p, phi0, a, b, ftol, max_steps, resolution, tally, keys0):
     unstable = res.negative_curvature_steps > 0 or res.stable is False
     if keys1 == keys0 and not unstable:
         return trial, keys1
-    if b - a > resolution * b and keys0 and keys1:      # (no refinement between unjammed states)
+    if b - a > resolution * b and keys0:      # (no refinement between unjammed states)
         mid = 0.5 * (a + b)
         pm, km = _branch_step(p, phi0, a, mid, ftol, max_steps, resolution, tally, keys0)
         if tally.failure is not None:

@@ -194,11 +194,15 @@ def test_energy_rule_refused_with_newton():
 def test_gauss_newton_matrix_is_exact_for_disks():
     """J^T J = H - sum h d2h: for disks the stress term is -(h/(sigma r))(I - e e^T) per contact."""
     import scipy.sparse as sp
-    from pyjam.newton import _gauss_newton
+    from pyjam.linalg import BlockPattern
     p = relaxed_start("disk", 1.0)
     m = p.model()
     q = np.ascontiguousarray(p.coordinates())
-    G = _gauss_newton(m, q, np.ones(p.n), np.ones(q.size)).toarray()
+    c = p.contacts()
+    pattern = BlockPattern(p.n, 2, c.i, c.j)
+    hb = m.hessian_blocks(q, np.ones(p.n), pattern)
+    assert hb["missing"] == 0
+    G = pattern.to_sparse(hb["gx"]).toarray()
     rows, cols, vals, *_ = m.hessian_coo(q)
     H = sp.coo_array((vals, (rows, cols)), shape=G.shape).toarray()
     c = p.contacts()

@@ -1,6 +1,6 @@
 # One test program per Fortran module; each stops with `error stop` (non-zero
 # exit) at the first failed check and prints what it checked otherwise.
-foreach name : ['periodic', 'neighbours', 'contact', 'interactions', 'checks', 'fire', 'hessian']
+foreach name : ['periodic', 'neighbours', 'contact', 'interactions', 'checks', 'fire', 'hessian', 'ldl']
   exe = executable('test_pyjam_' + name, 'test_pyjam_' + name + '.f90',
     'testing.f90',
     link_with: pyjam_core,
