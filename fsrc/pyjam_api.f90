@@ -410,7 +410,8 @@ contains
     !! analysis (parent, lp) of the pattern (ap, ai): L (li, lx), the diagonal
     !! blocks' factors dl and pivots dpiv; nneg = pivots below
     !! -neg_tol (the inertia); zpivot = the block column of a zero or NaN
-    !! pivot (0 if none; then nothing after it is valid). y(nb, nb, n),
+    !! pivot (0 if none; then nothing after it is valid). li, lx hold at
+    !! least lp(n + 1) - 1 blocks (nnzl). y(nb, nb, n),
     !! iwork(3 n): workspaces. info -51, -52, -55, -56 for an invalid block
     !! size, pattern, analysis or factor size.
     subroutine ldl_factor(nb, n, ap, nnzb, ai, ax, shift, neg_tol, parent, lp, nnzl, li, lx, &
@@ -544,13 +545,13 @@ contains
         info = status_ok
     end subroutine check_inverse
 
-    !> lp(1) = 1, nondecreasing, lp(n + 1) = nnzl + 1.
+    !> lp(1) = 1, nondecreasing, lp(n + 1) - 1 <= nnzl (li, lx hold L).
     pure subroutine check_factor_size(n, lp, nnzl, info)
         integer(c_int), intent(in) :: n, lp(n + 1), nnzl
         integer(c_int), intent(out) :: info
         integer :: k
         info = err_factor_size
-        if (n < 1 .or. lp(1) /= 1 .or. lp(n + 1) /= nnzl + 1) return
+        if (n < 1 .or. lp(1) /= 1 .or. lp(n + 1) - 1 > nnzl) return
         do k = 1, n
             if (lp(k + 1) < lp(k)) return
         end do
@@ -574,8 +575,8 @@ contains
                 return
             end if
         end do
-        if (nnzl > 0) then
-            if (any(li < 1 .or. li > n)) info = err_analysis
+        if (lp(n + 1) > 1) then
+            if (any(li(1:lp(n + 1) - 1) < 1 .or. li(1:lp(n + 1) - 1) > n)) info = err_analysis
         end if
     end subroutine check_factor
 

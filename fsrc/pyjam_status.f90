@@ -154,7 +154,7 @@ contains
         case (err_analysis)
             text = "the symbolic analysis (parent, lp, li) does not belong to this pattern"
         case (err_factor_size)
-            text = "nnzl must be lp(n + 1) - 1 with lp(1) = 1 and lp nondecreasing"
+            text = "li, lx must hold lp(n + 1) - 1 blocks (nnzl), with lp(1) = 1 and lp nondecreasing"
         case default
             text = "unknown status code"
         end select

@@ -225,10 +225,7 @@ class LDL:
         return self.n_negative
 
     def _factor_arrays(self):
-        p = self.pattern
-        if p.nnzl:
-            return self._li, self._lx
-        return self._li[:0], self._lx[:, :, :0]
+        return self._li, self._lx            # room for max(nnzl, 1) blocks (f2py takes no empty arrays)
 
     def solve(self, b):
         """``(A + shift I)^-1 b`` for ``b`` of ``n nb`` entries (returned flat)."""

@@ -252,8 +252,8 @@ class _Matrices:
         """Assemble at ``q`` (a new pattern on a miss). Returns the model's dict."""
         thr = self.threshold if threshold is None else threshold
         model = self.model
-        if self.pattern is None:
-            self._build(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        if self.pattern is None:             # the diagonal blocks only: every contact is reported missing
+            self.pattern = linalg.BlockPattern(model.n, model.nd, [], [])
         for _ in range(2):
             hb = model.hessian_blocks(q, self.rl, self.pattern, thr)
             self.assemblies += 1
@@ -272,7 +272,7 @@ class _Matrices:
         afresh when more than ``REORDER`` of the contacts are new since it was."""
         old = self.pattern
         perm = None
-        if old is not None and self._order_edges:
+        if self._order_edges:
             new = int(np.count_nonzero(old.slots(i, j) < 0))
             self._new_since_order += new
             if self._new_since_order <= self.REORDER * max(self._order_edges, 1):

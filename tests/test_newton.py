@@ -91,6 +91,141 @@ def test_newton_and_fire_reach_the_same_minimum_from_inside_one_basin(shape, alp
     assert qn.energy() == pytest.approx(qf.energy(), rel=1e-12)
 
 
+DEGENERATE = [("ellipse", 1.0 + 1e-9), ("ellipse", 1.002), ("dimer", 2.0), ("dimer", 1.002)]
+
+
+def _same_minimum(qn, qf, angles=True):
+    dx = qn.positions - qf.positions
+    dx -= dx.mean(axis=0)                              # the global translation is free
+    assert np.max(np.abs(dx)) < 1e-8
+    if angles and qn.rotational:
+        dth = (qn.angles - qf.angles + 0.5 * np.pi) % np.pi - 0.5 * np.pi
+        assert np.max(np.abs(dth)) < 1e-8
+    assert qn.energy() == pytest.approx(qf.energy(), rel=1e-12)
+
+
+@pytest.mark.parametrize("shape, alpha", DEGENERATE)
+def test_newton_and_fire_reach_the_same_minimum_on_stiff_and_degenerate_shapes(shape, alpha):
+    """Near-circular ellipses (the angle is almost free), dimers at alpha 2 (touching monomers) and 1.002."""
+    base = relaxed_start(shape, alpha, method="newton")
+    start = displaced(base, 1e-5, seed=5)
+    qn, rn = pyjam.minimize(start, "newton", ftol=1e-14)
+    qf, rf = pyjam.minimize(start, "fire", ftol=1e-13, max_steps=400000)
+    assert rn.converged and rn.stable is True
+    assert rf.converged, rf.message
+    # at alpha = 1 + 1e-9 the angles move the energy by ~1e-18: they are not determined
+    _same_minimum(qn, qf, angles=alpha > 1.001)
+
+
+def test_newton_and_fire_reach_the_same_minimum_with_rattlers_and_near_unjamming():
+    """A packing at the jamming onset (V/N ~ 1e-12) with rattlers, displaced by 1e-7."""
+    _, p = find_seed(lambda s: jammed_packing("disk", 1.0, 48, s),
+                     lambda p: p.contact_statistics()["rattlers"].any())
+    start = displaced(p, 1e-7, seed=3)
+    qn, rn = pyjam.minimize(start, "newton", ftol=1e-14)
+    qf, rf = pyjam.minimize(start, "fire", ftol=1e-14, max_steps=400000)
+    assert rn.converged and rf.converged
+    keep = ~p.contact_statistics()["rattlers"]         # a free rattler sits anywhere in its cage
+    _same_minimum(qn.subset(np.flatnonzero(keep)), qf.subset(np.flatnonzero(keep)))
+    assert qn.energy() == pytest.approx(qf.energy(), rel=1e-12)
+
+
+def _step(mats, q, g, mu):
+    hb = mats.assemble(q)
+    assert mats.factor(hb["hx"], mu) == 0
+    return mats.ldl.solve(g.ravel()), hb
+
+
+def _dense_scaled_hessian(model, q, rl):
+    raw = q.copy()
+    if q.shape[1] == 3:
+        raw[:, 2] = q[:, 2] / rl
+    rows, cols, vals, *_ = model.hessian_coo(raw)
+    H = np.zeros((q.size, q.size))
+    np.add.at(H, (rows, cols), vals)
+    s = np.ones(q.shape)
+    if q.shape[1] == 3:
+        s[:, 2] = 1.0 / rl
+    s = s.ravel()
+    return H * s[:, None] * s[None, :]
+
+
+def test_cached_factorization_gives_the_same_step_as_a_fresh_one():
+    from pyjam.newton import _Matrices
+    base = relaxed_start("ellipse", 1.5)
+    rl = np.full(base.n, 0.7)
+    q1 = np.ascontiguousarray(displaced(base, 1e-5, seed=1).coordinates())
+    q2 = np.ascontiguousarray(displaced(base, 1e-5, seed=2).coordinates())
+    q1[:, 2] *= rl
+    q2[:, 2] *= rl
+    model = base.model()
+    assert _contacts(model, q1, rl) == _contacts(model, q2, rl)
+    g1 = model.energy_gradient(q1, rl)[1]
+    g2 = model.energy_gradient(q2, rl)[1]
+    cached = _Matrices(model, rl, 3)
+    _step(cached, q1, g1, 1e-6)
+    d_cached, _ = _step(cached, q2, g2, 1e-6)
+    assert cached.patterns == 1 and cached.assemblies == 3      # the first call found every contact missing
+    fresh = _Matrices(base.model(), rl, 3)
+    d_fresh, _ = _step(fresh, q2, g2, 1e-6)
+    np.testing.assert_array_equal(d_cached, d_fresh)
+    H = _dense_scaled_hessian(model, q2, rl)
+    np.testing.assert_allclose(d_cached, np.linalg.solve(H + 1e-6 * np.eye(H.shape[0]), g2.ravel()),
+                               rtol=1e-7, atol=1e-9 * np.max(np.abs(d_cached)))
+
+
+def _contacts(model, q, rl):
+    c = model.contacts(q, rl)
+    return {(int(a), int(b)) for a, b in zip(np.minimum(c["i"], c["j"]), np.maximum(c["i"], c["j"]))}
+
+
+def test_pattern_cache_is_rebuilt_when_a_contact_closes_and_kept_when_one_opens():
+    """A contact that closes is not in the cached pattern: the pattern is rebuilt (else its block would be
+    missing from the matrix); one that opens keeps its (now zero) block. Both give the exact Hessian and
+    the step of a fresh factorization."""
+    from pyjam.newton import _Matrices
+    p = relaxed_start("disk", 1.0)
+    model = p.model()
+    rl = np.ones(p.n)
+    q0 = np.ascontiguousarray(p.coordinates())
+    before = _contacts(model, q0, rl)
+    d = pyjam.space.minimum_image(p.positions[:, None, :] - p.positions[None, :, :], p.box, p.strain)
+    r = np.hypot(d[..., 0], d[..., 1])
+    sig = 0.5 * (p.sizes[:, None] + p.sizes[None, :])
+    gap = r / sig - 1.0
+    # close: the nearest non-contacting pair, moved into a 1e-3 overlap
+    cand = [(gap[a, b], a, b) for a in range(p.n) for b in range(a + 1, p.n) if (a, b) not in before]
+    _, a, b = min(cand)
+    q_close = q0.copy()
+    u = d[a, b] / r[a, b]
+    q_close[a] -= (r[a, b] - sig[a, b] * (1 - 1e-3)) * u
+    assert (a, b) in _contacts(model, q_close, rl) - before
+    # open: a contact pulled apart by twice its overlap, with no new contact made
+    for (a2, b2) in sorted(before):
+        q_open = q0.copy()
+        u = d[a2, b2] / r[a2, b2]
+        q_open[a2] += 2.0 * (sig[a2, b2] - r[a2, b2]) * u + 1e-9 * u
+        after = _contacts(model, q_open, rl)
+        if (a2, b2) not in after and after <= before:
+            break
+    else:
+        raise AssertionError("no contact could be opened alone")
+    for q, rebuilt in ((q_close, True), (q_open, False)):
+        mats = _Matrices(model, rl, 0)
+        g0 = model.energy_gradient(q0, rl)[1]
+        _step(mats, q0, g0, 1e-4)
+        patterns = mats.patterns
+        g = model.energy_gradient(q, rl)[1]
+        d_cached, hb = _step(mats, q, g, 1e-4)
+        assert mats.patterns == patterns + (1 if rebuilt else 0)
+        H = _dense_scaled_hessian(model, q, rl)
+        np.testing.assert_allclose(mats.pattern.to_sparse(hb["hx"]).toarray(), H, rtol=0,
+                                   atol=1e-14 * np.max(np.abs(H)))
+        fresh = _Matrices(p.model(), rl, 0)
+        d_fresh, _ = _step(fresh, q, g, 1e-4)
+        np.testing.assert_allclose(d_cached, d_fresh, rtol=1e-9, atol=1e-12 * np.max(np.abs(d_fresh)))
+
+
 def square_lattice(k=6, spacing=0.99):
     """k x k equal disks (diameter 1) on a square lattice compressed by 1 %: a force-balanced saddle."""
     xy = np.array([[spacing * (i + 0.5), spacing * (j + 0.5)] for i in range(k) for j in range(k)])

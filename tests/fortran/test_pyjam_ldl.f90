@@ -318,7 +318,7 @@ contains
         lp(n + 1) = 2
         call ldl_factor(nb, n, ap, n, ai(1:n), axd, 0.0_dp, 0.0_dp, parent, lp, 0, li(1:0), lx(:, :, 1:0), &
             dl, dpiv, y, iwork, nneg, zpiv, info)
-        call check(info == err_factor_size, 'a factor size that is not lp(n + 1) - 1 refused')
+        call check(info == err_factor_size, 'a factor smaller than lp(n + 1) - 1 blocks refused')
         ! an analysis of another pattern: the factor would overflow a column of L
         ap(1:3) = [1, 2, 4]
         ap(4:n + 1) = [(k + 1, k = 4, n + 1)]
