@@ -59,7 +59,7 @@ module pyjam_api
     public :: status_message, workspace_sizes, contact_record_size, contact_distance
     public :: energy_gradient, contacts, fire
     public :: hessian_coo   ! appended at the end (pyjam_hessian)
-    public :: hessian_blocks, ldl_analyse, ldl_factor, ldl_solve, ldl_direction, ldl_matvec
+    public :: hessian_blocks, ldl_analyse, ldl_factor, ldl_solve, ldl_direction, ldl_matvec, ldl_order
 
 contains
 
@@ -510,6 +510,26 @@ contains
         end do
         call block_matvec(nb, n, perm, ap, ai, ax, shift, x, y)
     end subroutine ldl_matvec
+
+    !> A minimum degree order of the graph on n nodes with the edges (1-based)
+    !! (pyjam_ldl::minimum_degree): perm(k) = the node eliminated k-th.
+    !! bits(words, n) with words = (n + 63) / 64, iwork(2 n): workspaces.
+    !! info -53 for an edge outside 1..n or the wrong number of words.
+    subroutine ldl_order(n, ne, edges, words, bits, iwork, perm, info)
+        use pyjam_ldl, only: minimum_degree
+        integer(c_int), intent(in) :: n, ne, words, edges(2, ne)
+        integer(c_int64_t), intent(inout) :: bits(words, n)
+        integer(c_int), intent(inout) :: iwork(2 * n)
+        integer(c_int), intent(out) :: perm(n), info
+        perm = 0
+        info = err_perm
+        if (n < 1 .or. words /= (n + 63) / 64) return
+        if (ne > 0) then
+            if (any(edges < 1 .or. edges > n)) return
+        end if
+        info = status_ok
+        call minimum_degree(n, ne, edges, words, bits, iwork(1), iwork(n + 1), perm)
+    end subroutine ldl_order
 
     !> A valid block pattern: ap(1) = 1, nondecreasing, ap(n + 1) = nnzb + 1;
     !! in column k the rows strictly ascending within 1..k, the last one k.

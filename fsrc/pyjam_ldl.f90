@@ -20,10 +20,10 @@
 !! No pivoting: a zero pivot (exactly singular leading block, or NaN) stops
 !! the factorization with info = the block column.
 module pyjam_ldl
-    use pyjam_kinds, only: dp
+    use pyjam_kinds, only: dp, i8
     implicit none
     private
-    public :: ldl_symbolic, ldl_numeric, block_solve, block_direction, block_matvec
+    public :: ldl_symbolic, ldl_numeric, block_solve, block_direction, block_matvec, minimum_degree
 
 contains
 
@@ -230,5 +230,82 @@ contains
             end do
         end do
     end subroutine block_matvec
+
+    !> A minimum degree order of the graph on n nodes with the edges
+    !! (edges(1, e), edges(2, e)) (1-based; loops and repeats ignored): the
+    !! elimination graph kept explicitly as bit sets (bits(:, v): the
+    !! uneliminated neighbours of v), each step eliminating the node of least
+    !! degree (the lowest index among equals) and joining its neighbours into
+    !! a clique. perm(k) = the node eliminated k-th. Time O(n^2 / 64 + fill),
+    !! memory n^2 / 8 bytes (bits: the caller's, words = (n + 63) / 64 rows).
+    pure subroutine minimum_degree(n, ne, edges, words, bits, deg, alive, perm)
+        integer, intent(in) :: n, ne, edges(2, ne), words
+        integer(i8), intent(inout) :: bits(words, n)
+        integer, intent(inout) :: deg(n), alive(n)
+        integer, intent(out) :: perm(n)
+        integer(i8) :: nb(words)
+        integer :: e, a, b, k, v, u, w, dmin, bit
+        bits = 0_i8
+        do e = 1, ne
+            a = edges(1, e)
+            b = edges(2, e)
+            if (a == b) cycle
+            call set_bit(bits(:, a), b)
+            call set_bit(bits(:, b), a)
+        end do
+        do v = 1, n
+            deg(v) = count_bits(bits(:, v))
+            alive(v) = 1
+        end do
+        do k = 1, n
+            v = 0
+            dmin = huge(dmin)
+            do u = 1, n
+                if (alive(u) == 1 .and. deg(u) < dmin) then
+                    dmin = deg(u)
+                    v = u
+                end if
+            end do
+            perm(k) = v
+            alive(v) = 0
+            nb = bits(:, v)
+            ! every neighbour u of v: u's set joins v's, less u and v themselves
+            do w = 1, words
+                do while (nb(w) /= 0_i8)
+                    bit = trailz(nb(w))
+                    nb(w) = ibclr(nb(w), bit)
+                    u = 64 * (w - 1) + bit + 1
+                    bits(:, u) = ior(bits(:, u), bits(:, v))
+                    call clear_bit(bits(:, u), u)
+                    call clear_bit(bits(:, u), v)
+                    deg(u) = count_bits(bits(:, u))
+                end do
+            end do
+        end do
+
+    contains
+
+        pure subroutine set_bit(row, j)
+            integer(i8), intent(inout) :: row(words)
+            integer, intent(in) :: j
+            row((j - 1) / 64 + 1) = ibset(row((j - 1) / 64 + 1), mod(j - 1, 64))
+        end subroutine set_bit
+
+        pure subroutine clear_bit(row, j)
+            integer(i8), intent(inout) :: row(words)
+            integer, intent(in) :: j
+            row((j - 1) / 64 + 1) = ibclr(row((j - 1) / 64 + 1), mod(j - 1, 64))
+        end subroutine clear_bit
+
+        pure integer function count_bits(row)
+            integer(i8), intent(in) :: row(words)
+            integer :: ww
+            count_bits = 0
+            do ww = 1, words
+                count_bits = count_bits + popcnt(row(ww))
+            end do
+        end function count_bits
+
+    end subroutine minimum_degree
 
 end module pyjam_ldl

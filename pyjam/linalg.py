@@ -10,9 +10,8 @@ negative pivots is the number of negative eigenvalues of ``A + shift I``
 (Sylvester's law of inertia) and the pivot's row of ``L^-T`` is a direction
 of negative curvature (:meth:`LDL.negative_direction`).
 
-The fill-reducing order ``P`` is a multiple minimum degree order of the block
-graph (SuperLU's MMD on ``A^T + A``, through scipy, applied to the graph's
-Laplacian), and the symbolic analysis (elimination tree, column counts of
+The fill-reducing order ``P`` is a minimum degree order of the block graph
+(:func:`minimum_degree_order`), and the symbolic analysis (elimination tree, column counts of
 ``L``) is done once per pattern (:class:`BlockPattern`): every numeric
 factorization on the same pattern (:meth:`LDL.factor`) reuses it and its
 workspace. Why a block factorization of our own, and not SuperLU, qdldl,
@@ -48,12 +47,18 @@ def _check(info, what):
         raise RuntimeError(f"pyjam core ({what}) returned status {int(info)}: {text}; this is a bug")
 
 
+#: up to this many nodes the order is the core's exact minimum degree (bit sets of n^2 / 8 bytes); above,
+#: SuperLU's multiple minimum degree (through scipy)
+ORDER_BITSET_MAX = 20000
+
+
 def minimum_degree_order(n, i, j):
     """A fill-reducing order of the graph on ``n`` nodes with edges ``(i, j)`` (0-based).
 
-    SuperLU's multiple minimum degree on ``A^T + A`` (scipy), applied to the
-    graph's Laplacian plus the identity (positive definite, so that the
-    factorization that computes the order never fails). Returns ``perm``:
+    Up to :data:`ORDER_BITSET_MAX` nodes the core's minimum degree
+    (``pyjam_ldl::minimum_degree``: the elimination graph as bit sets, ties to
+    the lowest index, deterministic); above, SuperLU's multiple minimum degree
+    on ``A^T + A`` of the graph's Laplacian plus the identity. Returns ``perm``:
     position ``k`` of the order holds node ``perm[k]``.
     """
     i = np.asarray(i, dtype=np.int64)
@@ -62,6 +67,13 @@ def minimum_degree_order(n, i, j):
     i, j = i[keep], j[keep]
     if n <= 2 or i.size == 0:
         return np.arange(n)
+    if n <= ORDER_BITSET_MAX:
+        words = (n + 63) // 64
+        edges = np.ascontiguousarray(np.stack([i, j]) + 1, dtype=np.int32)
+        perm, info = _api.ldl_order(edges, np.zeros((words, n), dtype=np.int64, order="F"),
+                                    np.zeros(2 * n, dtype=np.int32))
+        _check(info, "ldl_order")
+        return perm.astype(np.int64) - 1
     g = sp.csc_array((np.ones(2 * i.size), (np.concatenate([i, j]), np.concatenate([j, i]))), shape=(n, n))
     g.sum_duplicates()
     g.data[:] = -1.0

@@ -233,8 +233,8 @@ class _Matrices:
     fill of L at N = 480 near jamming, ``benchmarks/results/newton_iteration.md``.
     """
 
-    #: reorder when more than this fraction of the ordered pattern's blocks are new
-    REORDER = 0.05
+    #: a new order once the fill of L per stored block exceeds this factor times the order's own
+    REORDER = 1.25
 
     def __init__(self, model, rl, threshold):
         self.model, self.rl = model, rl
@@ -243,8 +243,8 @@ class _Matrices:
         self.ldl = None
         self.patterns = 0                 # patterns built (symbolic analyses)
         self.orders = 0                   # fill-reducing orders computed
-        self._order_edges = 0
-        self._new_since_order = 0
+        self._order = None
+        self._fill = 0.0
         self.assemblies = 0
         self.values = None                # the last assembly (dict of energy.EnergyModel.hessian_blocks)
 
@@ -265,23 +265,25 @@ class _Matrices:
                            "this is a bug")
 
     def _build(self, i, j):
-        """A pattern of the contacts (i, j); the previous order kept while few blocks are new.
+        """A pattern of the contacts (i, j), in the previous order while that order keeps its fill.
 
-        A new minimum-degree order costs a few times a factorization; one that
-        lacks a few of the new blocks costs little fill. The order is computed
-        afresh when more than ``REORDER`` of the contacts are new since it was."""
-        old = self.pattern
-        perm = None
-        if self._order_edges:
-            new = int(np.count_nonzero(old.slots(i, j) < 0))
-            self._new_since_order += new
-            if self._new_since_order <= self.REORDER * max(self._order_edges, 1):
-                perm = old.perm.astype(np.int64) - 1
-        self.pattern = linalg.BlockPattern(self.model.n, self.model.nd, i, j, perm=perm)
-        if perm is None:
-            self._order_edges = self.pattern.edges
-            self._new_since_order = 0
-            self.orders += 1
+        The fill of a minimum-degree order depends on the packing's geometry more than on
+        which contacts exist, and a new order costs several numeric factorizations: the order
+        is kept for as long as the fill of L per stored block stays within ``REORDER`` of
+        what it was when the order was computed."""
+        n, nd = self.model.n, self.model.nd
+        if self._order is not None:
+            self.pattern = linalg.BlockPattern(n, nd, i, j, perm=self._order)
+            if self.pattern.nnzl <= self.REORDER * self._fill * self.pattern.nnzb:
+                self._set_ldl()
+                return
+        self.pattern = linalg.BlockPattern(n, nd, i, j)
+        self._order = self.pattern.perm.astype(np.int64) - 1
+        self._fill = self.pattern.nnzl / max(self.pattern.nnzb, 1)
+        self.orders += 1
+        self._set_ldl()
+
+    def _set_ldl(self):
         self.ldl = linalg.LDL(self.pattern)
         self.patterns += 1
 
@@ -449,6 +451,7 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
                               float(np.max(np.abs(d)))))
             if ok:
                 q[...] = qn
+                e, g = en, gn                  # the line search's evaluation at the accepted point
                 if rho is None or rho > 0.75:
                     theta = max(theta / 8.0, 1e-12)
                 elif rho < 0.25:
@@ -460,8 +463,6 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
             if fire_burst(gm):
                 break
             continue
-        e, g = model.energy_gradient(q, rl)
-        out.evaluations += 1
     out.iterations = out.newton_iterations + out.fire_iterations
     out.patterns = mats.patterns
     gm = _generalized_max(g)
