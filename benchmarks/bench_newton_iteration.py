@@ -23,7 +23,9 @@ vtol=1e-12, method=M)`` (M = "newton" for ellipses, "fire" otherwise) and that j
     ``--old-rev`` (loaded from git) and the current one interleaved; wall time outside the FIRE
     bursts per Newton iteration (Hessian + factorizations + solves + line-search evaluations),
     and for the new code the time inside the compiled calls, the rest being Python.
-(c) The pattern cache on real relaxations: patterns built, orders computed, per relaxation.
+(c) FIRE fallbacks on real runs (a jam of 480 ellipses with method="newton"; shear steps of 480
+    ellipses at dphi 1e-2 and 1e-3 and of 480 dimers at 1e-2, dgamma 1e-3, ``--shear-steps``):
+    relaxations, bursts, FIRE steps and (new code) why each burst was called, old and new.
 """
 from __future__ import annotations
 
@@ -303,6 +305,69 @@ def part_b(cache, repeats, rev):
     return rows
 
 
+def census(relax, fn):
+    """Run ``fn()`` with Newton's relax replaced by ``relax``; every relaxation's outcome recorded."""
+    real = pyjam.newton.relax
+    outs = []
+
+    def rec(*a, **k):
+        out = relax(*a, **k)
+        outs.append(out)
+        return out
+    pyjam.newton.relax = rec
+    t0 = clock()
+    try:
+        fn()
+    finally:
+        pyjam.newton.relax = real
+    return outs, clock() - t0
+
+
+def part_c(cache, rev, steps):
+    """What ends in a FIRE fallback, and why: real jams and shear steps, old and new Newton."""
+    old = old_newton(rev)
+    ell = states(cache, "ellipse", 1.5, "newton")
+    dim = states(cache, "dimer", 1.5, "fire")
+    ell2 = cached_state(cache, "ellipse_1.5_480_seed1_dphi1e-2", lambda: pyjam.compress(ell[0], 1e-2, method="newton"))
+    dim2 = cached_state(cache, "dimer_1.5_480_seed1_dphi1e-2", lambda: pyjam.compress(dim[0], 1e-2, method="newton"))
+    cases = [
+        ("jam ellipses 1.5 (method=newton)",
+         lambda: pyjam.jam("ellipse", 1.5, 480, seed=1, vtol=1e-12, method="newton")),
+        ("shear ellipses 1.5, dphi 1e-2", lambda: pyjam.shear_run(ell2, 1e-3, steps * 1e-3, method="newton",
+                                                                  modulus=False)),
+        ("shear ellipses 1.5, dphi 1e-3", lambda: pyjam.shear_run(ell[1], 1e-3, steps * 1e-3, method="newton",
+                                                                  modulus=False)),
+        ("shear dimers 1.5, dphi 1e-2", lambda: pyjam.shear_run(dim2, 1e-3, steps * 1e-3, method="newton",
+                                                                modulus=False)),
+    ]
+    rows = []
+    for label, fn in cases:
+        row = {"case": label}
+        for name, relax in (("old", old.relax), ("new", pyjam.newton.relax)):
+            outs, t = census(relax, fn)
+            reasons = {}
+            for o in outs:
+                for r in getattr(o, "fallback_reasons", []):
+                    reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+            row[name] = {"relaxations": len(outs), "with_fallback": sum(o.fallbacks > 0 for o in outs),
+                         "bursts": sum(o.fallbacks for o in outs), "fire_steps": sum(o.fire_iterations for o in outs),
+                         "newton_iterations": sum(o.newton_iterations for o in outs),
+                         "evaluations": sum(o.evaluations for o in outs), "time": t, "reasons": reasons,
+                         "details": [r for o in outs for r in getattr(o, "fallback_reasons", [])][:200]}
+            print(f"  (c) {label} {name}: {row[name]['relaxations']} relaxations, {row[name]['with_fallback']} with a "
+                  f"fallback ({row[name]['bursts']} bursts, {row[name]['fire_steps']} FIRE steps), "
+                  f"{row[name]['evaluations']} evaluations, {t:.1f} s; reasons {reasons}", flush=True)
+        rows.append(row)
+    return rows
+
+
+def cached_state(cache, name, make):
+    path = os.path.join(cache, name + ".h5")
+    if not os.path.exists(path):
+        pyjam.save(path, [make()], attrs={"made_by": "benchmarks/bench_newton_iteration.py"})
+    return pyjam.load(path)[0]
+
+
 def fmt_md(res):
     L = ["# One Newton iteration at N = 480: factorizations and old vs new", "",
          f"{res['date']}, {res['platform']}, load average {res['load_start']:.2f} -> {res['load_end']:.2f}; "
@@ -350,6 +415,19 @@ def fmt_md(res):
                      f"({n['factorizations']}) | {n['fire_steps']} | {n['patterns']} "
                      f"({n['pattern_time'] * 1e3:.1f}) | {n['python_per_iteration'] * 1e6:.0f} | "
                      f"**{r['ratio']:.1f}** | {r['max_dx_old_new']:.1e} | {r['energy_rel_diff']:.1e} |")
+    if res.get("c"):
+        L += ["", f"## (c) FIRE fallbacks on real runs, old (`{res['old_rev']}`) against new", "",
+              "Every Newton relaxation of the run; a fallback is a FIRE burst (reasons, new code only: 'stall' = "
+              "neither the force nor V halved within stall_window iterations, 'no_step' = every trial step of "
+              "an iteration rejected). Time: CPU time of the whole run.", "",
+              "| case | code | relaxations | with a fallback | bursts | FIRE steps | Newton it. | evaluations | "
+              "time (s) | reasons |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in res["c"]:
+            for name in ("old", "new"):
+                o = r[name]
+                L.append(f"| {r['case']} | {name} | {o['relaxations']} | {o['with_fallback']} | {o['bursts']} | "
+                         f"{o['fire_steps']} | {o['newton_iterations']} | {o['evaluations']} | {o['time']:.1f} | "
+                         f"{', '.join(f'{k} {v}' for k, v in sorted(o['reasons'].items()))} |")
     L.append("")
     return "\n".join(L)
 
@@ -361,6 +439,7 @@ def main():
     ap.add_argument("--old-rev", default="fab9b09")
     ap.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "pyjam-bench-newton"))
     ap.add_argument("--out", default=os.path.join(HERE, "results"))
+    ap.add_argument("--shear-steps", type=int, default=30)
     ap.add_argument("--wall", action="store_true", help="wall time instead of this process's CPU time")
     args = ap.parse_args()
     global clock
@@ -373,6 +452,8 @@ def main():
         res["a"] = part_a(args.cache, args.repeats)
     if "b" in args.parts:
         res["b"] = part_b(args.cache, args.repeats, args.old_rev)
+    if "c" in args.parts:
+        res["c"] = part_c(args.cache, args.old_rev, args.shear_steps)
     res["load_end"] = os.getloadavg()[0]
     os.makedirs(args.out, exist_ok=True)
     md = fmt_md(res)

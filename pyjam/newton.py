@@ -15,24 +15,30 @@ steps, in the scaled coordinates of :mod:`pyjam.minimize`
    Yamashita 2004); ``mu_floor = 1e-12 max(diag H)`` keeps the factorization
    clear of round-off in the exact zero modes. The net force and the net
    translation of every step are projected out.
-2. The factorization is SuperLU's LU in symmetric mode with diagonal pivots
-   (``A = P^T L D L^T P``), so the number of negative pivots is the number of
+2. The factorization is the block LDL^T of :mod:`pyjam.linalg` (no pivoting,
+   ``P A P^T = L D L^T``), so the number of negative pivots is the number of
    eigenvalues below ``-mu`` (Sylvester's law of inertia) at no extra cost.
-   When it is nonzero, a **negative-curvature step** is taken first: the
-   direction ``v = P^T L^{-T} e_k`` of the most negative pivot has
-   ``v^T A v = D_kk < 0``; the energy is sampled along ``v`` (descent sign,
-   twelve lengths from ``max_step`` down by factors of 4) and the lowest
-   point is taken if it lies clearly below the start. Otherwise ``theta``
-   grows until ``H + mu I`` is positive definite.
+   When it is nonzero, the step uses the Gauss-Newton matrix ``J^T J``
+   instead (``indefinite="gauss-newton"``, default) or ``theta`` grows until
+   ``H + mu I`` is positive definite (``"shift"``). The Hessian and ``J^T J``
+   are assembled by one Fortran pass into the block pattern of the contact
+   graph (``EnergyModel.hessian_blocks``), whose minimum-degree order and
+   symbolic analysis are kept while the contacts only open; a contact that
+   closes outside the pattern makes a new pattern (``NewtonOutcome.patterns``).
 3. Steps longer than ``max_step`` (largest coordinate change, units b) are
    shortened to it.
 4. **Stability.** A state that meets the force rule is accepted only after
    ``H + mu_floor I`` is factorized *at that state* and has no negative pivot:
    a saddle (a force-balanced state with a negative eigenvalue) is left along
-   its negative direction and the iteration goes on. The result reports
-   ``negative_curvature_steps`` and ``stable``.
+   a **negative-curvature direction**: ``v = P^T L^{-T} e_k`` of the most
+   negative pivot has ``v^T A v = d_k < 0``; the energy is sampled along
+   ``v`` (descent sign, twelve lengths from ``max_step`` down by factors of
+   4) and the lowest point is taken if it lies clearly below the start; the
+   iteration goes on. The result reports ``negative_curvature_steps`` and
+   ``stable``.
 5. **Fallback.** If the largest generalized force has not halved and V has
-   not halved within ``stall_window`` iterations, or no step is acceptable
+   not fallen by ``stall_decrease`` (relative) within ``stall_window``
+   iterations, or no step is acceptable
    (floppy descents, states far from any minimum with contacts opening and
    closing at every step), FIRE takes over (``MinimizeResult.fallback =
    "fire"``) for at most ``fire_burst`` steps or until the force has fallen by
@@ -86,6 +92,9 @@ MATRICES = ("full", "gauss-newton")
 #: Accepted ``NewtonParams.indefinite`` values.
 INDEFINITE = ("gauss-newton", "shift")
 _U = float(np.finfo(float).eps)
+#: a negative curvature (relative to max diag H) below which no negative-curvature step is taken during
+#: the iteration (the angles of near-circular ellipses are free to about this)
+CURVATURE_FLOOR = 1e-9
 
 #: Default relaxation of one quasistatic shear step (``pyjam.shear_run``, ``pyjam.quasistatic_shear``), by
 #: shape, chosen by measurement (``benchmarks/bench_newton.py`` part (c): N = 480, alpha 1.5, dphi = 1e-2,
@@ -119,7 +128,13 @@ class NewtonParams:
         Smallest shift, relative to ``max(diag H)``; also the threshold below
         which a negative eigenvalue counts as round-off. In (0, 1e-3].
     stall_window : int
-        Iterations without halving the force or V that count as a stall (>= 2).
+        Iterations without halving the force or lowering V by ``stall_decrease`` that count as a
+        stall (>= 2).
+    stall_decrease : float
+        The relative fall of V within ``stall_window`` iterations that counts as progress, in
+        (0, 1). A slide through a rearrangement lowers V by a few 1e-3 per window while the force
+        stays put; 0.5 (V halved, the rule before) sends such slides to FIRE
+        (``benchmarks/results/newton_iteration.md`` (c)).
     indefinite : {"gauss-newton", "shift"}
         What a step does where ``H + mu I`` is indefinite: use the Gauss-Newton
         matrix instead (default), or raise ``mu`` until it is positive definite.
@@ -133,9 +148,17 @@ class NewtonParams:
         Largest number of FIRE steps per fallback burst (>= 1); None: ``1000 + 10 N``
         (about the cost of 40 Newton iterations at N = 480).
     max_escapes : int
-        Negative-curvature steps from force-balanced saddles before giving up (>= 0).
+        Negative-curvature steps from force-balanced saddles before giving up, and (separately)
+        during the iteration (>= 0).
     check_stability : bool
         Factorize at the converged state and leave saddles (default True).
+    backtrack : int
+        Halvings of a step that fails the decrease test tried along the same direction (one
+        evaluation each) before the damping grows (a new factorization); 0: none (>= 0).
+    curvature : bool
+        Where ``H + mu I`` is indefinite during the iteration (an instability of the contact
+        network: a rearrangement), first try a step along its direction of negative curvature
+        (the energy sampled along it, as when a saddle is left), then ``indefinite``'s rule.
     """
     matrix: str = "full"
     theta_start: float = 1.0
@@ -147,11 +170,14 @@ class NewtonParams:
     rattlers: str = "gauss-newton"
     max_escapes: int = 20
     check_stability: bool = True
+    backtrack: int = 6
+    curvature: bool = True
+    stall_decrease: float = 1e-3
 
     def __post_init__(self):
         if not isinstance(self.matrix, str) or self.matrix not in MATRICES:
             raise ValueError(f"matrix must be one of {MATRICES}, got {self.matrix!r}")
-        for name in ("theta_start", "max_step", "mu_floor"):
+        for name in ("theta_start", "max_step", "mu_floor", "stall_decrease"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not (
                     math.isfinite(v) and v > 0):
@@ -159,6 +185,8 @@ class NewtonParams:
             object.__setattr__(self, name, float(v))
         if self.mu_floor > 1e-3:
             raise ValueError(f"mu_floor must be in (0, 1e-3], got {self.mu_floor!r}")
+        if not self.stall_decrease < 1.0:
+            raise ValueError(f"stall_decrease must be in (0, 1), got {self.stall_decrease!r}")
         if self.indefinite not in INDEFINITE:
             raise ValueError(f"indefinite must be one of {INDEFINITE}, got {self.indefinite!r}")
         if self.rattlers not in ("gauss-newton", "hessian"):
@@ -168,14 +196,16 @@ class NewtonParams:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"fire_burst must be a positive integer or None, got {v!r}")
             object.__setattr__(self, "fire_burst", int(v))
-        for name, lo in (("stall_window", 2), ("max_escapes", 0)):
+        for name, lo in (("stall_window", 2), ("max_escapes", 0), ("backtrack", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
             object.__setattr__(self, name, int(v))
-        if not isinstance(self.check_stability, (bool, np.bool_)):
-            raise ValueError(f"check_stability must be a bool, got {self.check_stability!r}")
-        object.__setattr__(self, "check_stability", bool(self.check_stability))
+        for name in ("check_stability", "curvature"):
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise ValueError(f"{name} must be a bool, got {v!r}")
+            object.__setattr__(self, name, bool(v))
 
     @classmethod
     def coerce(cls, value) -> NewtonParams:
@@ -208,8 +238,14 @@ class NewtonOutcome:
     fallbacks: int = 0
     negative_curvature_steps: int = 0
     gauss_newton_steps: int = 0
+    backtracked_steps: int = 0     # steps accepted at a fraction of the Newton step
     patterns: int = 0              # block patterns (and symbolic factorizations) built
     stable: bool | None = None
+    #: why each FIRE burst was called: dicts with "reason" ("stall": neither the force nor V halved
+    #: within stall_window iterations; "no_step": every trial step of one iteration was rejected), the
+    #: Newton iteration, the force and V/N there, and for "no_step" the trials that were indefinite,
+    #: failed the decrease ratio, or failed the below-noise force test
+    fallback_reasons: list = dataclasses.field(default_factory=list)
     fallback: str | None = None
 
 
@@ -332,7 +368,8 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
     out.evaluations += 1
     theta = params.theta_start
     history = []                      # (gmax, e) at the start of each Newton iteration
-    escapes = 0
+    escapes = 0                       # negative-curvature steps from converged saddles
+    slides = 0                        # ... and during the iteration
     burst = params.fire_burst or 1000 + 10 * n
 
     def budget():
@@ -351,9 +388,11 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         out.evaluations += 1
         return stop, msg
 
-    def fire_burst(gm):
+    def fire_burst(gm, reason, **why):
         """A FIRE burst where Newton cannot progress; then Newton afresh. True if FIRE diverged (stop)."""
         nonlocal theta
+        out.fallback_reasons.append(dict(reason=reason, iteration=out.newton_iterations, force=gm, v_per_n=e / n,
+                                         **why))
         stop, msg = run_fire(max(ftol, 1e-3 * gm), burst)
         history.clear()
         theta = params.theta_start
@@ -394,14 +433,16 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         if budget() <= 0:
             out.stop = "max_steps"
             break
-        # stall: neither the force nor V halved within the window -> a FIRE burst
+        # stall: the force has not halved and V has not fallen by stall_decrease within the window -> a
+        # FIRE burst (a slide through a rearrangement lowers V by a few 1e-3 per window while the force
+        # stays put: that is progress)
         history.append((gm, e))
         w = params.stall_window
         if len(history) > w:
             g_old = min(h[0] for h in history[:-w])
             e_old = history[-w - 1][1]
-            if gm > 0.5 * g_old and e > 0.5 * e_old:
-                if fire_burst(gm):
+            if gm > 0.5 * g_old and e > (1.0 - params.stall_decrease) * e_old:
+                if fire_burst(gm, "stall"):
                     break
                 continue
         # one Newton iteration
@@ -417,10 +458,26 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         floor = params.mu_floor * max(scale, 1e-300)
         noise = _noise(e, m)
         accepted = False
+        tried = {"indefinite": 0, "ratio": 0, "noise": 0}
+        curved = False
         for _ in range(60):
             mu = max(theta * gnorm, floor)
             nneg = mats.factor(H, mu)
             out.factorizations += 1
+            if nneg and kind in "NR" and params.curvature and not curved and slides < params.max_escapes:
+                # H + mu I indefinite (rattlers excluded: theirs are Gauss-Newton blocks): the network is
+                # at an instability (a rearrangement); first a step along the direction of negative
+                # curvature of this factorization, if that curvature is well above round-off (not the
+                # nearly free angles of alpha -> 1); at most max_escapes per relaxation
+                curved = True
+                if _curvature_step(model, q, rl, e, g, H, mats, m, params, out,
+                                   min_curvature=CURVATURE_FLOOR * max(scale, 1e-300)):
+                    slides += 1
+                    e, g = model.energy_gradient(q, rl)
+                    out.evaluations += 1
+                    history.clear()            # progress of another kind: the stall window starts anew
+                    accepted = True
+                    break
             if nneg and kind in "NR" and params.indefinite == "gauss-newton":
                 # H + mu I indefinite: the Gauss-Newton matrix J^T J (positive semi-definite; it pushes a
                 # rattler out of its contacts instead of rolling it around them); same pattern
@@ -429,6 +486,7 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
                 out.gauss_newton_steps += 1
                 continue
             if nneg is None or nneg:
+                tried["indefinite"] += 1
                 theta *= 16.0
                 continue
             d = _project(-mats.ldl.solve(gf).reshape(n, nd))
@@ -436,13 +494,30 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
             if dmax > params.max_step:
                 d *= params.max_step / dmax
             df = d.ravel()
-            pred = -(float(gf @ df) + 0.5 * float(df @ mats.matvec(H, df)))
+            gd, dhd = float(gf @ df), float(df @ mats.matvec(H, df))
+            pred = -(gd + 0.5 * dhd)
             qn = q + d
             en, gn = model.energy_gradient(qn, rl)
             out.evaluations += 1
             if pred > 100.0 * noise:
                 rho = (e - en) / pred
                 ok = rho > 1e-4
+                t = 1.0
+                for _ in range(params.backtrack if not ok else 0):
+                    # the full step fails the decrease test (typically: contacts that close on the way,
+                    # which the model does not know): shorter steps along the same direction, which cost
+                    # one evaluation each, before a more damped (and shorter) direction costs a factorization
+                    t *= 0.5
+                    pt = -(t * gd + 0.5 * t * t * dhd)
+                    if not pt > 100.0 * noise:
+                        break
+                    qt = q + t * d
+                    et, gt = model.energy_gradient(qt, rl)
+                    out.evaluations += 1
+                    if (e - et) / pt > 1e-4:
+                        qn, en, gn, rho, ok = qt, et, gt, (e - et) / pt, True
+                        out.backtracked_steps += 1
+                        break
             else:
                 rho = None
                 ok = float(np.linalg.norm(_project(gn.copy()))) < (1.0 - 1e-4) * gnorm and en <= e + 100.0 * noise
@@ -458,9 +533,10 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
                     theta *= 2.0
                 accepted = True
                 break
+            tried["ratio" if rho is not None else "noise"] += 1
             theta *= 16.0
         if not accepted:               # no acceptable step from here: a FIRE burst
-            if fire_burst(gm):
+            if fire_burst(gm, "no_step", **tried):
                 break
             continue
     out.iterations = out.newton_iterations + out.fire_iterations
@@ -485,12 +561,14 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
     return out
 
 
-def _curvature_step(model, q, rl, e, g, H, mats, m, params, out):
-    """Step along a direction of negative curvature (from the LDL^T pivots); True if V fell clearly."""
+def _curvature_step(model, q, rl, e, g, H, mats, m, params, out, min_curvature=0.0):
+    """Step along a direction of negative curvature (from the LDL^T pivots); True if V fell clearly.
+
+    ``min_curvature``: the direction is used only if ``v^T H v / v^T v < -min_curvature``."""
     n, nd = q.shape
     v, _ = mats.ldl.negative_direction()
     kappa = float(v @ mats.matvec(H, v))
-    if not (kappa < 0.0 and np.all(np.isfinite(v))):
+    if not (kappa < -min_curvature * float(v @ v) and np.all(np.isfinite(v))):
         return False
     v = _project(v.reshape(n, nd).copy())
     vmax = float(np.max(np.abs(v)))

@@ -250,8 +250,10 @@ def test_a_force_balanced_saddle_is_left_and_reported():
 
 
 def test_a_state_far_from_any_minimum_falls_back_to_fire_and_says_so():
+    """(With the stall rule "neither the force nor V halved": the default counts a 1e-3 fall of V as
+    progress, and Newton then slides down this state by itself.)"""
     p = pyjam.random_packing("disk", 1.0, 48, 0.9, 3)
-    q, r = pyjam.minimize(p, "newton", ftol=1e-12)
+    q, r = pyjam.minimize(p, "newton", ftol=1e-12, newton_params={"stall_decrease": 0.5})
     assert r.converged and r.stop == "force"
     assert r.fallback == "fire"
     assert "FIRE fallback" in r.message and "Newton stalled" in r.message
@@ -315,6 +317,8 @@ def test_reproducible_bit_for_bit():
     ({"mu_floor": 1.0}, "mu_floor"), ({"stall_window": 1}, "stall_window"), ({"fire_burst": 0}, "fire_burst"),
     ({"max_escapes": -1}, "max_escapes"), ({"check_stability": 1}, "check_stability"),
     ({"indefinite": "ignore"}, "indefinite"), ({"rattlers": "pin"}, "rattlers"), ({"bogus": 1}, "bogus"),
+    ({"backtrack": -1}, "backtrack"), ({"curvature": "yes"}, "curvature"), ({"stall_decrease": 1.0}, "stall_decrease"),
+    ({"stall_decrease": 0.0}, "stall_decrease"),
 ])
 def test_newton_params_are_validated_by_name(params, name):
     with pytest.raises(ValueError, match=name):

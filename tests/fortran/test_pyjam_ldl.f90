@@ -7,8 +7,8 @@
 !! block product equals the dense one, and the facade refuses invalid
 !! patterns, permutations, block sizes and analyses and reports a zero pivot.
 program test_pyjam_ldl
-    use pyjam_kinds, only: dp
-    use pyjam_api, only: ldl_analyse, ldl_factor, ldl_solve, ldl_direction, ldl_matvec
+    use pyjam_kinds, only: dp, i8
+    use pyjam_api, only: ldl_analyse, ldl_factor, ldl_solve, ldl_direction, ldl_matvec, ldl_order
     use pyjam_status, only: status_ok, err_pattern, err_perm, err_block_size, err_analysis, &
         err_factor_size
     use testing, only: check, check_close, passed
@@ -25,6 +25,7 @@ program test_pyjam_ldl
         call check_semidefinite(nb)
     end do
     call check_refusals()
+    call check_order()
     call passed('pyjam_ldl')
 
 contains
@@ -257,6 +258,35 @@ contains
         call check(info == status_ok .and. zpiv == 0, 'semi-definite: factorized')
         call check(nneg == 0 .and. minval(dpiv) > 0.0_dp, 'semi-definite + shift: no negative pivot')
     end subroutine check_semidefinite
+
+    !> The minimum degree order: a permutation; a star's leaves go first and
+    !! its centre last; a path is eliminated from an end without fill; edges
+    !! outside 1..n and a wrong bit-set size are refused.
+    subroutine check_order()
+        integer, parameter :: m = 70                   ! more than 64: two words per bit set
+        integer :: edges(2, m - 1), perm(m), iwork(2 * m), info, k
+        integer(i8) :: bits(2, m)
+        logical :: seen(m)
+        edges(1, :) = 5
+        edges(2, :) = [(k, k = 1, 4), (k, k = 6, m)]
+        call ldl_order(m, m - 1, edges, 2, bits, iwork, perm, info)
+        seen = .false.
+        do k = 1, m
+            if (perm(k) >= 1 .and. perm(k) <= m) seen(perm(k)) = .true.
+        end do
+        call check(info == status_ok .and. all(seen), 'order: a permutation')
+        call check(perm(m) == 5 .or. perm(m - 1) == 5, 'order: the star''s centre among the last two')
+        edges(1, :) = [(k, k = 1, m - 1)]
+        edges(2, :) = [(k, k = 2, m)]
+        call ldl_order(m, m - 1, edges, 2, bits, iwork, perm, info)
+        call check(info == status_ok .and. perm(1) == 1 .and. perm(2) == 2, 'order: a path from its end')
+        edges(2, 3) = m + 1
+        call ldl_order(m, m - 1, edges, 2, bits, iwork, perm, info)
+        call check(info == err_perm, 'order: an edge outside 1..n refused')
+        edges(2, 3) = 4
+        call ldl_order(m, m - 1, edges, 1, bits(1:1, :), iwork, perm, info)
+        call check(info == err_perm, 'order: a wrong number of words refused')
+    end subroutine check_order
 
     subroutine check_refusals()
         integer, parameter :: nb = 2
