@@ -78,13 +78,11 @@ py.install_sources([
     'pyjam/minimize.py',
     'pyjam/newton.py',
     'pyjam/linalg.py',
+    'pyjam/policy.py',
     'pyjam/protocol.py',
-    'pyjam/io.py',
     'pyjam/interop.py',
     'pyjam/plot.py',
-    'pyjam/response.py',
-    'pyjam/shear.py',
-    'pyjam/shearrun.py',
+    'pyjam/compression.py',
     'pyjam/measure.py',
     'pyjam/figures.py',
     'pyjam/space.py',
@@ -93,9 +91,25 @@ py.install_sources([
     'pyjam/results.py',
     'pyjam/band.py',
     'pyjam/testing.py',
-    'pyjam/_atomic.py',
   ],
   subdir: 'pyjam',
+)
+
+py.install_sources([
+    'pyjam/io/__init__.py',
+    'pyjam/io/atomic.py',
+    'pyjam/io/packings.py',
+  ],
+  subdir: 'pyjam/io',
+)
+
+py.install_sources([
+    'pyjam/shear/__init__.py',
+    'pyjam/shear/options.py',
+    'pyjam/shear/step.py',
+    'pyjam/shear/run.py',
+  ],
+  subdir: 'pyjam/shear',
 )
 
 py.install_sources([

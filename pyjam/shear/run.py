@@ -25,21 +25,25 @@ from __future__ import annotations
 
 import datetime
 import json
-import math
 import os
 import tempfile
 import time
 
 import numpy as np
 
-from .errors import ConvergenceError, check_on_failure, report_failure
-from .measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
+from ..errors import ConvergenceError, check_on_failure, report_failure
+from ..packing import Packing
+from ..results import jamming_onset
+from ..policy import generalized_force
+from .options import ShearOptions
+from ..measure import (changed_fraction, contact_codes, is_jammed, love_stress, monomer_virial_stress,
                       nematic_order, virial_stress, yield_stress)
 
 __all__ = ["ShearRun", "shear_run", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
 
 FORMAT_NAME = "pyjam-shear-run"
-FORMAT_VERSION = 1
+#: 2: packings store ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``; both are read).
+FORMAT_VERSION = 2
 
 #: Per-step arrays of a :class:`ShearRun`: name -> (dtype, present when, meaning).
 STEP_FIELDS = {
@@ -99,22 +103,29 @@ def _packing_dict(p, prefix):
         f"{prefix}/angles": np.array(p.angles, dtype=float),
         f"{prefix}/sizes": np.array(p.sizes, dtype=float),
         f"{prefix}/shape": p.shape, f"{prefix}/alpha": float(p.alpha), f"{prefix}/box": float(p.box),
-        f"{prefix}/strain": float(p.strain), f"{prefix}/newton_tol": float(p.newton_tol),
-        f"{prefix}/newton_maxit": int(p.newton_maxit), f"{prefix}/skin": float(p.skin),
+        f"{prefix}/strain": float(p.strain), f"{prefix}/pw_tol": float(p.pw_tol),
+        f"{prefix}/pw_maxit": int(p.pw_maxit), f"{prefix}/skin": float(p.skin),
         f"{prefix}/info_json": json.dumps(info, default=_json_default),
     }
 
 
+def _renamed(d, prefix, name, former):
+    """``d[prefix/name]``, or the entry's name before version 2 (``newton_tol`` / ``newton_maxit``)."""
+    key = f"{prefix}/{name}"
+    return d[key] if key in d else d[f"{prefix}/{former}"]
+
+
 def _packing_from(d, prefix):
-    from .packing import Packing
-    from .results import CompressionResult, JamResult
+    from ..packing import Packing
+    from ..results import CompressionResult, JamResult
     try:
         jr = json.loads(str(d.get(f"{prefix}/jam_result_json", "null")))
         cr = json.loads(str(d.get(f"{prefix}/compression_result_json", "null")))
         return Packing(str(d[f"{prefix}/shape"]), float(d[f"{prefix}/alpha"]), np.asarray(d[f"{prefix}/positions"]),
                        np.asarray(d[f"{prefix}/angles"]), np.asarray(d[f"{prefix}/sizes"]),
                        float(d[f"{prefix}/box"]), float(d[f"{prefix}/strain"]),
-                       newton_tol=float(d[f"{prefix}/newton_tol"]), newton_maxit=int(d[f"{prefix}/newton_maxit"]),
+                       pw_tol=float(_renamed(d, prefix, "pw_tol", "newton_tol")),
+                       pw_maxit=int(_renamed(d, prefix, "pw_maxit", "newton_maxit")),
                        skin=float(d[f"{prefix}/skin"]), info=json.loads(str(d[f"{prefix}/info_json"])),
                        jam_result=None if jr is None else JamResult.from_dict(jr),
                        compression_result=None if cr is None else CompressionResult.from_dict(cr))
@@ -158,7 +169,7 @@ class ShearRun:
 
     def __init__(self, params, start, final, steps, *, modulus=float("nan"), phi_j=float("nan"),
                  pyjam_version=None, snapshots=None):
-        from . import __version__
+        from .. import __version__
         self.params = dict(params)
         self.params.setdefault("snapshot_every", None)
         self.params.setdefault("minimize_options", {})
@@ -221,8 +232,8 @@ class ShearRun:
     def frames(self):
         """The snapshots as ``[(ShearRecord, Packing), ...]`` for :func:`pyjam.save_gsd` and
         :func:`pyjam.animate_shear` (ValueError if the run kept none: ``snapshot_every``)."""
-        from .packing import Packing
-        from .shear import ShearRecord
+        from ..packing import Packing
+        from .step import ShearRecord
         if not self.snapshots:
             raise ValueError("this run kept no snapshots: make it with shear_run(..., snapshot_every=k)")
         s0, st = self.start, self.steps
@@ -231,7 +242,7 @@ class ShearRun:
                                        self.snapshots["angles"]):
             k = int(k)
             p = Packing(s0.shape, s0.alpha, pos, ang, s0.sizes.copy(), s0.box, float(strain),
-                        newton_tol=s0.newton_tol, newton_maxit=s0.newton_maxit, skin=s0.skin)
+                        pw_tol=s0.pw_tol, pw_maxit=s0.pw_maxit, skin=s0.skin)
             rec = ShearRecord(float(st["gamma"][k]), float(st["sigma_xy"][k]), float(st["pressure"][k]),
                               float(st["energy"][k]) / s0.n, float(st["z"][k]), float(st["f_r"][k]),
                               float(st["nematic"][k]), bool(st["converged"][k]), int(st["evaluations"][k]))
@@ -356,19 +367,17 @@ def _scalar(v):
 # -- measuring one relaxed state ---------------------------------------------------------------------
 
 def _measure(p, codes0, love, rattler_threshold, p_min, rot_len):
-    from .packing import contact_network
+    from ..packing import contact_network
     c = p.contacts(points=love)
     e, grad = p.model().energy_gradient(p.coordinates(), np.ones(p.n))
-    fmax = np.sqrt(grad[:, 0] ** 2 + grad[:, 1] ** 2)
-    if grad.shape[1] == 3:
-        fmax = np.maximum(fmax, np.abs(grad[:, 2]) / rot_len)
+    scaled = grad if grad.shape[1] == 2 else np.column_stack([grad[:, :2], grad[:, 2] / rot_len])
     sv = virial_stress(c.force, c.rij, p.box)
     net = contact_network(p.n, c, p.shape, rattler_threshold)
     pressure = float(-0.5 * np.trace(sv))
     out = {"sigma_xy": float(sv[0, 1]), "pressure": pressure, "energy": float(e), "z": float(net["z"]),
            "n_contacts": int(net["n_contacts"]), "n_rattlers": int(net["n_rattlers"]),
            "f_r": changed_fraction(codes0[0], contact_codes(c.i, c.j, p.n)),
-           "max_force": float(fmax.max()) if fmax.size else 0.0,
+           "max_force": generalized_force(scaled)[2],
            "jammed": is_jammed(net["n_contacts"], pressure, p_min)}
     if p.rotational:
         out["nematic"], out["director"] = nematic_order(p.angles)
@@ -389,19 +398,8 @@ def _codes0(p):
 
 
 def _phi_j_of(packing, phi_j):
-    if phi_j is not None:
-        return float(phi_j)
-    cr = getattr(packing, "compression_result", None)
-    if cr is not None:
-        return float(cr.phi_J_reference)
-    jr = getattr(packing, "jam_result", None)
-    if jr is not None:
-        return float(jr.phi_J)
-    for key in ("phi_J_reference", "phi_J"):
-        v = packing.info.get(key)
-        if v is not None:
-            return float(v)
-    return float("nan")
+    onset = jamming_onset(packing, phi_j)
+    return float("nan") if onset is None else onset
 
 
 def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, ftol=_UNSET, max_steps=_UNSET,
@@ -425,7 +423,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         Total strain (default 1.0, the paper's); ``round(gamma_max / |dgamma|)`` steps.
     method : str
         Relaxation method of :func:`pyjam.minimize`; any method ``minimize``
-        accepts. Default: :func:`pyjam.newton.quasistatic_method` of the
+        accepts. Default: :func:`pyjam.policy.quasistatic_method` of the
         packing's shape ("newton" for ellipses, 5x faster than FIRE per step at
         N = 480 with the same stresses; "fire" for dimers, where Newton is
         slower, and disks). ``run.params["method"]`` records the one used.
@@ -450,8 +448,8 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     modulus : bool
         Compute the start state's G by the Hessian route (:func:`pyjam.shear_modulus`).
     phi_j : float, optional
-        Jamming onset of the start (default: ``packing.compression_result.phi_J_reference``,
-        else ``packing.jam_result.phi_J``, else unknown).
+        Jamming onset of the start (default :func:`pyjam.results.jamming_onset`: the
+        packing's compression or jam record; NaN if unknown).
     n_steps : int, optional
         Do at most this many strain steps in this call (the run is then
         incomplete, ``run.complete`` False, and can be resumed).
@@ -486,7 +484,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     check_on_failure(on_failure)
     given = {"dgamma": dgamma, "gamma_max": gamma_max, "method": method, "ftol": ftol, "max_steps": max_steps,
              "love": love, "rattler_threshold": rattler_threshold, "p_min": p_min, "snapshot_every": snapshot_every,
-             "minimize_options": _check_minimize_options(minimize_options) if minimize_options else _UNSET}
+             "minimize_options": minimize_options if minimize_options else _UNSET}
     run = _resume_source(resume, checkpoint)
     if run is not None:
         params = dict(run.params)
@@ -497,7 +495,7 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
         if packing is not None and not _same_start(packing, run):
             raise ValueError("packing differs from the resumed run's start state")
         if gamma_max is not _UNSET:
-            gm = _check_gamma_max(gamma_max)
+            gm = ShearOptions(dgamma=params["dgamma"], gamma_max=gamma_max).gamma_max
             n_new = int(round(gm / abs(params["dgamma"])))
             if n_new < run.n_done:
                 raise ValueError(f"gamma_max = {gm!r} is below the strain already done ({run.n_done} steps)")
@@ -507,10 +505,9 @@ def shear_run(packing=None, dgamma=_UNSET, gamma_max=_UNSET, *, method=_UNSET, f
     else:
         if packing is None:
             raise ValueError("packing is required (or resume= a run to continue)")
-        if given["method"] is _UNSET and isinstance(getattr(packing, "shape", None), str):
-            from .newton import quasistatic_method
-            given = dict(given, method=quasistatic_method(packing.shape))
-        params = _new_params(given)
+        if not isinstance(packing, Packing):
+            raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
+        params = _new_params(given, packing.shape)
         run = _start_run(packing, params, modulus, phi_j, on_failure)
     return _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress)
 
@@ -525,90 +522,22 @@ def _same_start(packing, run):
 
 
 def _normalized(k, v, params):
-    if k == "dgamma":
-        return _check_dgamma(v)
-    if k in ("ftol", "p_min"):
-        return float(v)
-    if k == "love":
-        return bool(v)
-    if k in ("max_steps", "snapshot_every"):
-        return None if v is None else int(v)
+    """The value ``v`` given for parameter ``k`` on resuming, as the run stores it (validated)."""
     if k == "minimize_options":
-        return dict(sorted(v.items()))
-    if k == "rattler_threshold":
-        return int(v)
-    return v
+        return dict(ShearOptions(minimize_options=v, method=params["method"]).minimize_options)
+    if k in ("p_min", "max_steps") and v is None:
+        return v if k == "max_steps" else 100.0 * params["ftol"]
+    return getattr(ShearOptions(**{k: v}), k)
 
 
-def _check_dgamma(dgamma):
-    if isinstance(dgamma, bool) or not isinstance(dgamma, (int, float, np.floating, np.integer)):
-        raise ValueError(f"dgamma must be a number, got {dgamma!r}")
-    dgamma = float(dgamma)
-    if not math.isfinite(dgamma) or dgamma == 0:
-        raise ValueError(f"dgamma must be finite and nonzero, got {dgamma!r}")
-    return dgamma
-
-
-def _check_minimize_options(options):
-    from .shear import check_minimize_options
-    options = check_minimize_options(options)
-    for k, v in options.items():
-        if not (v is None or isinstance(v, (bool, int, float, str, np.integer, np.floating))):
-            raise ValueError(f"minimize option {k}={v!r}: shear_run stores its options, so they must be numbers, "
-                             "strings, bools or None")
-        if isinstance(v, (np.integer, np.floating)):
-            options[k] = v.item()
-    return dict(sorted(options.items()))
-
-
-def _check_gamma_max(gamma_max):
-    try:
-        gm = float(gamma_max)
-    except (TypeError, ValueError):
-        raise ValueError(f"gamma_max must be a positive number, got {gamma_max!r}") from None
-    if not math.isfinite(gm) or gm <= 0:
-        raise ValueError(f"gamma_max must be positive and finite, got {gamma_max!r}")
-    return gm
-
-
-def _new_params(given):
-    from .minimize import METHODS
+def _new_params(given, shape):
+    """The run's stored parameters from the arguments given (validated by :class:`ShearOptions`)."""
     g = {k: v for k, v in given.items() if v is not _UNSET}
-    dgamma = _check_dgamma(g.get("dgamma", 1e-3))
-    gamma_max = _check_gamma_max(g.get("gamma_max", 1.0))
-    n_planned = int(round(gamma_max / abs(dgamma)))
-    if n_planned < 1:
-        raise ValueError(f"gamma_max = {gamma_max!r} is less than half a step |dgamma| = {abs(dgamma)!r}")
-    method = g.get("method", "fire")
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    ftol = float(g.get("ftol", 1e-13))
-    if not (math.isfinite(ftol) and ftol > 0):
-        raise ValueError(f"ftol must be positive and finite, got {g.get('ftol')!r}")
-    max_steps = g.get("max_steps")
-    if max_steps is not None:
-        if isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive integer or None, got {max_steps!r}")
-        max_steps = int(max_steps)
-    thr = g.get("rattler_threshold", 3)
-    if isinstance(thr, bool) or int(thr) != thr or thr < 0:
-        raise ValueError(f"rattler_threshold must be a non-negative integer, got {thr!r}")
-    p_min = g.get("p_min")
-    p_min = 100.0 * ftol if p_min is None else float(p_min)
-    if not (math.isfinite(p_min) and p_min >= 0):
-        raise ValueError(f"p_min must be non-negative and finite, got {g.get('p_min')!r}")
-    every = g.get("snapshot_every")
-    if every is not None:
-        if isinstance(every, bool) or int(every) != every or every < 1:
-            raise ValueError(f"snapshot_every must be a positive integer or None, got {every!r}")
-        every = int(every)
-    mopts = g.get("minimize_options", {})
-    if mopts.get("rule") == "energy" and method in ("fire", "newton"):
-        raise ValueError(f"rule='energy' needs method='cg' or 'lbfgs' (the paper's Appendix C rule), "
-                         f"got method={method!r}")
-    return {"dgamma": dgamma, "gamma_max": gamma_max, "n_planned": n_planned, "method": method, "ftol": ftol,
-            "max_steps": max_steps, "love": bool(g.get("love", False)), "rattler_threshold": int(thr),
-            "p_min": p_min, "snapshot_every": every, "minimize_options": mopts}
+    opts = ShearOptions(**g).resolved(shape)
+    d = opts.params()
+    order = ("dgamma", "gamma_max", "n_planned", "method", "ftol", "max_steps", "love", "rattler_threshold", "p_min",
+             "snapshot_every", "minimize_options")
+    return {k: d[k] for k in order}
 
 
 def _resume_source(resume, checkpoint):
@@ -626,18 +555,17 @@ def _resume_source(resume, checkpoint):
 
 
 def _start_run(packing, params, modulus, phi_j, on_failure):
-    from .minimize import rotation_lengths
-    from .packing import Packing
+    from ..minimize import rotation_lengths
+    from ..packing import Packing
     if not isinstance(packing, Packing):
         raise ValueError(f"packing must be a Packing, got {type(packing).__name__}")
-    from .minimize import minimize_with_retry
+    from ..minimize import minimize_with_retry
     t0 = time.perf_counter()
     start = packing.copy()
     rl = rotation_lengths(start) if start.rotational else np.ones(start.n)
     evals, converged = 0, True
     _, grad = start.model().energy_gradient(start.coordinates(rl), rl)
-    if np.sqrt(np.sum(grad[:, :2] ** 2, axis=1)).max() >= params["ftol"] or (
-            grad.shape[1] == 3 and np.abs(grad[:, 2]).max() >= params["ftol"]):
+    if generalized_force(grad)[2] >= params["ftol"]:
         # hold the start state to the run's own force rule (it moves only by the residual)
         start, res = minimize_with_retry(start, params["method"], ftol=params["ftol"], max_steps=params["max_steps"],
                                          **params["minimize_options"])
@@ -648,7 +576,7 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
     g = float("nan")
     if modulus and row["jammed"]:
         # an unjammed start (no contact network or zero pressure) has no linear response: G stays NaN
-        from .response import shear_modulus
+        from ..hessian import shear_modulus
         g = float(shear_modulus(start, on_failure=on_failure))
     row["wall_time"] = time.perf_counter() - t0
     names = _fields_for(start.shape, params["love"])
@@ -661,8 +589,8 @@ def _start_run(packing, params, modulus, phi_j, on_failure):
 
 
 def _advance(run, n_steps, checkpoint, checkpoint_every, on_failure, progress):
-    from .minimize import rotation_lengths
-    from .shear import shear_step
+    from ..minimize import rotation_lengths
+    from .step import shear_step
     prm = run.params
     mopts = prm.get("minimize_options") or {}
     if n_steps is not None and (isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0):
