@@ -212,22 +212,24 @@ class _Timed:
         return timed
 
 
-def run_relax(relax, start, record):
-    """pyjam.minimize(start, "newton") with Newton's relax replaced by ``relax``; times outside FIRE."""
+def run_relax(relax, start, record, acc):
+    """pyjam.minimize(start, "newton") with Newton's relax replaced by ``relax``; times outside FIRE.
+
+    ``acc["fire"]`` accumulates the time in FIRE bursts (read by the iteration marks)."""
     real = pyjam.newton.relax
 
     def timed(model, q, rl, *, fire, **kw):
-        tf = [0.0]
+        f0 = acc["fire"]
 
         def fire2(*a):
             t0 = clock()
             try:
                 return fire(*a)
             finally:
-                tf[0] += clock() - t0
+                acc["fire"] += clock() - t0
         t0 = clock()
         out = relax(model, q, rl, fire=fire2, **kw)
-        record.update(total=clock() - t0, fire=tf[0], newton_iterations=out.newton_iterations,
+        record.update(total=clock() - t0, fire=acc["fire"] - f0, newton_iterations=out.newton_iterations,
                       factorizations=out.factorizations, fire_steps=out.fire_iterations, stop=out.stop,
                       patterns=getattr(out, "patterns", None))
         return out
@@ -237,6 +239,23 @@ def run_relax(relax, start, record):
     finally:
         pyjam.newton.relax = real
     return q, r
+
+
+def marked(fn, marks, acc):
+    """``fn`` that appends (time, FIRE time, pattern time so far) at each call: one call per iteration."""
+    def wrapper(*a, **k):
+        marks.append((clock(), acc["fire"], acc["build"]))
+        return fn(*a, **k)
+    return wrapper
+
+
+def intervals(marks):
+    """The iteration times between consecutive marks, less FIRE and pattern building within them."""
+    out = []
+    for (t0, f0, b0), (t1, f1, b1) in zip(marks[:-1], marks[1:]):
+        if f1 == f0:                       # no FIRE burst in between
+            out.append((t1 - t0) - (b1 - b0))
+    return out
 
 
 def part_b(cache, repeats, rev):
@@ -249,34 +268,43 @@ def part_b(cache, repeats, rev):
             start.rescale_to(jam.jam_result.phi_J + dphi)
             per = {"old": [], "new": []}
             inside, steady, builds, recs = [], [], [], {}
+            its = {"old": [], "new": []}
             for _ in range(repeats):
                 for name, relax in (("old", old.relax), ("new", pyjam.newton.relax)):
-                    rec = {}
+                    rec, marks = {}, []
+                    acc = {"fire": 0.0, "build": 0.0}
                     proxy = _Timed(pyjam.energy._api)
                     build = pyjam.newton._Matrices._build
-                    tb = [0.0]
+                    assemble = pyjam.newton._Matrices.assemble
+                    old_hessian = old._hessian
 
-                    def timed_build(self, *a, build=build, tb=tb):
+                    def timed_build(self, *a, build=build, acc=acc):
                         t0 = clock()
                         try:
                             return build(self, *a)
                         finally:
-                            tb[0] += clock() - t0
+                            acc["build"] += clock() - t0
                     if name == "new":
                         pyjam.energy._api = pyjam.linalg._api = proxy
                         pyjam.newton._Matrices._build = timed_build
+                        pyjam.newton._Matrices.assemble = marked(assemble, marks, acc)
+                    else:
+                        old._hessian = marked(old_hessian, marks, acc)
                     try:
-                        q, r = run_relax(relax, start, rec)
+                        q, r = run_relax(relax, start, rec, acc)
                     finally:
                         pyjam.energy._api = pyjam.linalg._api = proxy._api
                         pyjam.newton._Matrices._build = build
+                        pyjam.newton._Matrices.assemble = assemble
+                        old._hessian = old_hessian
                     it = max(rec["newton_iterations"], 1)
                     per[name].append((rec["total"] - rec["fire"]) / it)
+                    its[name] += intervals(marks)
                     if name == "new":
                         # the FIRE bursts run inside the proxy too: count only the Newton part
                         inside.append(max(proxy.t - rec["fire"], 0.0) / it)
-                        steady.append((rec["total"] - rec["fire"] - tb[0]) / it)
-                        builds.append(tb[0])
+                        steady.append((rec["total"] - rec["fire"] - acc["build"]) / it)
+                        builds.append(acc["build"])
                     recs[name] = (rec, r, q)
             row = {"shape": shape, "dphi": dphi}
             for name in ("old", "new"):
@@ -286,19 +314,24 @@ def part_b(cache, repeats, rev):
                              "per_iteration_runs": [float(x) for x in per[name]],
                              "factorizations": rec["factorizations"], "fire_steps": rec["fire_steps"],
                              "stop": rec["stop"], "force": r.max_generalized_force, "energy": q.energy(),
-                             "patterns": rec["patterns"]}
+                             "patterns": rec["patterns"], "total": rec["total"],
+                             "median_iteration": float(np.median(its[name])) if its[name] else float("nan")}
             row["new"]["compiled_per_iteration"] = float(np.median(inside))
             row["new"]["per_iteration_without_patterns"] = float(np.median(steady))
             row["new"]["pattern_time"] = float(np.median(builds))
             row["new"]["python_per_iteration"] = row["new"]["per_iteration"] - row["new"]["compiled_per_iteration"]
             row["ratio"] = row["old"]["per_iteration"] / row["new"]["per_iteration"]
+            row["ratio_median_iteration"] = row["old"]["median_iteration"] / row["new"]["median_iteration"]
+            row["ratio_total"] = row["old"]["total"] / row["new"]["total"]
             qo, qn = recs["old"][2], recs["new"][2]
             dx = qo.positions - qn.positions
             dx -= dx.mean(axis=0)
             row["max_dx_old_new"] = float(np.max(np.abs(dx)))
             row["energy_rel_diff"] = abs(qo.energy() - qn.energy()) / max(qo.energy(), 1e-300)
             rows.append(row)
-            print(f"  (b) {shape} dphi {dphi:g}: old {row['old']['per_iteration'] * 1e3:.2f} ms/it "
+            print(f"  (b) {shape} dphi {dphi:g}: median iteration old {row['old']['median_iteration'] * 1e3:.2f} ms, "
+                  f"new {row['new']['median_iteration'] * 1e3:.3f} ms; "
+                  f"old {row['old']['per_iteration'] * 1e3:.2f} ms/it "
                   f"({row['old']['newton_iterations']} it), new {row['new']['per_iteration'] * 1e3:.2f} ms/it "
                   f"({row['new']['newton_iterations']} it; Python {row['new']['python_per_iteration'] * 1e6:.0f} us); "
                   f"ratio {row['ratio']:.2f}", flush=True)
@@ -372,6 +405,8 @@ def fmt_md(res):
     L = ["# One Newton iteration at N = 480: factorizations and old vs new", "",
          f"{res['date']}, {res['platform']}, load average {res['load_start']:.2f} -> {res['load_end']:.2f}; "
          f"command `{res['command']}`; medians of {res['repeats']} repeats; clock: {res.get('clock', 'wall')}.", ""]
+    for k, d in res.get("earlier_parts", {}).items():
+        L += [f"Part ({k}) from an earlier run ({d}, `{res['earlier_commands'].get(k)}`).", ""]
     if res.get("a"):
         L += ["## (a) factorizations of Newton's matrix (scaled Hessian + 1e-8 max diag I), times in ms", "",
               "nnz(L): scalar entries below the diagonal (pyjam: blocks x nb^2 + the diagonal blocks' lower "
@@ -396,25 +431,27 @@ def fmt_md(res):
                      f"{r.get('qdldl_nnzL', 'n/a')} | {ms(r, 'cholespy_fresh')} |")
     if res.get("b"):
         L += ["", f"## (b) one Newton iteration, old (`{res['old_rev']}`) against new in one run", "",
-              "`pyjam.minimize(start, 'newton', ftol=1e-14)` from the jam state compressed affinely by dphi; "
-              "wall time outside the FIRE bursts divided by the Newton iterations (each: the Hessian, its "
-              "factorizations, solves and line-search evaluations). Python = that time minus the time inside "
-              "the compiled calls (energy, Hessian assembly, factorization, solves, products; the SuperLU call "
-              "that orders a new pattern counts as Python). 'without patterns': the same less the time spent "
-              "building patterns (order, symbolic analysis), given per relaxation. Factorizations: all of the "
-              "relaxation (rejected trial steps and the final stability check included).", "",
-              "| shape | dphi | old ms/it | old it. (fact.) | old FIRE steps | new ms/it | without patterns | "
-              "new it. (fact.) | new FIRE steps | patterns (ms) | Python us/it | old / new | max dx old-new | "
-              "energy rel. diff |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "`pyjam.minimize(start, 'newton', ftol=1e-14)` from the jam state compressed affinely by dphi. "
+              "**Median iteration**: the median over all iterations of all repeats of the time from one "
+              "Hessian assembly to the next (the factorizations, solves and line-search evaluations of one "
+              "iteration; intervals with a FIRE burst left out, pattern building subtracted). Mean: the "
+              "relaxation's time outside the FIRE bursts divided by its Newton iterations (pattern building, "
+              "the final stability check and every rejected trial included). Python: that mean less the "
+              "time inside the compiled calls (the energy, the Hessian assembly, factorizations, solves, "
+              "products). Total: the whole relaxation, FIRE bursts included.", "",
+              "| shape | dphi | median it. old (ms) | median it. new (ms) | old / new | mean old | mean new | "
+              "Python us/it (new) | old it. (fact.) | new it. (fact.) | FIRE steps old / new | patterns (ms) | "
+              "total old / new (ms) | max dx old-new | energy rel. diff |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in res["b"]:
             o, n = r["old"], r["new"]
-            L.append(f"| {r['shape']} | {r['dphi']:g} | {o['per_iteration'] * 1e3:.2f} | {o['newton_iterations']} "
-                     f"({o['factorizations']}) | {o['fire_steps']} | **{n['per_iteration'] * 1e3:.3f}** | "
-                     f"{n['per_iteration_without_patterns'] * 1e3:.3f} | {n['newton_iterations']} "
-                     f"({n['factorizations']}) | {n['fire_steps']} | {n['patterns']} "
-                     f"({n['pattern_time'] * 1e3:.1f}) | {n['python_per_iteration'] * 1e6:.0f} | "
-                     f"**{r['ratio']:.1f}** | {r['max_dx_old_new']:.1e} | {r['energy_rel_diff']:.1e} |")
+            L.append(f"| {r['shape']} | {r['dphi']:g} | {o['median_iteration'] * 1e3:.2f} | "
+                     f"**{n['median_iteration'] * 1e3:.3f}** | **{r['ratio_median_iteration']:.1f}** | "
+                     f"{o['per_iteration'] * 1e3:.2f} | {n['per_iteration'] * 1e3:.3f} | "
+                     f"{n['python_per_iteration'] * 1e6:.0f} | {o['newton_iterations']} ({o['factorizations']}) | "
+                     f"{n['newton_iterations']} ({n['factorizations']}) | {o['fire_steps']} / {n['fire_steps']} | "
+                     f"{n['patterns']} ({n['pattern_time'] * 1e3:.1f}) | {o['total'] * 1e3:.0f} / "
+                     f"{n['total'] * 1e3:.0f} | {r['max_dx_old_new']:.1e} | {r['energy_rel_diff']:.1e} |")
     if res.get("c"):
         L += ["", f"## (c) FIRE fallbacks on real runs, old (`{res['old_rev']}`) against new", "",
               "Every Newton relaxation of the run; a fallback is a FIRE burst (reasons, new code only: 'stall' = "
@@ -448,6 +485,13 @@ def main():
            "load_start": os.getloadavg()[0], "old_rev": args.old_rev,
            "clock": "wall" if args.wall else "process CPU time",
            "command": "python -P benchmarks/bench_newton_iteration.py " + " ".join(sys.argv[1:])}
+    prev = os.path.join(args.out, "newton_iteration.json")
+    if os.path.exists(prev):             # parts not run now keep their earlier numbers
+        with open(prev) as f:
+            earlier = json.load(f)
+        res.update({k: v for k, v in earlier.items() if k in "abc" and k not in args.parts})
+        res["earlier_parts"] = {k: earlier.get("date") for k in "abc" if k not in args.parts and k in earlier}
+        res["earlier_commands"] = {k: earlier.get("command") for k in "abc" if k not in args.parts and k in earlier}
     if "a" in args.parts:
         res["a"] = part_a(args.cache, args.repeats)
     if "b" in args.parts:

@@ -38,6 +38,7 @@ steps, in the scaled coordinates of :mod:`pyjam.minimize`
    ``stable``.
 5. **Fallback.** If the largest generalized force has not halved and V has
    not fallen by ``stall_decrease`` (relative) within ``stall_window``
+   iterations, or the force has not halved within ``5 stall_window``
    iterations, or no step is acceptable
    (floppy descents, states far from any minimum with contacts opening and
    closing at every step), FIRE takes over (``MinimizeResult.fallback =
@@ -118,18 +119,10 @@ class NewtonParams:
         stall (>= 2).
     stall_decrease : float
         The relative fall of V within ``stall_window`` iterations that counts as progress, in
-        (0, 1). A slide through a rearrangement lowers V by a few 1e-3 per window while the force
-        stays put; 0.5 (V halved, the rule before) sends such slides to FIRE
+        (0, 1); default 0.5 (V halved). A slide through a rearrangement lowers V by a few 1e-3 per
+        window while the force stays put: 1e-3 lets Newton follow it (fewer FIRE bursts on the shear
+        steps and jams of ellipses) but also crawl far from any minimum, where FIRE is cheaper
         (``benchmarks/results/newton_iteration.md`` (c)).
-    indefinite : {"gauss-newton", "shift"}
-        What a step does where ``H + mu I`` is indefinite: use the Gauss-Newton
-        matrix instead (default), or raise ``mu`` until it is positive definite.
-    rattlers : {"gauss-newton", "hessian"}
-        The rattlers' coordinates (particles with fewer than 3 contacts, recursively) take
-        Gauss-Newton steps, decoupled from the rest (default), or the exact Hessian like
-        everything else. Near a rattler's contact the exact Hessian has the rolling
-        curvature ``-f/r`` and a step as large as the noise of its tangential force
-        allows; Gauss-Newton pushes the rattler straight out of the contact.
     fire_burst : int or None
         Largest number of FIRE steps per fallback burst (>= 1); None: ``1000 + 10 N``
         (about the cost of 40 Newton iterations at N = 480).
@@ -142,9 +135,10 @@ class NewtonParams:
         Halvings of a step that fails the decrease test tried along the same direction (one
         evaluation each) before the damping grows (a new factorization); 0: none (>= 0).
     curvature : bool
-        Where ``H + mu I`` is indefinite during the iteration (an instability of the contact
-        network: a rearrangement), first try a step along its direction of negative curvature
-        (the energy sampled along it, as when a saddle is left), then ``indefinite``'s rule.
+        Where ``H + mu I`` is indefinite during the iteration and the Gauss-Newton step that
+        replaces it fails too (an instability of the contact network: a rearrangement), try a
+        step along the direction of negative curvature of ``H + mu I`` (the energy sampled along
+        it, as when a saddle is left) before more damping.
     """
     matrix: str = "full"
     theta_start: float = 1.0
@@ -156,9 +150,9 @@ class NewtonParams:
     rattlers: str = "gauss-newton"
     max_escapes: int = 20
     check_stability: bool = True
-    backtrack: int = 6
+    backtrack: int = 2
     curvature: bool = True
-    stall_decrease: float = 1e-3
+    stall_decrease: float = 0.5
 
     def __post_init__(self):
         if not isinstance(self.matrix, str) or self.matrix not in MATRICES:
@@ -399,6 +393,13 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
             floor = params.mu_floor * max(hb["hmax"], 1e-300)
             nneg = mats.factor(H, floor)
             out.factorizations += 1
+            if nneg:
+                # a negative pivot of a pivot-free LDL^T at a shift this small can be round-off where
+                # H is nearly singular (an unjammed state: most blocks zero): the Rayleigh quotient of
+                # its direction decides
+                v, _ = mats.ldl.negative_direction()
+                if not float(v @ mats.matvec(H, v)) < -floor * float(v @ v):
+                    nneg = 0
             if nneg == 0:
                 out.stop, out.stable = "force", True
                 break
@@ -407,7 +408,10 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
                 break
             escapes += 1
             if not _curvature_step(model, q, rl, e, g, H, mats, m, params, out):
-                out.stop, out.stable = "force", False
+                # V >= 0: a state whose whole energy is within 1e4 times its own round-off (an unjammed
+                # state whose last contacts overlap by ~1e-13) is a global minimum, whatever the sign of
+                # the curvature those contacts give
+                out.stop, out.stable = "force", bool(e <= 1e4 * _noise(e, m))
                 break
             e, g = model.energy_gradient(q, rl)
             out.evaluations += 1
@@ -424,7 +428,10 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         if len(history) > w:
             g_old = min(h[0] for h in history[:-w])
             e_old = history[-w - 1][1]
-            if gm > 0.5 * g_old and e > (1.0 - params.stall_decrease) * e_old:
+            slow = gm > 0.5 * g_old and e > (1.0 - params.stall_decrease) * e_old
+            # ... and however V falls, the force must halve within 5 windows (a long crawl: FIRE's turn)
+            crawl = len(history) > 5 * w and gm > 0.5 * min(h[0] for h in history[:-5 * w])
+            if slow or crawl:
                 if fire_burst(gm, "stall"):
                     break
                 continue
@@ -443,24 +450,13 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         accepted = False
         tried = {"indefinite": 0, "ratio": 0, "noise": 0}
         curved = False
+        indefinite_mu = None
         for _ in range(60):
             mu = max(theta * gnorm, floor)
             nneg = mats.factor(H, mu)
             out.factorizations += 1
-            if nneg and kind in "NR" and params.curvature and not curved and slides < params.max_escapes:
-                # H + mu I indefinite (rattlers excluded: theirs are Gauss-Newton blocks): the network is
-                # at an instability (a rearrangement); first a step along the direction of negative
-                # curvature of this factorization, if that curvature is well above round-off (not the
-                # nearly free angles of alpha -> 1); at most max_escapes per relaxation
-                curved = True
-                if _curvature_step(model, q, rl, e, g, H, mats, m, params, out,
-                                   min_curvature=CURVATURE_FLOOR * max(scale, 1e-300)):
-                    slides += 1
-                    e, g = model.energy_gradient(q, rl)
-                    out.evaluations += 1
-                    history.clear()            # progress of another kind: the stall window starts anew
-                    accepted = True
-                    break
+            if nneg and kind in "NR":
+                indefinite_mu = mu             # the exact matrix is indefinite at this shift
             if nneg and kind in "NR" and params.indefinite == "gauss-newton":
                 # H + mu I indefinite: the Gauss-Newton matrix J^T J (positive semi-definite; it pushes a
                 # rattler out of its contacts instead of rolling it around them); same pattern
@@ -517,6 +513,23 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
                 accepted = True
                 break
             tried["ratio" if rho is not None else "noise"] += 1
+            if (kind == "G" and indefinite_mu is not None and params.curvature and not curved
+                    and slides < params.max_escapes):
+                # the exact matrix was indefinite (rattlers excluded: theirs are Gauss-Newton blocks) and
+                # the Gauss-Newton step failed too: the network is at an instability (a rearrangement).
+                # A step along the exact matrix's direction of negative curvature, if that curvature is
+                # well above round-off (not the nearly free angles of alpha -> 1); at most max_escapes
+                curved = True
+                mats.factor(hb["hx"], indefinite_mu)
+                out.factorizations += 1
+                if _curvature_step(model, q, rl, e, g, hb["hx"], mats, m, params, out,
+                                   min_curvature=CURVATURE_FLOOR * max(hb["hmax"], 1e-300)):
+                    slides += 1
+                    e, g = model.energy_gradient(q, rl)
+                    out.evaluations += 1
+                    history.clear()            # progress of another kind: the stall window starts anew
+                    accepted = True
+                    break
             theta *= 16.0
         if not accepted:               # no acceptable step from here: a FIRE burst
             if fire_burst(gm, "no_step", **tried):

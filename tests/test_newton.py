@@ -250,10 +250,8 @@ def test_a_force_balanced_saddle_is_left_and_reported():
 
 
 def test_a_state_far_from_any_minimum_falls_back_to_fire_and_says_so():
-    """(With the stall rule "neither the force nor V halved": the default counts a 1e-3 fall of V as
-    progress, and Newton then slides down this state by itself.)"""
     p = pyjam.random_packing("disk", 1.0, 48, 0.9, 3)
-    q, r = pyjam.minimize(p, "newton", ftol=1e-12, newton_params={"stall_decrease": 0.5})
+    q, r = pyjam.minimize(p, "newton", ftol=1e-12)
     assert r.converged and r.stop == "force"
     assert r.fallback == "fire"
     assert "FIRE fallback" in r.message and "Newton stalled" in r.message
