@@ -241,20 +241,22 @@ def run_relax(relax, start, record, acc):
     return q, r
 
 
-def marked(fn, marks, acc):
-    """``fn`` that appends (time, FIRE time, pattern time so far) at each call: one call per iteration."""
+def marked(fn, marks, acc, proxy=None):
+    """``fn`` that appends (time, FIRE time, pattern time, compiled time so far) at each call: one call
+    per iteration."""
     def wrapper(*a, **k):
-        marks.append((clock(), acc["fire"], acc["build"]))
+        marks.append((clock(), acc["fire"], acc["build"], proxy.t if proxy is not None else 0.0))
         return fn(*a, **k)
     return wrapper
 
 
-def intervals(marks):
-    """The iteration times between consecutive marks, less FIRE and pattern building within them."""
+def intervals(marks, python=False):
+    """The iteration times between consecutive marks, less FIRE and pattern building within them (or,
+    with ``python``, less the time inside the compiled calls too: the Python of the iteration)."""
     out = []
-    for (t0, f0, b0), (t1, f1, b1) in zip(marks[:-1], marks[1:]):
-        if f1 == f0:                       # no FIRE burst in between
-            out.append((t1 - t0) - (b1 - b0))
+    for (t0, f0, b0, c0), (t1, f1, b1, c1) in zip(marks[:-1], marks[1:]):
+        if f1 == f0 and b1 == b0:          # no FIRE burst, no pattern built in between
+            out.append((t1 - t0) - ((c1 - c0) if python else 0.0))
     return out
 
 
@@ -269,6 +271,7 @@ def part_b(cache, repeats, rev):
             per = {"old": [], "new": []}
             inside, steady, builds, recs = [], [], [], {}
             its = {"old": [], "new": []}
+            py_its = []
             for _ in range(repeats):
                 for name, relax in (("old", old.relax), ("new", pyjam.newton.relax)):
                     rec, marks = {}, []
@@ -287,7 +290,7 @@ def part_b(cache, repeats, rev):
                     if name == "new":
                         pyjam.energy._api = pyjam.linalg._api = proxy
                         pyjam.newton._Matrices._build = timed_build
-                        pyjam.newton._Matrices.assemble = marked(assemble, marks, acc)
+                        pyjam.newton._Matrices.assemble = marked(assemble, marks, acc, proxy)
                     else:
                         old._hessian = marked(old_hessian, marks, acc)
                     try:
@@ -300,6 +303,8 @@ def part_b(cache, repeats, rev):
                     it = max(rec["newton_iterations"], 1)
                     per[name].append((rec["total"] - rec["fire"]) / it)
                     its[name] += intervals(marks)
+                    if name == "new":
+                        py_its += intervals(marks, python=True)
                     if name == "new":
                         # the FIRE bursts run inside the proxy too: count only the Newton part
                         inside.append(max(proxy.t - rec["fire"], 0.0) / it)
@@ -318,6 +323,7 @@ def part_b(cache, repeats, rev):
                              "median_iteration": float(np.median(its[name])) if its[name] else float("nan")}
             row["new"]["compiled_per_iteration"] = float(np.median(inside))
             row["new"]["per_iteration_without_patterns"] = float(np.median(steady))
+            row["new"]["python_median_iteration"] = float(np.median(py_its)) if py_its else float("nan")
             row["new"]["pattern_time"] = float(np.median(builds))
             row["new"]["python_per_iteration"] = row["new"]["per_iteration"] - row["new"]["compiled_per_iteration"]
             row["ratio"] = row["old"]["per_iteration"] / row["new"]["per_iteration"]
@@ -438,9 +444,12 @@ def fmt_md(res):
               "relaxation's time outside the FIRE bursts divided by its Newton iterations (pattern building, "
               "the final stability check and every rejected trial included). Python: that mean less the "
               "time inside the compiled calls (the energy, the Hessian assembly, factorizations, solves, "
-              "products). Total: the whole relaxation, FIRE bursts included.", "",
+              "products). Python of the median iteration: the same intervals less the time inside the compiled "
+              "calls (f2py's argument handling counts as compiled). Total: the whole relaxation, FIRE bursts "
+              "included.", "",
               "| shape | dphi | median it. old (ms) | median it. new (ms) | old / new | mean old | mean new | "
-              "Python us/it (new) | old it. (fact.) | new it. (fact.) | FIRE steps old / new | patterns (ms) | "
+              "Python us/it (new; mean / median it.) | old it. (fact.) | new it. (fact.) | FIRE steps old / new | "
+              "patterns (ms) | "
               "total old / new (ms) | max dx old-new | energy rel. diff |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in res["b"]:
@@ -448,7 +457,9 @@ def fmt_md(res):
             L.append(f"| {r['shape']} | {r['dphi']:g} | {o['median_iteration'] * 1e3:.2f} | "
                      f"**{n['median_iteration'] * 1e3:.3f}** | **{r['ratio_median_iteration']:.1f}** | "
                      f"{o['per_iteration'] * 1e3:.2f} | {n['per_iteration'] * 1e3:.3f} | "
-                     f"{n['python_per_iteration'] * 1e6:.0f} | {o['newton_iterations']} ({o['factorizations']}) | "
+                     f"{n['python_per_iteration'] * 1e6:.0f} / "
+                     f"{n.get('python_median_iteration', float('nan')) * 1e6:.0f} | "
+                     f"{o['newton_iterations']} ({o['factorizations']}) | "
                      f"{n['newton_iterations']} ({n['factorizations']}) | {o['fire_steps']} / {n['fire_steps']} | "
                      f"{n['patterns']} ({n['pattern_time'] * 1e3:.1f}) | {o['total'] * 1e3:.0f} / "
                      f"{n['total'] * 1e3:.0f} | {r['max_dx_old_new']:.1e} | {r['energy_rel_diff']:.1e} |")
@@ -490,8 +501,10 @@ def main():
         with open(prev) as f:
             earlier = json.load(f)
         res.update({k: v for k, v in earlier.items() if k in "abc" and k not in args.parts})
-        res["earlier_parts"] = {k: earlier.get("date") for k in "abc" if k not in args.parts and k in earlier}
-        res["earlier_commands"] = {k: earlier.get("command") for k in "abc" if k not in args.parts and k in earlier}
+        kept = [k for k in "abc" if k not in args.parts and k in earlier]
+        res["earlier_parts"] = {k: earlier.get("earlier_parts", {}).get(k, earlier.get("date")) for k in kept}
+        res["earlier_commands"] = {k: earlier.get("earlier_commands", {}).get(k, earlier.get("command"))
+                                   for k in kept}
     if "a" in args.parts:
         res["a"] = part_a(args.cache, args.repeats)
     if "b" in args.parts:
