@@ -84,7 +84,6 @@ py.install_sources([
     'pyjam/plot.py',
     'pyjam/compression.py',
     'pyjam/measure.py',
-    'pyjam/figures.py',
     'pyjam/space.py',
     'pyjam/shapes.py',
     'pyjam/options.py',
@@ -98,7 +97,13 @@ py.install_sources([
 py.install_sources([
     'pyjam/io/__init__.py',
     'pyjam/io/atomic.py',
+    'pyjam/io/encoding.py',
+    'pyjam/io/files.py',
+    'pyjam/io/gsd.py',
+    'pyjam/io/loading.py',
     'pyjam/io/packings.py',
+    'pyjam/io/shear_runs.py',
+    'pyjam/io/store_format.py',
   ],
   subdir: 'pyjam/io',
 )
@@ -110,6 +115,17 @@ py.install_sources([
     'pyjam/shear/run.py',
   ],
   subdir: 'pyjam/shear',
+)
+
+py.install_sources([
+    'pyjam/figures/__init__.py',
+    'pyjam/figures/study.py',
+    'pyjam/figures/stats.py',
+    'pyjam/figures/tables.py',
+    'pyjam/figures/plotting.py',
+    'pyjam/figures/scripts.py',
+  ],
+  subdir: 'pyjam/figures',
 )
 
 py.install_sources([
