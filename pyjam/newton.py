@@ -15,24 +15,31 @@ steps, in the scaled coordinates of :mod:`pyjam.minimize`
    Yamashita 2004); ``mu_floor = 1e-12 max(diag H)`` keeps the factorization
    clear of round-off in the exact zero modes. The net force and the net
    translation of every step are projected out.
-2. The factorization is SuperLU's LU in symmetric mode with diagonal pivots
-   (``A = P^T L D L^T P``), so the number of negative pivots is the number of
+2. The factorization is the block LDL^T of :mod:`pyjam.linalg` (no pivoting,
+   ``P A P^T = L D L^T``), so the number of negative pivots is the number of
    eigenvalues below ``-mu`` (Sylvester's law of inertia) at no extra cost.
-   When it is nonzero, a **negative-curvature step** is taken first: the
-   direction ``v = P^T L^{-T} e_k`` of the most negative pivot has
-   ``v^T A v = D_kk < 0``; the energy is sampled along ``v`` (descent sign,
-   twelve lengths from ``max_step`` down by factors of 4) and the lowest
-   point is taken if it lies clearly below the start. Otherwise ``theta``
-   grows until ``H + mu I`` is positive definite.
+   When it is nonzero, the step uses the Gauss-Newton matrix ``J^T J``
+   instead (``indefinite="gauss-newton"``, default) or ``theta`` grows until
+   ``H + mu I`` is positive definite (``"shift"``). The Hessian and ``J^T J``
+   are assembled by one Fortran pass into the block pattern of the contact
+   graph (``EnergyModel.hessian_blocks``), whose minimum-degree order and
+   symbolic analysis are kept while the contacts only open; a contact that
+   closes outside the pattern makes a new pattern (``NewtonOutcome.patterns``).
 3. Steps longer than ``max_step`` (largest coordinate change, units b) are
    shortened to it.
 4. **Stability.** A state that meets the force rule is accepted only after
    ``H + mu_floor I`` is factorized *at that state* and has no negative pivot:
    a saddle (a force-balanced state with a negative eigenvalue) is left along
-   its negative direction and the iteration goes on. The result reports
-   ``negative_curvature_steps`` and ``stable``.
+   a **negative-curvature direction**: ``v = P^T L^{-T} e_k`` of the most
+   negative pivot has ``v^T A v = d_k < 0``; the energy is sampled along
+   ``v`` (descent sign, twelve lengths from ``max_step`` down by factors of
+   4) and the lowest point is taken if it lies clearly below the start; the
+   iteration goes on. The result reports ``negative_curvature_steps`` and
+   ``stable``.
 5. **Fallback.** If the largest generalized force has not halved and V has
-   not halved within ``stall_window`` iterations, or no step is acceptable
+   not fallen by ``stall_decrease`` (relative) within ``stall_window``
+   iterations, or the force has not halved within ``5 stall_window``
+   iterations, or no step is acceptable
    (floppy descents, states far from any minimum with contacts opening and
    closing at every step), FIRE takes over (``MinimizeResult.fallback =
    "fire"``) for at most ``fire_burst`` steps or until the force has fallen by
@@ -76,8 +83,8 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+
+from . import linalg
 
 from .policy import generalized_force
 
@@ -88,6 +95,9 @@ MATRICES = ("full", "gauss-newton")
 #: Accepted ``NewtonParams.indefinite`` values.
 INDEFINITE = ("gauss-newton", "shift")
 _U = float(np.finfo(float).eps)
+#: a negative curvature (relative to max diag H) below which no negative-curvature step is taken during
+#: the iteration (the angles of near-circular ellipses are free to about this)
+CURVATURE_FLOOR = 1e-9
 
 @dataclasses.dataclass(frozen=True)
 class NewtonParams:
@@ -105,23 +115,30 @@ class NewtonParams:
         Smallest shift, relative to ``max(diag H)``; also the threshold below
         which a negative eigenvalue counts as round-off. In (0, 1e-3].
     stall_window : int
-        Iterations without halving the force or V that count as a stall (>= 2).
-    indefinite : {"gauss-newton", "shift"}
-        What a step does where ``H + mu I`` is indefinite: use the Gauss-Newton
-        matrix instead (default), or raise ``mu`` until it is positive definite.
-    rattlers : {"gauss-newton", "hessian"}
-        The rattlers' coordinates (particles with fewer than 3 contacts, recursively) take
-        Gauss-Newton steps, decoupled from the rest (default), or the exact Hessian like
-        everything else. Near a rattler's contact the exact Hessian has the rolling
-        curvature ``-f/r`` and a step as large as the noise of its tangential force
-        allows; Gauss-Newton pushes the rattler straight out of the contact.
+        Iterations without halving the force or lowering V by ``stall_decrease`` that count as a
+        stall (>= 2).
+    stall_decrease : float
+        The relative fall of V within ``stall_window`` iterations that counts as progress, in
+        (0, 1); default 0.5 (V halved). A slide through a rearrangement lowers V by a few 1e-3 per
+        window while the force stays put: 1e-3 lets Newton follow it (fewer FIRE bursts on the shear
+        steps and jams of ellipses) but also crawl far from any minimum, where FIRE is cheaper
+        (``benchmarks/results/newton_iteration.md`` (c)).
     fire_burst : int or None
         Largest number of FIRE steps per fallback burst (>= 1); None: ``1000 + 10 N``
         (about the cost of 40 Newton iterations at N = 480).
     max_escapes : int
-        Negative-curvature steps from force-balanced saddles before giving up (>= 0).
+        Negative-curvature steps from force-balanced saddles before giving up, and (separately)
+        during the iteration (>= 0).
     check_stability : bool
         Factorize at the converged state and leave saddles (default True).
+    backtrack : int
+        Halvings of a step that fails the decrease test tried along the same direction (one
+        evaluation each) before the damping grows (a new factorization); 0: none (>= 0).
+    curvature : bool
+        Where ``H + mu I`` is indefinite during the iteration and the Gauss-Newton step that
+        replaces it fails too (an instability of the contact network: a rearrangement), try a
+        step along the direction of negative curvature of ``H + mu I`` (the energy sampled along
+        it, as when a saddle is left) before more damping.
     """
     matrix: str = "full"
     theta_start: float = 1.0
@@ -133,11 +150,14 @@ class NewtonParams:
     rattlers: str = "gauss-newton"
     max_escapes: int = 20
     check_stability: bool = True
+    backtrack: int = 2
+    curvature: bool = True
+    stall_decrease: float = 0.5
 
     def __post_init__(self):
         if not isinstance(self.matrix, str) or self.matrix not in MATRICES:
             raise ValueError(f"matrix must be one of {MATRICES}, got {self.matrix!r}")
-        for name in ("theta_start", "max_step", "mu_floor"):
+        for name in ("theta_start", "max_step", "mu_floor", "stall_decrease"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not (
                     math.isfinite(v) and v > 0):
@@ -145,6 +165,8 @@ class NewtonParams:
             object.__setattr__(self, name, float(v))
         if self.mu_floor > 1e-3:
             raise ValueError(f"mu_floor must be in (0, 1e-3], got {self.mu_floor!r}")
+        if not self.stall_decrease < 1.0:
+            raise ValueError(f"stall_decrease must be in (0, 1), got {self.stall_decrease!r}")
         if self.indefinite not in INDEFINITE:
             raise ValueError(f"indefinite must be one of {INDEFINITE}, got {self.indefinite!r}")
         if self.rattlers not in ("gauss-newton", "hessian"):
@@ -154,14 +176,16 @@ class NewtonParams:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"fire_burst must be a positive integer or None, got {v!r}")
             object.__setattr__(self, "fire_burst", int(v))
-        for name, lo in (("stall_window", 2), ("max_escapes", 0)):
+        for name, lo in (("stall_window", 2), ("max_escapes", 0), ("backtrack", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
             object.__setattr__(self, name, int(v))
-        if not isinstance(self.check_stability, (bool, np.bool_)):
-            raise ValueError(f"check_stability must be a bool, got {self.check_stability!r}")
-        object.__setattr__(self, "check_stability", bool(self.check_stability))
+        for name in ("check_stability", "curvature"):
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise ValueError(f"{name} must be a bool, got {v!r}")
+            object.__setattr__(self, name, bool(v))
 
     @classmethod
     def coerce(cls, value) -> NewtonParams:
@@ -194,7 +218,14 @@ class NewtonOutcome:
     fallbacks: int = 0
     negative_curvature_steps: int = 0
     gauss_newton_steps: int = 0
+    backtracked_steps: int = 0     # steps accepted at a fraction of the Newton step
+    patterns: int = 0              # block patterns (and symbolic factorizations) built
     stable: bool | None = None
+    #: why each FIRE burst was called: dicts with "reason" ("stall": neither the force nor V halved
+    #: within stall_window iterations; "no_step": every trial step of one iteration was rejected), the
+    #: Newton iteration, the force and V/N there, and for "no_step" the trials that were indefinite,
+    #: failed the decrease ratio, or failed the below-noise force test
+    fallback_reasons: list = dataclasses.field(default_factory=list)
     fallback: str | None = None
 
 
@@ -202,106 +233,79 @@ def _generalized_max(g):
     return generalized_force(g)[2]
 
 
-def _coordinate_scale(n, nd, rl):
-    s = np.ones((n, nd))
-    if nd == 3:
-        s[:, 2] = 1.0 / rl
-    return s.ravel()
+class _Matrices:
+    """The Hessian, Gauss-Newton matrix and their factorization on a cached block pattern.
 
-
-def _raw(q, rl):
-    qr = np.array(q, dtype=float, order="C", copy=True)
-    if q.shape[1] == 3:
-        qr[:, 2] = q[:, 2] / rl
-    return qr
-
-
-def _hessian(model, q, rl, s):
-    """Exact Hessian in the scaled coordinates, CSC."""
-    rows, cols, vals, *_ = model.hessian_coo(_raw(q, rl))
-    m = q.size
-    return sp.csc_array((vals * s[rows] * s[cols], (rows, cols)), shape=(m, m))
-
-
-def _gauss_newton(model, q, rl, s, c=None):
-    """``J^T J`` with ``J = dh/dq`` (scaled) from the contact records.
-
-    ``dh/dr_i = -F_ij / h``, ``dh/dtheta = -tau / h``.
+    The pattern is the contact graph (each contact's particle block; the
+    diagonal blocks), built when a contact appears that it lacks (``pattern
+    misses``): contacts that open keep their (then zero) blocks, so the
+    pattern, its minimum-degree order and the symbolic analysis of the LDL^T
+    are reused until the network gains a contact (or the pair list is
+    rebuilt, which the assembly follows by itself: it looks every contact's
+    block up). Why the contact graph and not the Verlet pair list: measured
+    fill of L at N = 480 near jamming, ``benchmarks/results/newton_iteration.md``.
     """
-    n, nd = q.shape
-    if c is None:
-        c = model.contacts(_raw(q, rl), np.ones(n))
-    keep = c["overlap"] > 0.0
-    c = {k: v[keep] for k, v in c.items()}
-    h = c["overlap"]
-    m = q.size
-    if h.size == 0:
-        return sp.csc_array((m, m))
-    f = c["force"] / h[:, None]
-    i, j = c["i"], c["j"]
-    r = np.arange(h.size)
-    if nd == 2:
-        rows = np.concatenate([r] * 4)
-        cols = np.concatenate([2 * i, 2 * i + 1, 2 * j, 2 * j + 1])
-        vals = np.concatenate([-f[:, 0], -f[:, 1], f[:, 0], f[:, 1]])
-    else:
-        rows = np.concatenate([r] * 6)
-        cols = np.concatenate([3 * i, 3 * i + 1, 3 * i + 2, 3 * j, 3 * j + 1, 3 * j + 2])
-        vals = np.concatenate([-f[:, 0], -f[:, 1], -c["torque_i"] / h, f[:, 0], f[:, 1], -c["torque_j"] / h])
-    J = sp.csr_array((vals * s[cols], (rows, cols)), shape=(h.size, m))
-    return (J.T @ J).tocsc()
 
+    #: a new order once the fill of L per stored block exceeds this factor times the order's own
+    REORDER = 1.25
 
-def _rattler_coordinates(model, q, rl, nd, threshold=3):
-    """Coordinate mask of the rattlers (recursively fewer than ``threshold`` contacts) and the contacts."""
-    n = q.shape[0]
-    c = model.contacts(_raw(q, rl), np.ones(n))
-    i, j = c["i"], c["j"]
-    alive = np.ones(i.size, dtype=bool)
-    rattler = np.zeros(n, dtype=bool)
-    while True:
-        counts = np.bincount(i[alive], minlength=n) + np.bincount(j[alive], minlength=n)
-        new = (~rattler) & (counts < threshold)
-        if not new.any():
-            break
-        rattler |= new
-        alive &= ~(rattler[i] | rattler[j])
-    return np.repeat(rattler, nd), c
+    def __init__(self, model, rl, threshold):
+        self.model, self.rl = model, rl
+        self.threshold = threshold
+        self.pattern = None
+        self.ldl = None
+        self.patterns = 0                 # patterns built (symbolic analyses)
+        self.orders = 0                   # fill-reducing orders computed
+        self._order = None
+        self._fill = 0.0
+        self.assemblies = 0
+        self.values = None                # the last assembly (dict of energy.EnergyModel.hessian_blocks)
 
+    def assemble(self, q, threshold=None):
+        """Assemble at ``q`` (a new pattern on a miss). Returns the model's dict."""
+        thr = self.threshold if threshold is None else threshold
+        model = self.model
+        if self.pattern is None:             # the diagonal blocks only: every contact is reported missing
+            self.pattern = linalg.BlockPattern(model.n, model.nd, [], [])
+        for _ in range(2):
+            hb = model.hessian_blocks(q, self.rl, self.pattern, thr)
+            self.assemblies += 1
+            if not hb["missing"]:
+                self.values = hb
+                return hb
+            self._build(*hb["contacts"])
+        raise RuntimeError("pyjam.newton: a contact is missing from the pattern built from the contacts; "
+                           "this is a bug")
 
-def _split_matrix(H, G, mask):
-    """The exact Hessian on the non-rattlers, the Gauss-Newton matrix on the rattlers (block diagonal)."""
-    Hc, Gc = H.tocoo(), G.tocoo()
-    keep_h = ~(mask[Hc.row] | mask[Hc.col])
-    keep_g = mask[Gc.row] & mask[Gc.col]
-    rows = np.concatenate([Hc.row[keep_h], Gc.row[keep_g]])
-    cols = np.concatenate([Hc.col[keep_h], Gc.col[keep_g]])
-    vals = np.concatenate([Hc.data[keep_h], Gc.data[keep_g]])
-    return sp.csc_array((vals, (rows, cols)), shape=H.shape)
+    def _build(self, i, j):
+        """A pattern of the contacts (i, j), in the previous order while that order keeps its fill.
 
+        The fill of a minimum-degree order depends on the packing's geometry more than on
+        which contacts exist, and a new order costs several numeric factorizations: the order
+        is kept for as long as the fill of L per stored block stays within ``REORDER`` of
+        what it was when the order was computed."""
+        n, nd = self.model.n, self.model.nd
+        if self._order is not None:
+            self.pattern = linalg.BlockPattern(n, nd, i, j, perm=self._order)
+            if self.pattern.nnzl <= self.REORDER * self._fill * self.pattern.nnzb:
+                self._set_ldl()
+                return
+        self.pattern = linalg.BlockPattern(n, nd, i, j)
+        self._order = self.pattern.perm.astype(np.int64) - 1
+        self._fill = self.pattern.nnzl / max(self.pattern.nnzb, 1)
+        self.orders += 1
+        self._set_ldl()
 
-def _factorize(A):
-    """SuperLU in symmetric mode, diagonal pivots.
+    def _set_ldl(self):
+        self.ldl = linalg.LDL(self.pattern)
+        self.patterns += 1
 
-    Returns (lu, number of negative pivots, or None if it pivoted off the diagonal).
-    """
-    try:
-        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    except RuntimeError:            # exactly singular (cannot happen with mu > 0 unless NaN)
-        return None, None
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return lu, None
-    return lu, int(np.sum(lu.U.diagonal() < 0.0))
+    def factor(self, vals, shift):
+        """Number of negative pivots of ``vals + shift I`` (None: a zero pivot)."""
+        return self.ldl.factor(vals, shift)
 
-
-def _negative_direction(lu, m):
-    """``v`` with ``v^T A v = D_kk < 0`` for the most negative pivot (A = Pc L D L^T Pc^T)."""
-    k = int(np.argmin(lu.U.diagonal()))
-    e = np.zeros(m)
-    e[k] = 1.0
-    w = spla.spsolve_triangular(lu.L.T.tocsr(), e, lower=False, unit_diagonal=True)
-    # scipy: Pr A Pc = L U with Pc = csc((1, (arange, perm_c))), so (Pc w)_i = w[perm_c[i]]
-    return w[lu.perm_c]
+    def matvec(self, vals, x):
+        return self.ldl.matvec(vals, x)
 
 
 def _project(d):
@@ -335,14 +339,14 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
     """
     n, nd = q.shape
     m = q.size
-    s = _coordinate_scale(n, nd, rl)
-    eye = sp.eye_array(m, format="csc")
+    mats = _Matrices(model, rl, 3 if params.rattlers == "gauss-newton" and params.matrix == "full" else 0)
     out = NewtonOutcome("max_steps", "")
     e, g = model.energy_gradient(q, rl)
     out.evaluations += 1
     theta = params.theta_start
     history = []                      # (gmax, e) at the start of each Newton iteration
-    escapes = 0
+    escapes = 0                       # negative-curvature steps from converged saddles
+    slides = 0                        # ... and during the iteration
     burst = params.fire_burst or 1000 + 10 * n
 
     def budget():
@@ -361,9 +365,11 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         out.evaluations += 1
         return stop, msg
 
-    def fire_burst(gm):
+    def fire_burst(gm, reason, **why):
         """A FIRE burst where Newton cannot progress; then Newton afresh. True if FIRE diverged (stop)."""
         nonlocal theta
+        out.fallback_reasons.append(dict(reason=reason, iteration=out.newton_iterations, force=gm, v_per_n=e / n,
+                                         **why))
         stop, msg = run_fire(max(ftol, 1e-3 * gm), burst)
         history.clear()
         theta = params.theta_start
@@ -382,19 +388,30 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
             if not params.check_stability:
                 out.stop = "force"
                 break
-            H = _hessian(model, q, rl, s)
-            floor = params.mu_floor * max(float(np.max(np.abs(H.diagonal()))), 1e-300)
-            lu, nneg = _factorize((H + floor * eye).tocsc())
+            hb = mats.assemble(q, threshold=0)          # the exact Hessian, rattlers included
+            H = hb["hx"]
+            floor = params.mu_floor * max(hb["hmax"], 1e-300)
+            nneg = mats.factor(H, floor)
             out.factorizations += 1
+            if nneg:
+                # a negative pivot of a pivot-free LDL^T at a shift this small can be round-off where
+                # H is nearly singular (an unjammed state: most blocks zero): the Rayleigh quotient of
+                # its direction decides
+                v, _ = mats.ldl.negative_direction()
+                if not float(v @ mats.matvec(H, v)) < -floor * float(v @ v):
+                    nneg = 0
             if nneg == 0:
                 out.stop, out.stable = "force", True
                 break
-            if lu is None or nneg is None or escapes >= params.max_escapes:
+            if nneg is None or escapes >= params.max_escapes:
                 out.stop, out.stable = "force", False if nneg else None
                 break
             escapes += 1
-            if not _curvature_step(model, q, rl, e, g, H, lu, m, params, out):
-                out.stop, out.stable = "force", False
+            if not _curvature_step(model, q, rl, e, g, H, mats, m, params, out):
+                # V >= 0: a state whose whole energy is within 1e4 times its own round-off (an unjammed
+                # state whose last contacts overlap by ~1e-13) is a global minimum, whatever the sign of
+                # the curvature those contacts give
+                out.stop, out.stable = "force", bool(e <= 1e4 * _noise(e, m))
                 break
             e, g = model.energy_gradient(q, rl)
             out.evaluations += 1
@@ -403,14 +420,19 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         if budget() <= 0:
             out.stop = "max_steps"
             break
-        # stall: neither the force nor V halved within the window -> a FIRE burst
+        # stall: the force has not halved and V has not fallen by stall_decrease within the window -> a
+        # FIRE burst (a slide through a rearrangement lowers V by a few 1e-3 per window while the force
+        # stays put: that is progress)
         history.append((gm, e))
         w = params.stall_window
         if len(history) > w:
             g_old = min(h[0] for h in history[:-w])
             e_old = history[-w - 1][1]
-            if gm > 0.5 * g_old and e > 0.5 * e_old:
-                if fire_burst(gm):
+            slow = gm > 0.5 * g_old and e > (1.0 - params.stall_decrease) * e_old
+            # ... and however V falls, the force must halve within 5 windows (a long crawl: FIRE's turn)
+            crawl = len(history) > 5 * w and gm > 0.5 * min(h[0] for h in history[:-5 * w])
+            if slow or crawl:
+                if fire_burst(gm, "stall"):
                     break
                 continue
         # one Newton iteration
@@ -418,46 +440,63 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
         gv = _project(g.copy())
         gf = gv.ravel()
         gnorm = float(np.linalg.norm(gf))
+        hb = mats.assemble(q)
         if params.matrix == "full":
-            H, kind = _hessian(model, q, rl, s), "N"
-            if params.rattlers == "gauss-newton":
-                mask, contacts = _rattler_coordinates(model, q, rl, nd)
-                if mask.any():
-                    H = _split_matrix(H, _gauss_newton(model, q, rl, s, contacts), mask)
-                    kind = "R"
+            H, kind, scale = hb["hx"], ("R" if hb["rattlers"].any() else "N"), hb["hmax"]
         else:
-            H, kind = _gauss_newton(model, q, rl, s), "G"
-        scale = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
-        floor = params.mu_floor * scale
+            H, kind, scale = hb["gx"], "G", hb["gmax"]
+        floor = params.mu_floor * max(scale, 1e-300)
         noise = _noise(e, m)
         accepted = False
+        tried = {"indefinite": 0, "ratio": 0, "noise": 0}
+        curved = False
+        indefinite_mu = None
         for _ in range(60):
             mu = max(theta * gnorm, floor)
-            lu, nneg = _factorize((H + mu * eye).tocsc())
+            nneg = mats.factor(H, mu)
             out.factorizations += 1
+            if nneg and kind in "NR":
+                indefinite_mu = mu             # the exact matrix is indefinite at this shift
             if nneg and kind in "NR" and params.indefinite == "gauss-newton":
                 # H + mu I indefinite: the Gauss-Newton matrix J^T J (positive semi-definite; it pushes a
-                # rattler out of its contacts instead of rolling it around them)
-                H, kind = _gauss_newton(model, q, rl, s), "G"
-                scale = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
-                floor = params.mu_floor * scale
+                # rattler out of its contacts instead of rolling it around them); same pattern
+                H, kind = hb["gx"], "G"
+                floor = params.mu_floor * max(hb["gmax"], 1e-300)
                 out.gauss_newton_steps += 1
                 continue
-            if lu is None or nneg or nneg is None:
+            if nneg is None or nneg:
+                tried["indefinite"] += 1
                 theta *= 16.0
                 continue
-            d = _project(-lu.solve(gf).reshape(n, nd))
+            d = _project(-mats.ldl.solve(gf).reshape(n, nd))
             dmax = float(np.max(np.abs(d)))
             if dmax > params.max_step:
                 d *= params.max_step / dmax
             df = d.ravel()
-            pred = -(float(gf @ df) + 0.5 * float(df @ (H @ df)))
+            gd, dhd = float(gf @ df), float(df @ mats.matvec(H, df))
+            pred = -(gd + 0.5 * dhd)
             qn = q + d
             en, gn = model.energy_gradient(qn, rl)
             out.evaluations += 1
             if pred > 100.0 * noise:
                 rho = (e - en) / pred
                 ok = rho > 1e-4
+                t = 1.0
+                for _ in range(params.backtrack if not ok else 0):
+                    # the full step fails the decrease test (typically: contacts that close on the way,
+                    # which the model does not know): shorter steps along the same direction, which cost
+                    # one evaluation each, before a more damped (and shorter) direction costs a factorization
+                    t *= 0.5
+                    pt = -(t * gd + 0.5 * t * t * dhd)
+                    if not pt > 100.0 * noise:
+                        break
+                    qt = q + t * d
+                    et, gt = model.energy_gradient(qt, rl)
+                    out.evaluations += 1
+                    if (e - et) / pt > 1e-4:
+                        qn, en, gn, rho, ok = qt, et, gt, (e - et) / pt, True
+                        out.backtracked_steps += 1
+                        break
             else:
                 rho = None
                 ok = float(np.linalg.norm(_project(gn.copy()))) < (1.0 - 1e-4) * gnorm and en <= e + 100.0 * noise
@@ -466,20 +505,38 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
                               float(np.max(np.abs(d)))))
             if ok:
                 q[...] = qn
+                e, g = en, gn                  # the line search's evaluation at the accepted point
                 if rho is None or rho > 0.75:
                     theta = max(theta / 8.0, 1e-12)
                 elif rho < 0.25:
                     theta *= 2.0
                 accepted = True
                 break
+            tried["ratio" if rho is not None else "noise"] += 1
+            if (kind == "G" and indefinite_mu is not None and params.curvature and not curved
+                    and slides < params.max_escapes):
+                # the exact matrix was indefinite (rattlers excluded: theirs are Gauss-Newton blocks) and
+                # the Gauss-Newton step failed too: the network is at an instability (a rearrangement).
+                # A step along the exact matrix's direction of negative curvature, if that curvature is
+                # well above round-off (not the nearly free angles of alpha -> 1); at most max_escapes
+                curved = True
+                mats.factor(hb["hx"], indefinite_mu)
+                out.factorizations += 1
+                if _curvature_step(model, q, rl, e, g, hb["hx"], mats, m, params, out,
+                                   min_curvature=CURVATURE_FLOOR * max(hb["hmax"], 1e-300)):
+                    slides += 1
+                    e, g = model.energy_gradient(q, rl)
+                    out.evaluations += 1
+                    history.clear()            # progress of another kind: the stall window starts anew
+                    accepted = True
+                    break
             theta *= 16.0
         if not accepted:               # no acceptable step from here: a FIRE burst
-            if fire_burst(gm):
+            if fire_burst(gm, "no_step", **tried):
                 break
             continue
-        e, g = model.energy_gradient(q, rl)
-        out.evaluations += 1
     out.iterations = out.newton_iterations + out.fire_iterations
+    out.patterns = mats.patterns
     gm = _generalized_max(g)
     if not out.message:
         if out.stop == "force":
@@ -500,12 +557,14 @@ def relax(model, q, rl, *, ftol, etol, max_steps, params, fire, trace=None):
     return out
 
 
-def _curvature_step(model, q, rl, e, g, H, lu, m, params, out):
-    """Step along a direction of negative curvature (from the LDL^T pivots); True if V fell clearly."""
+def _curvature_step(model, q, rl, e, g, H, mats, m, params, out, min_curvature=0.0):
+    """Step along a direction of negative curvature (from the LDL^T pivots); True if V fell clearly.
+
+    ``min_curvature``: the direction is used only if ``v^T H v / v^T v < -min_curvature``."""
     n, nd = q.shape
-    v = _negative_direction(lu, m)
-    kappa = float(v @ (H @ v))
-    if not (kappa < 0.0 and np.all(np.isfinite(v))):
+    v, _ = mats.ldl.negative_direction()
+    kappa = float(v @ mats.matvec(H, v))
+    if not (kappa < -min_curvature * float(v @ v) and np.all(np.isfinite(v))):
         return False
     v = _project(v.reshape(n, nd).copy())
     vmax = float(np.max(np.abs(v)))
