@@ -78,7 +78,10 @@ def test_one_list_of_parameter_names():
     the ensemble's shear tasks, the keyword arguments of shear_run and quasistatic_shear."""
     assert NAMES == tuple(f.name for f in dataclasses.fields(ShearOptions))
     assert set(ShearOptions().params()) == set(NAMES) | {"n_planned"} == set(PARAMS)
-    assert set(kinds.SHEAR_RUN_PARAMS) == (set(NAMES) - {"minimize_options"}) | {"modulus"}
+    assert set(kinds.SHEAR_RUN_PARAMS) == set(NAMES) | {"modulus"}
+    assert set(kinds.SHEAR_TASK_PARAMS) == set(NAMES) | {"modulus", "chunk_steps"}
+    resolved = kinds.resolve_params("shear", {"ftol": 1e-12})
+    assert set(resolved) == set(kinds.SHEAR_TASK_PARAMS) and resolved["ftol"] == 1e-12
     assert split_keywords({"ftol": 1e-12, "rule": "energy"}) == {"ftol": 1e-12, "minimize_options": {"rule": "energy"}}
     with pytest.raises(ValueError, match="minimize_options"):
         split_keywords({"minimize_options": {"rule": "energy"}, "rot_len": 1.0})
