@@ -92,6 +92,8 @@ py.install_sources([
     'pyjam/band.py',
     'pyjam/testing.py',
     'pyjam/_atomic.py',
+    'pyjam/_core.pyi',
+    'pyjam/py.typed',
   ],
   subdir: 'pyjam',
 )

@@ -52,7 +52,7 @@ def remove_stale_temporaries(path) -> list:
     path = os.path.abspath(os.fspath(path))
     d, base = os.path.split(path)
     pat = _pattern(base)
-    removed = []
+    removed: list[str] = []
     try:
         names = os.listdir(d)
     except OSError:

@@ -55,7 +55,8 @@ class BandSearch:
         Why :meth:`advance` gave up (empty otherwise).
     """
 
-    def __init__(self, vtol, phi, dphi, *, min_dphi, phi_min, phi_max=1.0, accelerate=False):
+    def __init__(self, vtol: float, phi: float, dphi: float, *, min_dphi: float, phi_min: float,
+                 phi_max: float = 1.0, accelerate: bool = False) -> None:
         self.vtol = check_positive_scalar("vtol", vtol)
         self.phi = check_positive_scalar("phi", phi)
         self.dphi = check_positive_scalar("dphi", dphi)
@@ -64,15 +65,15 @@ class BandSearch:
         self.phi_max = min(float(phi_max), 1.0)
         self.accelerate = check_bool("accelerate", accelerate)
         self.direction = 0
-        self.bracket = [None, None]
-        self.jammed_points = []
+        self.bracket: list[float | None] = [None, None]
+        self.jammed_points: list[tuple[float, float]] = []
         self.message = ""
 
-    def in_band(self, v_per_n) -> bool:
+    def in_band(self, v_per_n: float) -> bool:
         """``vtol <= V/N <= 2 vtol``."""
         return self.vtol <= v_per_n <= 2.0 * self.vtol
 
-    def advance(self, v_per_n) -> float | None:
+    def advance(self, v_per_n: float) -> float | None:
         """Record the relaxed ``V/N`` at :attr:`phi` (outside the band) and return the next phi.
 
         Returns None when the search must stop without reaching the band

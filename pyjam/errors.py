@@ -34,7 +34,7 @@ class ConvergenceError(RuntimeError):
     """Raised instead of :class:`ConvergenceWarning` when ``on_failure="raise"``."""
 
 
-def check_on_failure(on_failure) -> str:
+def check_on_failure(on_failure: object) -> str:
     """Validate an ``on_failure`` argument (``"warn"`` or ``"raise"``)."""
     if not isinstance(on_failure, str) or on_failure not in ON_FAILURE:
         raise ValueError(f"on_failure must be one of {ON_FAILURE}, got {on_failure!r}")

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +33,7 @@ __all__ = ["FireParams", "FireState", "FireResult", "FIRE_REASONS"]
 FIRE_REASONS = ("force", "energy_below", "max_steps", "diverged")
 
 
-def _real(name, value):
+def _real(name: str, value: Any) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
@@ -73,7 +74,7 @@ class FireParams:
     alpha_start: float = 0.1
     f_alpha: float = 0.99
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         for name in ("dt_start", "dt_max", "f_inc", "f_dec", "alpha_start", "f_alpha"):
             set_(name, _real(name, getattr(self, name)))
@@ -117,7 +118,7 @@ class FireState:
     n_pos: int = 0
 
     @classmethod
-    def start(cls, params: FireParams, shape) -> FireState:
+    def start(cls, params: FireParams, shape: tuple[int, ...]) -> FireState:
         """The state at rest: zero velocities, dt_start, alpha_start."""
         return cls(np.zeros(shape), params.dt_start, params.alpha_start, 0)
 

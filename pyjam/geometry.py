@@ -6,7 +6,10 @@ axis from +x, counter-clockwise; ``rij = r_i - r_j``.
 """
 from __future__ import annotations
 
+from typing import Literal, overload
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from . import shapes as _shapes
@@ -30,12 +33,12 @@ MAX_LENGTH_RATIO = 2.0**100
 _api = _core.pyjam_api
 
 
-def particle_area(shape: str, alpha: float, b):
+def particle_area(shape: str, alpha: float, b: ArrayLike) -> float | np.ndarray:
     """Area of one particle (units of b^2); see :func:`pyjam.shapes.particle_area`."""
     return _shapes.particle_area(shape, alpha, b)
 
 
-def _real_array(name, value):
+def _real_array(name: str, value: ArrayLike) -> np.ndarray:
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError):   # ragged or unconvertible input
@@ -46,7 +49,8 @@ def _real_array(name, value):
     return arr.astype(float)
 
 
-def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
+def _broadcast_pair_args(rij: ArrayLike, theta_i: ArrayLike, theta_j: ArrayLike, a_i: ArrayLike, b_i: ArrayLike,
+                         a_j: ArrayLike, b_j: ArrayLike) -> tuple[np.ndarray, tuple[int, ...], list[np.ndarray]]:
     r = _real_array("rij", rij)
     if r.ndim < 1 or r.shape[-1] != 2:
         raise ValueError(f"rij must have shape (..., 2), got {r.shape}")
@@ -87,9 +91,20 @@ def _broadcast_pair_args(rij, theta_i, theta_j, a_i, b_i, a_j, b_j):
     return r, batch, vals
 
 
-def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
+@overload
+def contact_distance(rij: ArrayLike, theta_i: ArrayLike, theta_j: ArrayLike, a_i: ArrayLike, b_i: ArrayLike,
+                     a_j: ArrayLike, b_j: ArrayLike, *, tol: float = ..., maxit: int = ...,
+                     return_derivatives: Literal[False] = ..., on_failure: str = ...) -> np.ndarray: ...
+@overload
+def contact_distance(rij: ArrayLike, theta_i: ArrayLike, theta_j: ArrayLike, a_i: ArrayLike, b_i: ArrayLike,
+                     a_j: ArrayLike, b_j: ArrayLike, *, tol: float = ..., maxit: int = ...,
+                     return_derivatives: Literal[True], on_failure: str = ...
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+def contact_distance(rij: ArrayLike, theta_i: ArrayLike, theta_j: ArrayLike, a_i: ArrayLike, b_i: ArrayLike,
+                     a_j: ArrayLike, b_j: ArrayLike, *,
                      tol: float = DEFAULT_NEWTON_TOL, maxit: int = DEFAULT_NEWTON_MAXIT,
-                     return_derivatives: bool = False, on_failure: str = "warn"):
+                     return_derivatives: bool = False,
+                     on_failure: str = "warn") -> np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     r"""Contact distance :math:`\sigma_{ij}` of two ellipses (Perram-Wertheim).
 
     The centre-to-centre distance at which ellipses i and j touch when moved
@@ -158,12 +173,13 @@ def contact_distance(rij, theta_i, theta_j, a_i, b_i, a_j, b_j, *,
     return sigma, dsdr.T.reshape(batch + (2,)), dsdti.reshape(batch), dsdtj.reshape(batch)
 
 
-def minimum_image(d, box, strain=0.0):
+def minimum_image(d: ArrayLike, box: float, strain: float = 0.0) -> np.ndarray:
     """Lees-Edwards minimum image of separations ``d`` (..., 2); see :func:`pyjam.space.minimum_image`."""
     return _space.minimum_image(d, box, strain)
 
 
-def squared_distance_ratios(shape, d, theta_i, theta_j, a_i, b_i, a_j, b_j):
+def squared_distance_ratios(shape: str, d: ArrayLike, theta_i: np.ndarray, theta_j: np.ndarray, a_i: np.ndarray,
+                            b_i: np.ndarray, a_j: np.ndarray, b_j: np.ndarray) -> np.ndarray:
     """``(r / sigma)^2`` for pairs at minimum-image separations ``d`` (m, 2).
 
     Values below 1 overlap. Returns shape (m, 1) for disks and ellipses and

@@ -15,6 +15,7 @@ import json
 import math
 import types
 from collections.abc import Mapping
+from typing import Any
 
 from ._validate import check_bool, check_int, check_positive_scalar, check_shape
 from .errors import check_on_failure
@@ -32,7 +33,7 @@ FTOL_FLOOR = 1e-14
 _MINIMIZE_OWN = {"packing", "method", "ftol", "etol", "copy"}
 
 
-def _jsonable(name, value):
+def _jsonable(name: str, value: Any) -> Any:
     try:
         return json.loads(json.dumps(value))
     except (TypeError, ValueError):
@@ -115,8 +116,8 @@ class JamOptions:
     minimize_options: Mapping = dataclasses.field(default_factory=dict, hash=False)
     on_failure: str = "warn"
 
-    def __post_init__(self):
-        def put(name, value):
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
         vtol = check_positive_scalar("vtol", self.vtol)
@@ -162,18 +163,18 @@ class JamOptions:
         """The tighter threshold of the verification minimization: ``max(verify_factor * ftol, 1e-14)``."""
         return max(self.verify_factor * self.resolved_ftol(), FTOL_FLOOR)
 
-    def initial_for(self, shape) -> str:
+    def initial_for(self, shape: str) -> str:
         """The initial state used for ``shape``: ``initial``, or "rsa" for dimers and "uniform" otherwise."""
         if self.initial is not None:
             return self.initial
         return "rsa" if check_shape(shape) == "dimer" else "uniform"
 
-    def replace(self, **changes) -> JamOptions:
+    def replace(self, **changes: Any) -> JamOptions:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     # -- serialisation ------------------------------------------------------------
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, tuple[dict]]:
         # the read-only mapping cannot be pickled itself; rebuild from the plain values
         return (JamOptions.from_dict, (self.to_dict(),))
 
@@ -184,7 +185,7 @@ class JamOptions:
         return d
 
     @classmethod
-    def from_dict(cls, d) -> JamOptions:
+    def from_dict(cls, d: Mapping[str, Any]) -> JamOptions:
         """Inverse of :meth:`to_dict`; missing fields take their defaults, unknown ones are refused."""
         if not isinstance(d, Mapping):
             raise ValueError(f"JamOptions.from_dict needs a mapping, got {type(d).__name__}")
@@ -195,7 +196,7 @@ class JamOptions:
         return cls(**dict(d))
 
 
-def _check_minimize_options(opts) -> dict:
+def _check_minimize_options(opts: Mapping[str, Any] | None) -> dict:
     if opts is None:
         return {}
     if not isinstance(opts, Mapping):

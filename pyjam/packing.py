@@ -419,6 +419,7 @@ class Packing:
             t = -np.einsum("ka,kb->ab", c.force, c.rij)
         elif kind == "love":
             c = self.contacts(points=True)
+            assert c.p_i is not None and c.p_j is not None   # points=True fills them
             t = np.einsum("ka,kb->ab", c.force, c.p_i) - np.einsum("ka,kb->ab", c.force, c.p_j)
         else:
             raise ValueError(f"kind must be 'virial', 'love' or 'monomer_virial', got {kind!r}")

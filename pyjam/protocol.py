@@ -24,8 +24,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import shapes
 from ._validate import check_alpha, check_callable, check_n, check_seed, check_shape
@@ -119,7 +122,9 @@ def _start(shape, alpha, n, seed, sizes, packing, opts, packing_options):
     return p, packing.shape, packing.alpha, packing.n, seed, "given"
 
 
-def jam(shape, alpha, n, seed, vtol=None, *, options=None, sizes=None, packing=None, progress=None, **kwargs):
+def jam(shape: str | None, alpha: float | None, n: int | None, seed: int | None, vtol: float | None = None, *,
+        options: JamOptions | None = None, sizes: ArrayLike | None = None, packing: Packing | None = None,
+        progress: Callable[[int, float, float, float], object] | None = None, **kwargs: Any) -> Packing:
     """Generate a static packing at jamming onset.
 
     Parameters
@@ -169,7 +174,7 @@ def jam(shape, alpha, n, seed, vtol=None, *, options=None, sizes=None, packing=N
     mopts = dict(opts.minimize_options)
     etol = opts.vtol if opts.early_exit else None
     t_start = time.perf_counter()
-    history = []
+    history: list[dict[str, Any]] = []
     total_evals = 0
     area = p.packing_fraction() * p.box ** 2
     search = BandSearch(opts.vtol, p.packing_fraction(), opts.dphi, min_dphi=opts.min_dphi,

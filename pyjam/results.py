@@ -14,7 +14,8 @@ store them. ``packing.info`` stays a plain dict for the user's own metadata.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from .options import JamOptions
 __all__ = ["ContactStatistics", "JamResult", "CompressionResult"]
 
 
-def _strict_from_dict(cls, d, *, optional=()):
+def _strict_from_dict(cls: type, d: Mapping[str, Any], *, optional: tuple[str, ...] = ()) -> dict[str, Any]:
     """Build ``cls`` from a mapping with exactly its fields (those in ``optional`` may be missing)."""
     if not isinstance(d, Mapping):
         raise ValueError(f"{cls.__name__}.from_dict needs a mapping, got {type(d).__name__}")
@@ -82,19 +83,19 @@ class ContactStatistics(Mapping):
     rotational_rattlers: np.ndarray
 
     # Mapping interface (transitional: old callers index the former dict)
-    def __getitem__(self, key):
+    def __getitem__(self, key: str) -> Any:
         if not isinstance(key, str) or key not in self._names():
             raise KeyError(key)
         return getattr(self, key)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self._names())
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self._names())
 
     @classmethod
-    def _names(cls):
+    def _names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     @property
@@ -102,12 +103,12 @@ class ContactStatistics(Mapping):
         """N' = N - N_r, the non-rattlers."""
         return self.n - self.n_rattlers
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         if not isinstance(other, ContactStatistics):
             return NotImplemented
         return self.to_dict() == other.to_dict()
 
-    __hash__ = None
+    __hash__ = None  # type: ignore[assignment]  # equal by value, mutable masks: unhashable
 
     def to_dict(self) -> dict:
         """JSON-able dict; the masks become sorted lists of particle indices."""
@@ -117,7 +118,7 @@ class ContactStatistics(Mapping):
         return d
 
     @classmethod
-    def from_dict(cls, d) -> ContactStatistics:
+    def from_dict(cls, d: Mapping[str, Any]) -> ContactStatistics:
         kw = _strict_from_dict(cls, d)
         for k in ("rattlers", "rotational_rattlers"):
             mask = np.zeros(int(kw["n"]), dtype=bool)
@@ -126,7 +127,7 @@ class ContactStatistics(Mapping):
         return cls(**kw)
 
 
-def _float_or_none(x):
+def _float_or_none(x: float | None) -> float | None:
     return None if x is None else float(x)
 
 
@@ -205,7 +206,7 @@ class JamResult:
     onset_probe: dict | None = None
     history: tuple | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "rattlers", tuple(int(i) for i in self.rattlers))
         object.__setattr__(self, "bracket", tuple(_float_or_none(x) for x in self.bracket))
         if len(self.bracket) != 2:
@@ -240,7 +241,7 @@ class JamResult:
         return d
 
     @classmethod
-    def from_dict(cls, d) -> JamResult:
+    def from_dict(cls, d: Mapping[str, Any]) -> JamResult:
         """Inverse of :meth:`to_dict` (``history`` and ``onset_probe`` may be missing)."""
         kw = _strict_from_dict(cls, d, optional=("history", "onset_probe"))
         opts = kw["options"]
@@ -303,7 +304,7 @@ class CompressionResult:
     branch_end: dict | None = None
     substeps: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "contact_events", tuple(dict(e) for e in self.contact_events))
         if self.branch_end is not None:
             object.__setattr__(self, "branch_end", dict(self.branch_end))
@@ -314,7 +315,7 @@ class CompressionResult:
         return d
 
     @classmethod
-    def from_dict(cls, d) -> CompressionResult:
+    def from_dict(cls, d: Mapping[str, Any]) -> CompressionResult:
         return cls(**_strict_from_dict(cls, d, optional=("message", "evaluations", "quasistatic", "contact_events",
                                                          "branch_end", "substeps")))
 

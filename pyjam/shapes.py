@@ -16,6 +16,7 @@ Masses are areas (unit areal density).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validate import SHAPES, as_array, check_alpha, check_shape
 
@@ -27,7 +28,7 @@ __all__ = ["SHAPES", "dof", "sites_per_particle", "monomer_offsets", "site_posit
 ROTATION_LENGTH_FLOOR = 0.02
 
 
-def _sizes(b, name="b") -> np.ndarray:
+def _sizes(b: ArrayLike, name: str = "b") -> np.ndarray:
     """Minor axes as a float array (any shape), positive and finite."""
     arr = np.asarray(b)
     if arr.dtype.kind not in "iuf":
@@ -38,17 +39,17 @@ def _sizes(b, name="b") -> np.ndarray:
     return arr
 
 
-def dof(shape) -> int:
+def dof(shape: str) -> int:
     """Degrees of freedom per particle d_f: 2 for disks, 3 for ellipses and dimers."""
     return 2 if check_shape(shape) == "disk" else 3
 
 
-def sites_per_particle(shape) -> int:
+def sites_per_particle(shape: str) -> int:
     """Interaction sites per particle: 2 monomers for a dimer, 1 otherwise."""
     return 2 if check_shape(shape) == "dimer" else 1
 
 
-def monomer_offsets(shape, alpha, b) -> np.ndarray:
+def monomer_offsets(shape: str, alpha: float, b: ArrayLike) -> np.ndarray:
     """Distance ``d`` of each site from the particle centre along ``u``, same shape as ``b``.
 
     Dimers: ``d = b (alpha - 1) / 2`` (monomer 0 at ``+d u``, monomer 1 at ``-d u``);
@@ -62,7 +63,7 @@ def monomer_offsets(shape, alpha, b) -> np.ndarray:
     return 0.5 * b * (alpha - 1.0)
 
 
-def site_positions(shape, alpha, positions, angles, b) -> np.ndarray:
+def site_positions(shape: str, alpha: float, positions: ArrayLike, angles: ArrayLike, b: ArrayLike) -> np.ndarray:
     """Site centres, shape [N, k, 2] with k = :func:`sites_per_particle` (k = 1: the centres)."""
     shape = check_shape(shape)
     pos = as_array("positions", positions, (None, 2))
@@ -76,7 +77,7 @@ def site_positions(shape, alpha, positions, angles, b) -> np.ndarray:
     return np.stack([pos + u, pos - u], axis=1)
 
 
-def particle_area(shape, alpha, b):
+def particle_area(shape: str, alpha: float, b: ArrayLike) -> float | np.ndarray:
     """Area of one particle (units of b^2).
 
     Parameters
@@ -107,7 +108,7 @@ def particle_area(shape, alpha, b):
     return out[()] if out.ndim == 0 else out
 
 
-def _segment(radius, h):
+def _segment(radius: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Circular segment of a disk of ``radius`` beyond a chord at distance ``h`` from its centre.
 
     Returns (area, polar moment about the disk centre, centroid distance from the centre).
@@ -122,7 +123,7 @@ def _segment(radius, h):
     return area, moment, centroid
 
 
-def moments_of_inertia(shape, alpha, b):
+def moments_of_inertia(shape: str, alpha: float, b: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     r"""Mass (area, unit areal density) and moment of inertia about the centre of each particle.
 
     Ellipse: :math:`m (a^2 + b^2)/16` (semi-axes a/2, b/2); disk :math:`m b^2/8`.
@@ -154,7 +155,7 @@ def moments_of_inertia(shape, alpha, b):
     return mass, inertia
 
 
-def rotation_lengths(shape, alpha, b) -> np.ndarray:
+def rotation_lengths(shape: str, alpha: float, b: ArrayLike) -> np.ndarray:
     """Length ``l_i = max(a_i - b_i, 0.02 b_i) / 2`` that scales each particle's rotational coordinate.
 
     The torque on a particle arises from a lever of order ``(a - b) / 2`` (the
@@ -170,13 +171,13 @@ def rotation_lengths(shape, alpha, b) -> np.ndarray:
     return 0.5 * np.maximum(alpha * b - b, ROTATION_LENGTH_FLOOR * b)
 
 
-def circumscribed_length(shape, alpha, b):
+def circumscribed_length(shape: str, alpha: float, b: ArrayLike) -> np.ndarray:
     """Longest chord of each particle (diameter of its circumscribed circle): ``a = alpha b``."""
     shape = check_shape(shape)
     alpha = check_alpha(shape, alpha)
     return alpha * _sizes(b)
 
 
-def minimum_box_side(shape, alpha, b) -> float:
+def minimum_box_side(shape: str, alpha: float, b: ArrayLike) -> float:
     """Twice the longest particle length: the box must exceed it for the minimum-image convention."""
     return 2.0 * float(np.max(circumscribed_length(shape, alpha, b)))

@@ -24,8 +24,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validate import check_finite_scalar, check_phi, check_positive_scalar
 
@@ -37,13 +40,13 @@ __all__ = ["Box", "wrap_strain", "minimum_image", "wrap_positions", "wrap_far_po
 NEAR_CELLS = 1.0
 
 
-def wrap_strain(gamma) -> float:
+def wrap_strain(gamma: float) -> float:
     r"""Strain modulo 1 in ``[-1/2, 1/2)``: the Lees-Edwards geometry has period 1 in :math:`\gamma`."""
     gamma = float(gamma)
     return float(gamma - math.floor(gamma + 0.5))
 
 
-def minimum_image(d, box, strain=0.0) -> np.ndarray:
+def minimum_image(d: ArrayLike, box: float, strain: float = 0.0) -> np.ndarray:
     """Lees-Edwards minimum image of separations ``d``, shape [..., 2] (a new array).
 
     The same rule as the Fortran core: first the nearest image in y, whose
@@ -68,14 +71,14 @@ def minimum_image(d, box, strain=0.0) -> np.ndarray:
     return d
 
 
-def _remainder(x, box):
+def _remainder(x: np.ndarray, box: float) -> np.ndarray:
     """``x`` modulo ``box`` in ``[0, box)``: exact (``fmod``) and the identity inside the cell."""
     m = np.fmod(x, box)
     m = np.where(m < 0.0, m + box, m)
     return np.where(m >= box, m - box, m)     # m + box may round up to box
 
 
-def wrap_positions(positions, box, strain=0.0) -> np.ndarray:
+def wrap_positions(positions: ArrayLike, box: float, strain: float = 0.0) -> np.ndarray:
     """Positions mapped into the primary cell ``[0, L)^2``, Lees-Edwards aware (a new array).
 
     A particle at ``(x, y)`` with ``y`` in the k-th cell above the primary one
@@ -105,7 +108,8 @@ def wrap_positions(positions, box, strain=0.0) -> np.ndarray:
     return pos
 
 
-def wrap_far_positions(positions, box, strain=0.0, near=NEAR_CELLS) -> np.ndarray:
+def wrap_far_positions(positions: ArrayLike, box: float, strain: float = 0.0,
+                       near: float = NEAR_CELLS) -> np.ndarray:
     """Positions with every particle farther than ``near`` box lengths from the primary cell wrapped into it.
 
     A particle whose x or y lies outside ``[-near L, (1 + near) L)`` is
@@ -124,14 +128,14 @@ def wrap_far_positions(positions, box, strain=0.0, near=NEAR_CELLS) -> np.ndarra
     return pos
 
 
-def shear_positions(positions, dgamma) -> np.ndarray:
+def shear_positions(positions: ArrayLike, dgamma: float) -> np.ndarray:
     r"""Affine simple shear of centres, :math:`x \to x + \delta\gamma\, y` (a new array, shape [N, 2])."""
     pos = np.array(positions, dtype=float)
     pos[..., 0] += dgamma * pos[..., 1]
     return pos
 
 
-def shear_angles(angles, dgamma) -> np.ndarray:
+def shear_angles(angles: ArrayLike, dgamma: float) -> np.ndarray:
     r"""Orientations after an affine simple-shear step (the paper's Eq. 3; a new array).
 
     Every axis follows the affine map, :math:`\theta' = \operatorname{atan2}(\sin\theta,
@@ -145,7 +149,7 @@ def shear_angles(angles, dgamma) -> np.ndarray:
     return new
 
 
-def rescale_factor(phi_old, phi) -> float:
+def rescale_factor(phi_old: float, phi: float) -> float:
     """Factor ``s = sqrt(phi_old / phi)`` that multiplies box and centres to take phi_old to phi.
 
     Equivalent to growing every particle at fixed aspect ratio by ``1 / s``.
@@ -170,7 +174,7 @@ class Box:
     side: float
     strain: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "side", check_positive_scalar("side", self.side))
         object.__setattr__(self, "strain", check_finite_scalar("strain", self.strain))
 
@@ -184,19 +188,19 @@ class Box:
         """The strain modulo 1 in [-1/2, 1/2) (:func:`wrap_strain`)."""
         return wrap_strain(self.strain)
 
-    def minimum_image(self, d) -> np.ndarray:
+    def minimum_image(self, d: ArrayLike) -> np.ndarray:
         """:func:`minimum_image` in this box."""
         return minimum_image(d, self.side, self.strain)
 
-    def wrap(self, positions) -> np.ndarray:
+    def wrap(self, positions: ArrayLike) -> np.ndarray:
         """:func:`wrap_positions` in this box."""
         return wrap_positions(positions, self.side, self.strain)
 
-    def sheared(self, dgamma) -> Box:
+    def sheared(self, dgamma: float) -> Box:
         """The box after a further strain ``dgamma``."""
         return Box(self.side, self.strain + check_finite_scalar("dgamma", dgamma))
 
-    def scaled(self, factor) -> Box:
+    def scaled(self, factor: float) -> Box:
         """The box with its side multiplied by ``factor``."""
         return Box(self.side * check_positive_scalar("factor", factor), self.strain)
 
@@ -205,6 +209,6 @@ class Box:
         return {"side": self.side, "strain": self.strain}
 
     @classmethod
-    def from_dict(cls, d) -> Box:
+    def from_dict(cls, d: Mapping[str, Any]) -> Box:
         """Inverse of :meth:`to_dict`."""
         return cls(d["side"], d.get("strain", 0.0))

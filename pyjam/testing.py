@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -171,7 +172,7 @@ def contact_set(p):
     return out
 
 
-_JAMMED = {}
+_JAMMED: dict[tuple, Any] = {}   # key -> Packing
 
 
 def jammed_packing(shape, alpha, n, seed, vtol=1e-12, **kwargs):
@@ -185,8 +186,8 @@ def jammed_packing(shape, alpha, n, seed, vtol=1e-12, **kwargs):
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
             p = jam(shape, alpha, n, seed, vtol, **kwargs)
-        if not p.jam_result.converged:
-            raise AssertionError(p.jam_result.message)
+        if p.jam_result is None or not p.jam_result.converged:
+            raise AssertionError("no jam_result" if p.jam_result is None else p.jam_result.message)
         _JAMMED[key] = p
     return _JAMMED[key].copy()
 

@@ -37,7 +37,7 @@ def parse_seeds(spec) -> list:
     if isinstance(spec, str):
         if not spec.strip():
             raise ValueError("seeds: empty spec (use e.g. '0-99' or '0,3,7')")
-        out = []
+        out: list[int] = []
         for part in spec.split(","):
             m = _RANGE.match(part)
             if m:
