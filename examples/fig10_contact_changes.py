@@ -4,7 +4,7 @@ with the nematic order S(gamma) the paper describes in the text.
 f_r counts contacts by particle pair (solid); for dimers also by monomer pair
 (dashed); averaged over the jammed states only (an unjammed state keeps only
 residual overlaps of the relaxation's tolerance, whose contact set means
-nothing). S = <cos 2(theta - theta_0)> = |<exp 2 i theta>|, theta_0 the mean
+nothing). ``S = <cos 2(theta - theta_0)> = |<exp 2 i theta>|``, theta_0 the mean
 director. Means over seeds at phi - phi_J = 1e-3 (``--dphi`` for others); the
 paper's caption does not state the compression, its text ties f_r to the
 plastic regime of dimers at 1e-3.

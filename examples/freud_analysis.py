@@ -9,8 +9,8 @@ adds structural analysis on the same box through :func:`pyjam.freud_box`
   (small-small, small-large, large-large): their first peaks sit at the
   contact distances 1, 1.2 and 1.4 (the sizes are b = 1 and 1.4);
 * the hexatic bond-orientational order psi_6 of each disk over its Voronoi
-  neighbours (``freud.order.Hexatic``): |psi_6| per particle, drawn on the
-  packing with :func:`pyjam.draw_packing`, and the global |<psi_6>|.
+  neighbours (``freud.order.Hexatic``): ``|psi_6|`` per particle, drawn on the
+  packing with :func:`pyjam.draw_packing`, and the global ``|<psi_6>|``.
 
 Run from the repository root (editable install)::
 

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+#: The three particle shapes: the accepted values of every ``shape`` parameter.
 SHAPES = ("ellipse", "dimer", "disk")
 SHAPE_ID = {"disk": 0, "dimer": 1, "ellipse": 2}
 

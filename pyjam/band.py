@@ -74,10 +74,10 @@ class BandSearch:
         return self.vtol <= v_per_n <= 2.0 * self.vtol
 
     def advance(self, v_per_n: float) -> float | None:
-        """Record the relaxed ``V/N`` at :attr:`phi` (outside the band) and return the next phi.
+        """Record the relaxed ``V/N`` at ``phi`` (outside the band) and return the next phi.
 
         Returns None when the search must stop without reaching the band
-        (:attr:`message` says why). A state in the band that the caller did
+        (``message`` says why). A state in the band that the caller did
         not accept (say, one not stopped by the force rule) counts as jammed.
         """
         v_per_n = float(v_per_n)

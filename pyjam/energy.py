@@ -62,8 +62,11 @@ if _NREC != 11:  # pragma: no cover - guards the facade's literal dimension
 #: Default Verlet skin, in units of the small particles' minor axis.
 DEFAULT_SKIN = 0.3
 
+#: ``info`` code of the core: success (every other code but the two below is an error, fsrc/pyjam_status.f90).
 STATUS_OK = 0
+#: ``info`` code of the core: the pair list is full (the front end enlarges it and repeats the call).
 STATUS_PAIRS_FULL = 1
+#: ``info`` code of the core: the contact records are full (the front end enlarges them and repeats the call).
 STATUS_CONTACTS_FULL = 2
 
 #: Largest index or count the core's 32-bit arguments hold (sites, pairs, work columns).
@@ -276,6 +279,7 @@ class EnergyModel:
     # -- state -----------------------------------------------------------
     @property
     def box(self) -> float:
+        """Box side L (settable; checked positive and within the core's length range)."""
         return self._box
 
     @box.setter
@@ -296,6 +300,7 @@ class EnergyModel:
 
     @property
     def strain(self) -> float:
+        """Accumulated Lees-Edwards strain gamma (settable; unwrapped)."""
         return self._strain
 
     @strain.setter
@@ -455,7 +460,7 @@ class EnergyModel:
             handled here without touching the state: the trajectory is the
             same whatever the list's initial capacity.
         ftol : float
-            Stop when the largest generalized force max(|F_i|, |f3_i|) < ftol.
+            Stop when the largest generalized force ``max(|F_i|, |f3_i|) < ftol``.
         etol : float
             Also stop once V/N < etol (0: never).
         max_steps : int

@@ -537,6 +537,7 @@ class StressDrops:
 
     @property
     def count(self) -> int:
+        """Number of stress drops."""
         return int(self.sizes.size)
 
     @property

@@ -49,15 +49,15 @@ generalized force reached with ``ftol = 1e-16``, 2e4 iterations; N = 120,
 seed 1, jammed at vtol 1e-12, compressed by dphi and pre-relaxed by FIRE to
 1e-6; ``benchmarks/bench_newton.py`` part (f)):
 
-=====================  ==============  ==============  ==============
-dphi = 1e-6 / 1e-3     ellipse 1.5     dimer 1.5       disk
-=====================  ==============  ==============  ==============
-CG, V itself           2.8e-11/6.7e-10 2.6e-10/4.3e-9  1.6e-11/8.1e-10
-CG, trapezoid          1.7e-12*/7.2e-15 1.3e-14/1.2e-14 5.5e-15/5.6e-15
-L-BFGS-B, V itself     2.2e-11/1.2e-9  1.0e-10/2.3e-9  2.2e-11/2.3e-10
-L-BFGS-B, trapezoid    2.6e-15/4.0e-15 5.2e-15/7.6e-15 2.7e-15/2.8e-15
-newton                 3.8e-15/2.6e-15 6.1e-15/4.7e-15 3.1e-15/3.8e-15
-=====================  ==============  ==============  ==============
+=====================  ================  ===============  ===============
+dphi = 1e-6 / 1e-3     ellipse 1.5       dimer 1.5        disk
+=====================  ================  ===============  ===============
+CG, V itself           2.8e-11/6.7e-10   2.6e-10/4.3e-9   1.6e-11/8.1e-10
+CG, trapezoid          1.7e-12*/7.2e-15  1.3e-14/1.2e-14  5.5e-15/5.6e-15
+L-BFGS-B, V itself     2.2e-11/1.2e-9    1.0e-10/2.3e-9   2.2e-11/2.3e-10
+L-BFGS-B, trapezoid    2.6e-15/4.0e-15   5.2e-15/7.6e-15  2.7e-15/2.8e-15
+newton                 3.8e-15/2.6e-15   6.1e-15/4.7e-15  3.1e-15/3.8e-15
+=====================  ================  ===============  ===============
 
 (* CG hit the 2e4-iteration cap, still descending: the quartic modes of
 hypostatic ellipses.) With the trapezoid objective L-BFGS-B reaches the same
@@ -101,11 +101,11 @@ class MinimizeResult:
     energy_per_particle : float
         Final V / N (eps).
     max_force : float
-        Final max_i |F_i| (eps / b).
+        Final ``max_i |F_i|`` (eps / b).
     max_torque : float
-        Final max_i |tau_i| (eps); 0 for disks.
+        Final ``max_i |tau_i|`` (eps); 0 for disks.
     max_generalized_force : float
-        The quantity the force rule tests: max(|F_i|, |tau_i| / l_i).
+        The quantity the force rule tests: ``max(|F_i|, |tau_i| / l_i)``.
     wall_time : float
         Seconds.
     newton_iterations : int
@@ -135,6 +135,7 @@ class MinimizeResult:
     stable: bool | None = None
 
     def as_dict(self) -> dict:
+        """Every field as a plain dict."""
         return dataclasses.asdict(self)
 
 
@@ -465,4 +466,5 @@ _SCIPY_RESTARTS = 30
 #: One runner per method: runner(model, q, rot_len, run) -> (stop, iterations,
 #: evaluations, message), updating q in place. A new method adds an entry.
 _RUNNERS = {"fire": _run_fire, "cg": _run_scipy, "lbfgs": _run_scipy, "newton": _run_newton}
+#: The accepted values of ``method``.
 METHODS = tuple(_RUNNERS)

@@ -301,7 +301,7 @@ class Packing:
         return f
 
     def mean_contact_force(self) -> float:
-        """Mean magnitude of the contact forces |F_ij| (eps / b); 0 without contacts."""
+        """Mean magnitude of the contact forces ``|F_ij|`` (eps / b); 0 without contacts."""
         c = self.contacts()
         return float(np.mean(np.hypot(c.force[:, 0], c.force[:, 1]))) if len(c) else 0.0
 
@@ -431,7 +431,7 @@ class Packing:
         return float(-0.5 * np.trace(self.stress()))
 
     def nematic_order(self) -> float:
-        """S = |mean exp(2 i theta)| (0 for isotropic, 1 for aligned; 0 for disks)."""
+        """``S = |mean exp(2 i theta)|`` (0 for isotropic, 1 for aligned; 0 for disks)."""
         if not self.rotational:
             return 0.0
         return float(np.abs(np.mean(np.exp(2j * self.angles))))

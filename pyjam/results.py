@@ -119,6 +119,7 @@ class ContactStatistics(Mapping):
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ContactStatistics:
+        """Inverse of :meth:`to_dict` (the index lists become masks again)."""
         kw = _strict_from_dict(cls, d)
         for k in ("rattlers", "rotational_rattlers"):
             mask = np.zeros(int(kw["n"]), dtype=bool)
@@ -310,12 +311,14 @@ class CompressionResult:
             object.__setattr__(self, "branch_end", dict(self.branch_end))
 
     def to_dict(self) -> dict:
+        """Every field as JSON-able values."""
         d = dataclasses.asdict(self)
         d["contact_events"] = [dict(e) for e in self.contact_events]
         return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> CompressionResult:
+        """Inverse of :meth:`to_dict` (the fields added later may be missing)."""
         return cls(**_strict_from_dict(cls, d, optional=("message", "evaluations", "quasistatic", "contact_events",
                                                          "branch_end", "substeps")))
 

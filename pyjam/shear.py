@@ -40,7 +40,7 @@ class ShearRecord:
     f_r : float
         Fraction of the contacts at gamma that were not contacts at gamma = 0.
     nematic : float
-        S = |<exp(2 i theta)>|.
+        ``S = |<exp(2 i theta)>|``.
     converged : bool
         The relaxation met its stopping rule.
     evaluations : int

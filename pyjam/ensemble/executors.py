@@ -62,6 +62,7 @@ class SerialExecutor(_Callbacks):
     workers = 1
 
     def submit(self, fn, *args):
+        """Run ``fn(*args)`` now; return a finished future."""
         fut = concurrent.futures.Future()
         try:
             fut.set_result(fn(*args))
@@ -70,6 +71,7 @@ class SerialExecutor(_Callbacks):
         return self._track(fut)
 
     def close(self, cancel=False):
+        """Nothing to release."""
         pass
 
 
@@ -148,6 +150,7 @@ class ProcessExecutor(_Callbacks):
                                                             initargs=(self.detail_queue, os.getpid()))
 
     def submit(self, fn, *args):
+        """Submit ``fn(*args)`` to the process pool; return its future."""
         return self._track(self._pool.submit(fn, *args))
 
     def details(self):
@@ -160,6 +163,7 @@ class ProcessExecutor(_Callbacks):
                 return out
 
     def close(self, cancel=False):
+        """Shut the pool down; ``cancel=True`` also terminates the running tasks."""
         if cancel:
             procs = list(getattr(self._pool, "_processes", {}).values())
             self._pool.shutdown(wait=False, cancel_futures=True)
@@ -227,9 +231,11 @@ class DaskExecutor(_Callbacks):
         self.workers = max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()))
 
     def submit(self, fn, *args):
+        """Submit ``fn(*args)`` to the Dask client (``pure=False``); return its future."""
         return self._track(self.client.submit(fn, *args, pure=False))
 
     def close(self, cancel=False):
+        """Close the client and cluster this executor made or connected to (not a Client object it was given)."""
         for obj in self._own:
             try:
                 obj.close()

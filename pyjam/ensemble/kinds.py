@@ -15,6 +15,7 @@ It must depend on nothing else (no global state, no clock, no randomness
 other than seeds in ``params``): then where it runs never changes its
 result. Built in:
 
+==========  ==========================================================================
 ``jam``     ``pyjam.jam(shape, alpha, n, seed, **options)`` -> the onset packing and its record.
 ``ladder``  compress the source through ``dphis`` (:func:`pyjam.compression_ladder`); per rung G
             (:func:`pyjam.shear_modulus`, options ``shear_modulus={...}``), z, pressure, stress, energy,
@@ -24,6 +25,7 @@ result. Built in:
             steps, each stored as the task's checkpoint (resumable).
 ``call``    any importable function ``f(packing, **kwargs) -> dict`` of scalars, arrays, strings,
             nested dicts or packings.
+==========  ==========================================================================
 
 Register more with :func:`register_kind` (the function must be importable by
 the workers: a module-level function, not a lambda). A *resumable* kind
@@ -83,6 +85,7 @@ class Kind:
     resumable: bool = False
 
 
+#: The registered task kinds by name (:func:`register_kind` adds to it).
 KINDS: dict = {}
 
 
@@ -104,6 +107,7 @@ def register_kind(name: str, run, *, needs_source: bool = True, resumable: bool 
 
 
 def get_kind(name: str) -> Kind:
+    """The registered task kind ``name`` (``ValueError`` if there is none)."""
     try:
         return KINDS[name]
     except KeyError:

@@ -67,6 +67,7 @@ class Progress:
         self.failures = []
 
     def start(self, total, already):
+        """Begin: ``total`` tasks, ``already`` of them in the store."""
         self.total, self.already, self.done = total, already, 0
         self.t0 = time.perf_counter()
         todo = total - already
@@ -92,6 +93,7 @@ class Progress:
         self.stream.flush()
 
     def detail(self, task, text):
+        """Show a running task's progress line (at most every ``detail_every`` seconds per task)."""
         if self.quiet:
             return
         if self._bar is not None:
@@ -103,6 +105,7 @@ class Progress:
             self._line(f"  ... {task.label()}: {text}")
 
     def task_done(self, task, result):
+        """Count a finished task; print its result line and the rate and ETA."""
         self.done += 1
         self._last_detail.pop(task.key, None)
         if not result.ok:
@@ -130,6 +133,7 @@ class Progress:
                    + f"  ({rate * 60:.3g} tasks/min, elapsed {_hms(el)}, ETA {_hms(eta)})")
 
     def close(self, summary):
+        """End the bar or the lines."""
         if self._bar is not None:
             self._bar.close()
             self._bar = None

@@ -105,6 +105,7 @@ class Task:
 
     @property
     def key(self) -> str:
+        """The task's store key (:func:`task_key` of kind, params and source)."""
         return task_key(self.kind, self.params, self.source)
 
     def spec(self) -> dict:
