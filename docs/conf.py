@@ -53,6 +53,8 @@ nb_merge_streams = True
 
 # -- API reference ----------------------------------------------------------------------------------------
 autodoc_typehints = "signature"
+# shown as written (the modules use `from __future__ import annotations`), not as numpy's expanded union
+autodoc_type_aliases = {"ArrayLike": "numpy.typing.ArrayLike"}
 autodoc_member_order = "bysource"
 autosummary_generate = False           # the pages are written by pyjam_docs from __all__
 numpydoc_show_class_members = False    # autodoc's :members: lists them once
@@ -78,9 +80,15 @@ nitpicky = True
 nitpick_ignore_regex = [
     ("py:.*", r"(numpy|np|scipy|h5py|matplotlib|gsd|freud|dask|distributed|tqdm|collections|typing|types"
               r"|concurrent|os|pathlib|json|datetime|enum|dataclasses|warnings)(\..*)?"),
+    # numpy.typing.ArrayLike as the signatures name it (autodoc_type_aliases; Sphinx's wrapper class of such
+    # an alias shows up as a target too)
+    ("py:class", r"ArrayLike|TypeAliasForwardRef"),
     # private helpers named in type hints (documented nowhere by design)
     ("py:.*", r"pyjam(\.\w+)*\._\w+"),
 ]
+
+# options such as --full stay two hyphens, quotes stay straight (commands are copied from the pages)
+smartquotes = False
 
 # -- HTML -------------------------------------------------------------------------------------------------
 html_theme = "furo"

@@ -119,7 +119,7 @@ class Hessian:
 
     @property
     def n_coordinates(self) -> int:
-        """Number of coordinates (rows of :attr:`matrix`)."""
+        """Number of coordinates (rows of ``matrix``)."""
         return self.matrix.shape[0]
 
     def index(self, particle, coordinate):

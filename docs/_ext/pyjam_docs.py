@@ -16,6 +16,7 @@ docstring, is a build warning. The generated files are not tracked (``docs/.giti
 from __future__ import annotations
 
 import ast
+import dataclasses
 import importlib
 import inspect
 import os
@@ -151,8 +152,14 @@ def write_api(app) -> None:
                 if not (inspect.getdoc(obj) or "").strip():
                     logger.warning(f"public {kind} {ns}.{n} has no docstring")
                 if kind == "class":
-                    lines += [f".. autoclass:: {n}", "   :members:", "   :undoc-members:", "   :show-inheritance:",
-                              ""]
+                    lines += [f".. autoclass:: {n}", "   :members:", "   :undoc-members:"]
+                    if obj.__bases__ != (object,):
+                        lines.append("   :show-inheritance:")
+                    if dataclasses.is_dataclass(obj):
+                        # the fields are described in the class's Attributes section; listed again by
+                        # :undoc-members: they would appear twice, once without their description
+                        lines.append(f"   :exclude-members: {', '.join(f.name for f in dataclasses.fields(obj))}")
+                    lines.append("")
                 else:
                     lines += [f".. autofunction:: {n}", ""]
         _write_if_changed(os.path.join(outdir, f"{ns}.rst"), "\n".join(lines) + "\n")
@@ -198,7 +205,7 @@ def write_scripts(app) -> None:
     names = scripts()
     for name in names:
         src = open(os.path.join(EXAMPLES, f"{name}.py"), encoding="utf-8").read()
-        doc = ast.get_docstring(ast.parse(src)) or ""
+        doc = _commands_as_code(ast.get_docstring(ast.parse(src)) or "")
         if not doc:
             logger.warning(f"examples/{name}.py has no docstring")
         title = f"``examples/{name}.py``"
@@ -213,6 +220,35 @@ def write_scripts(app) -> None:
         if f"scripts/{name}" not in gallery:
             logger.warning(f"examples/{name}.py is not in the gallery (docs/gallery.md): add it with the claim "
                            "it checks")
+
+
+def _commands_as_code(doc: str) -> str:
+    """Show the indented command lines of a script's docstring as shell code, not as a quoted paragraph.
+
+    An indented block of command lines (``    python -P examples/...``) after a blank line, unless the
+    paragraph before it ends in ``::`` (which already makes it a literal block)."""
+    lines = doc.splitlines()
+    out: list[str] = []
+    prev = ""                                   # the last non-blank line before the current blank run
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        starts_block = (re.match(r"    (python|pyjam|mpirun|srun|sbatch) ", line) is not None and i > 0
+                        and not lines[i - 1].strip() and not prev.rstrip().endswith("::"))
+        if starts_block:
+            out += [".. code-block:: bash", ""]
+            while i < len(lines) and (lines[i].startswith("    ") or not lines[i].strip()):
+                if not lines[i].strip() and (i + 1 >= len(lines) or not lines[i + 1].startswith("    ")):
+                    break
+                out.append(lines[i])
+                i += 1
+            prev = out[-1]
+            continue
+        out.append(line)
+        if line.strip():
+            prev = line
+        i += 1
+    return "\n".join(out)
 
 
 def copy_notebook(app) -> None:
@@ -288,15 +324,20 @@ def resolve_alias(app, env, node, contnode):
     for full in dict.fromkeys(tries):
         head, _, member = full.rpartition(".")
         obj = _resolve_object(full)
+        owner = _resolve_object(head) if head else None
+        if obj is None and dataclasses.is_dataclass(owner) and member in {f.name for f in dataclasses.fields(owner)}:
+            obj = owner                             # a field without a default is no class attribute
         if obj is None:
             continue
         cands = [canonical[id(obj)]] if id(obj) in canonical else []
-        owner = _resolve_object(head) if head else None
         if owner is not None and id(owner) in canonical:            # a member of a documented class
             cands.append(f"{canonical[id(owner)]}.{member}")
         if inspect.ismodule(obj):
             cands.append(obj.__name__)
         cands.append(full)
+        if (owner is not None and id(owner) in canonical and dataclasses.is_dataclass(owner)
+                and member in {f.name for f in dataclasses.fields(owner)}):
+            cands.append(canonical[id(owner)])      # a field: described in its class's Attributes section
         for new in dict.fromkeys(cands):
             for role in ("obj", "class", "func", "meth", "attr", "data", "mod", "exc"):
                 ref = domain.resolve_xref(env, node["refdoc"], app.builder, role, new, node, contnode)
