@@ -10,7 +10,7 @@ stops when ``vtol <= V/N <= 2 vtol`` (:class:`pyjam.band.BandSearch`).
 
 Every step checks the minimizer's verdict. A minimization that did not
 converge is retried once from where it stopped with ten times the step cap
-and, if it still fails, the protocol stops and says so
+(:func:`pyjam.policy.retry_max_steps`) and, if it still fails, the protocol stops and says so
 (``jam_result.converged = False`` and a :class:`pyjam.ConvergenceWarning`, or
 a :class:`pyjam.ConvergenceError` with ``on_failure="raise"``): an
 unconverged state is never read as jammed or unjammed.
@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import shapes
-from ._validate import check_alpha, check_callable, check_n, check_seed, check_shape
+from ._validate import RENAMED_KEYWORDS, check_alpha, check_callable, check_n, check_seed, check_shape, renamed_keywords
 from .band import BandSearch
 from .energy import check_size
 from .errors import report_failure
@@ -43,7 +43,7 @@ from .results import JamResult
 __all__ = ["jam", "rescale_to", "affine_shear", "JamOptions", "JamResult"]
 
 _OPTION_NAMES = frozenset(f.name for f in dataclasses.fields(JamOptions))
-_PACKING_OPTION_NAMES = frozenset(("newton_tol", "newton_maxit", "skin"))
+_PACKING_OPTION_NAMES = frozenset(("pw_tol", "pw_maxit", "skin"))
 #: Compression of the probe behind ``phi_J_extrapolated``.
 ONSET_PROBE_DPHI = 1e-6
 #: ``method="newton"``: steps are relaxed by FIRE (early exit) until the onset is near, i.e. until a
@@ -155,7 +155,7 @@ def jam(shape: str | None, alpha: float | None, n: int | None, seed: int | None,
         ``ftol_factor``, ``early_exit``, ``accelerate``, ``max_protocol_steps``,
         ``min_dphi``, ``verify``, ``verify_factor``, ``initial``,
         ``minimize_options``, ``on_failure``), overriding ``options``; and the
-        :class:`Packing` options ``newton_tol``, ``newton_maxit``, ``skin`` of a
+        :class:`Packing` options ``pw_tol``, ``pw_maxit``, ``skin`` of a
         new random packing.
 
     Returns
@@ -166,6 +166,10 @@ def jam(shape: str | None, alpha: float | None, n: int | None, seed: int | None,
         message, bracket, history, options, ...). A run that does not reach the
         band is reported according to ``on_failure``.
     """
+    old = {k: kwargs.pop(k) for k in list(kwargs) if k in RENAMED_KEYWORDS}
+    if old:
+        kwargs.update({k: v for k, v in renamed_keywords("jam", old, {k: kwargs.get(k) for k in ("pw_tol", "pw_maxit")})
+                       .items() if v is not None})
     opts = _split_options(options, vtol, kwargs)
     packing_options = {k: v for k, v in kwargs.items() if k in _PACKING_OPTION_NAMES}
     check_callable("progress", progress)
@@ -273,7 +277,6 @@ def _extrapolated_onset(p, vpn, method, ftol, mopts, dphi=ONSET_PROBE_DPHI):
 
 
 def _relax(p, method, ftol, etol, mopts):
-    # one retry from where it stopped, with a larger step cap; the protocol's retry cap is
-    # 10 x (100 N + 1e5) for every method (minimize's own cg / lbfgs default cap is 20 N + 1e4)
-    cap = 10 * (mopts.get("max_steps") or (100 * p.n + 100000))
-    return minimize_with_retry(p, method, ftol=ftol, etol=etol, copy=False, retry_max_steps=cap, **mopts)
+    # a relaxation stopped at its step cap is continued once from where it stopped with
+    # pyjam.policy.retry_max_steps (10 x the first cap), as everywhere else
+    return minimize_with_retry(p, method, ftol=ftol, etol=etol, copy=False, **mopts)

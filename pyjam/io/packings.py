@@ -11,7 +11,7 @@ Safety:
 
 - A file is never modified in place. :func:`save` (also with ``mode="a"``)
   writes a complete new file under a recognisable temporary name and renames
-  it over the target (:mod:`pyjam._atomic`), so a process killed at any
+  it over the target (:mod:`pyjam.io.atomic`), so a process killed at any
   moment leaves the old file or the new one, and a reader never sees a
   half-written file.
 - Files are read with HDF5's file locking off (``locking=False``): a reader
@@ -29,17 +29,20 @@ import operator
 import os
 import shutil
 import warnings
+from typing import Any
 
 import numpy as np
 
-from . import _atomic
+from . import atomic as _atomic
 
 __all__ = ["save", "load", "write_packing", "read_packing", "encode_packing", "EncodedPacking", "open_for_reading",
            "file_kind", "jam_info", "set_attrs", "dumps", "BadGroupWarning", "FORMAT_NAME", "FORMAT_VERSION",
            "STORE_FORMAT_NAME"]
 
 FORMAT_NAME = "pyjam"
-FORMAT_VERSION = 1
+#: 2: the Perram-Wertheim knobs are stored as ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``;
+#: both are read).
+FORMAT_VERSION = 2
 #: ``format`` attribute of a result store (:mod:`pyjam.ensemble`).
 STORE_FORMAT_NAME = "pyjam-store"
 _SCALARS = ("phi_J", "z_J", "n_rattlers", "n_contacts", "v_per_n", "converged", "seed")
@@ -79,7 +82,7 @@ def dumps(obj) -> str:
     return json.dumps(obj, default=_json_default)
 
 
-_ATTR_TYPES = {}
+_ATTR_TYPES: dict[np.dtype, Any] = {}   # numpy dtype -> its HDF5 type
 
 
 def set_attrs(obj, values: dict):
@@ -132,13 +135,14 @@ class EncodedPacking(dict):
 
 def encode_packing(packing, *, history=True, scalars=True) -> EncodedPacking:
     """The datasets and attributes of ``packing``'s group (see :func:`write_packing`)."""
-    from . import __version__
+    from .. import __version__
     attrs = {"shape": packing.shape, "alpha": float(packing.alpha), "n": int(packing.n), "box": float(packing.box),
-             "strain": float(packing.strain), "newton_tol": float(packing.newton_tol),
-             "newton_maxit": int(packing.newton_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
+             "strain": float(packing.strain), "pw_tol": float(packing.pw_tol),
+             "pw_maxit": int(packing.pw_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
              "packing_fraction": float(packing.packing_fraction())}
-    datasets = {"positions": np.ascontiguousarray(packing.positions), "angles": np.ascontiguousarray(packing.angles),
-                "sizes": np.asarray(packing.sizes, dtype=float)}
+    datasets: dict[str, Any] = {"positions": np.ascontiguousarray(packing.positions),
+                                "angles": np.ascontiguousarray(packing.angles),
+                                "sizes": np.asarray(packing.sizes, dtype=float)}
     result = getattr(packing, "jam_result", None)
     if result is not None:
         for k in _SCALARS if scalars else ():
@@ -173,6 +177,20 @@ def write_packing(g, packing, *, history=True, scalars=True):
     set_attrs(g, enc["attrs"])
 
 
+#: Former names of stored attributes (format_version 1).
+_FORMER_NAMES = {"pw_tol": "newton_tol", "pw_maxit": "newton_maxit"}
+
+
+def _renamed_attr(attrs, name):
+    """``attrs[name]``, or its format_version-1 name (KeyError naming the new one if neither is there)."""
+    if name in attrs:
+        return attrs[name]
+    old = _FORMER_NAMES.get(name)
+    if old is not None and old in attrs:
+        return attrs[old]
+    raise KeyError(name)
+
+
 def _read_json(g, name):
     return json.loads(_text(g[name][()]))
 
@@ -182,8 +200,8 @@ def read_packing(g):
 
     ``ValueError`` says what is wrong with the group.
     """
-    from .packing import Packing
-    from .results import CompressionResult, JamResult
+    from ..packing import Packing
+    from ..results import CompressionResult, JamResult
     try:
         if not bool(g.attrs.get("complete", False)):
             raise ValueError("incomplete (interrupted write)")
@@ -196,7 +214,7 @@ def read_packing(g):
                        if "compression_result_json" in g else None)
         p = Packing(_text(g.attrs["shape"]), float(g.attrs["alpha"]), g["positions"][()], g["angles"][()],
                     g["sizes"][()], float(g.attrs["box"]), float(g.attrs["strain"]),
-                    newton_tol=float(g.attrs["newton_tol"]), newton_maxit=int(g.attrs["newton_maxit"]),
+                    pw_tol=float(_renamed_attr(g.attrs, "pw_tol")), pw_maxit=int(_renamed_attr(g.attrs, "pw_maxit")),
                     skin=float(g.attrs["skin"]), info=info, jam_result=jam_result, compression_result=compression)
         if p.n != int(g.attrs["n"]):
             raise ValueError(f"n = {int(g.attrs['n'])} but positions hold {p.n}")
@@ -261,7 +279,7 @@ def file_kind(path) -> str:
 
 
 def _write_header(f, attrs):
-    from . import __version__
+    from .. import __version__
     f.attrs["format"] = FORMAT_NAME
     f.attrs["format_version"] = FORMAT_VERSION
     f.attrs["pyjam_version"] = __version__
@@ -289,7 +307,7 @@ def save(path, packings, *, mode="w", attrs=None, history=True):
         Keep the protocol's per-step history of ``packing.jam_result`` (about
         100 kB per packing); ``False`` drops it for large ensembles.
     """
-    from .packing import Packing
+    from ..packing import Packing
     h5py = _h5py()
     if isinstance(packings, Packing):
         packings = [packings]
@@ -382,7 +400,7 @@ def load(path, *, index=None, strict=False):
             names = sorted(k for k in root.keys() if k.isdigit())
             groups = [(name, root[name]) for name in names]
             return _read_groups(path, groups, index, strict)
-    from .ensemble.store import Store
+    from ..ensemble.store import Store
     with Store(path) as store:
         groups = store.jam_packing_groups()
         if store.damaged:
