@@ -64,14 +64,13 @@ numpydoc_attributes_as_param_list = True
 numpydoc_validation_checks = {"GL08"}
 numpydoc_validation_exclude = {r"\.__init__$", r"\.__post_init__$", r"\.__new__$"}
 
-# Modules being moved in the current wave of refactoring (io.py -> io/, shear.py + shearrun.py -> shear/,
-# figures.py -> figures/, the GSD code of interop.py -> io/gsd.py, the store's encoding -> io/): the members
-# they still lack docstrings for (and constants without a '#:' comment) are not failed until they land.
-# Delete this block after the merge and let the build name what is left.
-pyjam_docs_in_motion = ["pyjam.io", "pyjam.shear", "pyjam.shearrun", "pyjam.figures", "pyjam.interop",
-                        "pyjam.ensemble.store"]
-numpydoc_validation_exclude |= {r"^pyjam\.ShearRun\.", r"^pyjam\.ensemble\.(Store|StoreWriter|Record)\.",
-                                r"^pyjam\.ensemble\.store\.", r"^pyjam\.figures\."}
+# Modules still being moved or reworked in the current wave of refactoring (figures.py -> figures/, the GSD
+# code of interop.py -> io/gsd.py, the store's encoding -> io/): the members they lack docstrings for (and
+# constants without a '#:' comment) are not failed until they land. Delete this block after the merge and
+# let the build name what is left.
+pyjam_docs_in_motion = ["pyjam.figures", "pyjam.interop", "pyjam.ensemble.store"]
+numpydoc_validation_exclude |= {r"^pyjam\.ensemble\.(Store|StoreWriter|Record)\.", r"^pyjam\.ensemble\.store\.",
+                                r"^pyjam\.figures\."}
 
 # Nitpicky: every cross-reference must resolve. Targets outside pyjam cannot be (the build runs offline,
 # without intersphinx inventories), so references into these libraries are left unlinked; a broken

@@ -52,9 +52,8 @@ def test_public_classes_document_their_public_methods(ns):
             func = member.fget if isinstance(member, property) else getattr(member, "__func__", member)
             if inspect.isfunction(func) and not (func.__doc__ or "").strip():
                 undocumented.append(f"{n}.{attr}")
-    # members of classes in modules being moved in this wave (shear/, io/); see docs/conf.py
-    in_motion = {"ShearRun.alpha", "ShearRun.n", "ShearRun.shape", "Store.close", "Store.keys",
-                 "StoreWriter.close", "StoreWriter.counts", "Record.ok", "Record.task"}
+    # members of the result store, whose module is being reworked in this wave (see docs/conf.py)
+    in_motion = {"Store.close", "Store.keys", "StoreWriter.close", "StoreWriter.counts", "Record.ok", "Record.task"}
     undocumented = [u for u in undocumented if u not in in_motion]
     assert not undocumented, f"public methods of {ns} without a docstring: {undocumented}"
 

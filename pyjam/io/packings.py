@@ -39,6 +39,7 @@ __all__ = ["save", "load", "write_packing", "read_packing", "encode_packing", "E
            "file_kind", "jam_info", "set_attrs", "dumps", "BadGroupWarning", "FORMAT_NAME", "FORMAT_VERSION",
            "STORE_FORMAT_NAME"]
 
+#: The ``format`` attribute of a pyjam packing file (docs/file-format.md).
 FORMAT_NAME = "pyjam"
 #: 2: the Perram-Wertheim knobs are stored as ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``;
 #: both are read).

@@ -42,6 +42,7 @@ from ..measure import (changed_fraction, contact_codes, is_jammed, love_stress, 
 
 __all__ = ["ShearRun", "shear_run", "STEP_FIELDS", "FORMAT_NAME", "FORMAT_VERSION"]
 
+#: The ``format`` attribute of a shear-run file (docs/shear.md).
 FORMAT_NAME = "pyjam-shear-run"
 #: 2: packings store ``pw_tol`` / ``pw_maxit`` (1: ``newton_tol`` / ``newton_maxit``; both are read).
 FORMAT_VERSION = 2
@@ -211,14 +212,17 @@ class ShearRun:
 
     @property
     def shape(self) -> str:
+        """Shape of the particles (of the start packing)."""
         return self.start.shape
 
     @property
     def alpha(self) -> float:
+        """Aspect ratio (of the start packing)."""
         return self.start.alpha
 
     @property
     def n(self) -> int:
+        """Number of particles."""
         return self.start.n
 
     @property
