@@ -155,6 +155,9 @@ def write_api(app) -> None:
                     lines += [f".. autoclass:: {n}", "   :members:", "   :undoc-members:"]
                     if obj.__bases__ != (object,):
                         lines.append("   :show-inheritance:")
+                    if any(b.__module__.startswith(TOP) and not b.__name__.startswith("_")
+                           and not issubclass(b, BaseException) for b in obj.__bases__):
+                        lines.append("   :inherited-members:")       # e.g. Store's reading methods
                     if dataclasses.is_dataclass(obj):
                         # the fields are described in the class's Attributes section; listed again by
                         # :undoc-members: they would appear twice, once without their description
