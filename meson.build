@@ -38,6 +38,7 @@ fcore_src = files(
   'fsrc/pyjam_checks.f90',
   'fsrc/pyjam_fire.f90',
   'fsrc/pyjam_hessian.f90',
+  'fsrc/pyjam_ldl.f90',
   'fsrc/pyjam_api.f90',
 )
 pyjam_core = static_library('pyjam_core', fcore_src,
@@ -76,13 +77,13 @@ py.install_sources([
     'pyjam/cli.py',
     'pyjam/minimize.py',
     'pyjam/newton.py',
+    'pyjam/linalg.py',
     'pyjam/policy.py',
     'pyjam/protocol.py',
     'pyjam/interop.py',
     'pyjam/plot.py',
     'pyjam/compression.py',
     'pyjam/measure.py',
-    'pyjam/figures.py',
     'pyjam/space.py',
     'pyjam/shapes.py',
     'pyjam/options.py',
@@ -116,6 +117,17 @@ py.install_sources([
     'pyjam/shear/run.py',
   ],
   subdir: 'pyjam/shear',
+)
+
+py.install_sources([
+    'pyjam/figures/__init__.py',
+    'pyjam/figures/study.py',
+    'pyjam/figures/stats.py',
+    'pyjam/figures/tables.py',
+    'pyjam/figures/plotting.py',
+    'pyjam/figures/scripts.py',
+  ],
+  subdir: 'pyjam/figures',
 )
 
 py.install_sources([

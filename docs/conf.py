@@ -64,11 +64,10 @@ numpydoc_attributes_as_param_list = True
 numpydoc_validation_checks = {"GL08"}
 numpydoc_validation_exclude = {r"\.__init__$", r"\.__post_init__$", r"\.__new__$"}
 
-# Modules still being moved in the current wave of refactoring (figures.py -> figures/): the members they
-# lack docstrings for (and constants without a '#:' comment) are not failed until they land. Delete this
-# block after the merge and let the build name what is left.
-pyjam_docs_in_motion = ["pyjam.figures"]
-numpydoc_validation_exclude |= {r"^pyjam\.figures\."}
+# Modules still being moved in a wave of refactoring: the members they lack docstrings for (and constants
+# without a '#:' comment) are not failed until they land, e.g. ["pyjam.figures"] together with
+# numpydoc_validation_exclude |= {r"^pyjam\.figures\."}. Empty: everything is checked.
+pyjam_docs_in_motion: list[str] = []
 
 # Nitpicky: every cross-reference must resolve. Targets outside pyjam cannot be (the build runs offline,
 # without intersphinx inventories), so references into these libraries are left unlinked; a broken

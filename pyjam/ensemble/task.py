@@ -4,7 +4,10 @@ A task's result is a deterministic function of ``(kind, params, source)``
 alone, so the three together name the result: :attr:`Task.key` is a hash of
 their canonical JSON (sorted keys, floats written with ``repr``, so a value
 round-trips exactly). Two tasks with equal parameters have equal keys on
-every machine and in every run, which is what makes a store resumable.
+every machine and in every run, which is what makes a store resumable. The
+grid functions (:mod:`pyjam.ensemble.grid`) give a task its parameters
+*resolved* (every option with its default, :func:`pyjam.ensemble.kinds.resolve_params`),
+so the key names the whole computation; a Task made by hand hashes what it is given.
 """
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ import numpy as np
 
 from ..io.store_format import key_of
 
-__all__ = ["Task", "canonical", "canonical_json", "task_key", "jam_protocol"]
+__all__ = ["Task", "canonical", "canonical_json", "task_key"]
 
 
 def canonical(value, where="params"):
@@ -57,19 +60,15 @@ def canonical_json(value) -> str:
     return json.dumps(canonical(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def jam_protocol(params: dict) -> str:
-    """The jam parameters other than shape, alpha, N and seed, as ``"method=fire vtol=1e-12"``.
-
-    Jams that differ in these (a vtol, a method, any jam option) are different ensembles:
-    summaries group by ``(shape, alpha, n, jam_protocol(params))`` and never average across.
-    """
-    return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                    for k, v in sorted(params.items()) if k not in ("shape", "alpha", "n", "seed"))
-
-
 def task_key(kind: str, params: dict, source) -> str:
     """The stable key of a task: :func:`pyjam.io.store_format.key_of` of its canonical JSON (SHA-256, 20 hex digits)."""
-    return key_of(canonical_json({"kind": kind, "params": params, "source": source}))
+    return _key_of_canonical(kind, canonical(params), source)
+
+
+def _key_of_canonical(kind, params, source):
+    """:func:`task_key` of parameters already canonical (:func:`canonical`): their JSON text is hashed as is."""
+    return key_of(json.dumps({"kind": kind, "params": params, "source": source}, sort_keys=True,
+                             separators=(",", ":"), allow_nan=False))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,11 +98,12 @@ class Task:
         if self.source is not None and not isinstance(self.source, str):
             raise ValueError(f"source must be a task key (str) or None, got {self.source!r}")
         object.__setattr__(self, "params", canonical(dict(self.params)))
+        object.__setattr__(self, "_key", _key_of_canonical(self.kind, self.params, self.source))
 
     @property
     def key(self) -> str:
-        """The task's store key (:func:`task_key` of kind, params and source)."""
-        return task_key(self.kind, self.params, self.source)
+        """:func:`task_key` of the task (computed once: a Task is frozen)."""
+        return self._key  # type: ignore[attr-defined]  # set in __post_init__ (frozen)
 
     def spec(self) -> dict:
         """``{"kind", "params", "source"}``: what the key hashes and the store records."""
