@@ -90,6 +90,8 @@ py.install_sources([
     'pyjam/results.py',
     'pyjam/band.py',
     'pyjam/testing.py',
+    'pyjam/_core.pyi',
+    'pyjam/py.typed',
   ],
   subdir: 'pyjam',
 )

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ __all__ = ["FireParams", "FireState", "FireResult", "FIRE_REASONS"]
 FIRE_REASONS = ("force", "energy_below", "max_steps", "diverged")
 
 
-def _real(name, value):
+def _real(name: str, value: Any) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
@@ -74,7 +75,7 @@ class FireParams:
     alpha_start: float = 0.1
     f_alpha: float = 0.99
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         for name in ("dt_start", "dt_max", "f_inc", "f_dec", "alpha_start", "f_alpha"):
             set_(name, _real(name, getattr(self, name)))
@@ -97,7 +98,7 @@ class FireParams:
             raise ValueError(f"f_alpha must lie in (0, 1], got {self.f_alpha!r}")
 
     @classmethod
-    def coerce(cls, value) -> FireParams:
+    def coerce(cls, value: FireParams | Mapping[str, Any] | None) -> FireParams:
         """``None`` (defaults), a FireParams, or a mapping of its fields (JSON-able option dicts)."""
         if value is None:
             return cls()
@@ -135,7 +136,7 @@ class FireState:
     n_pos: int = 0
 
     @classmethod
-    def start(cls, params: FireParams, shape) -> FireState:
+    def start(cls, params: FireParams, shape: tuple[int, ...]) -> FireState:
         """The state at rest: zero velocities, dt_start, alpha_start."""
         return cls(np.zeros(shape), params.dt_start, params.alpha_start, 0)
 

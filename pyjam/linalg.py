@@ -36,7 +36,7 @@ import scipy.sparse.linalg as spla
 
 from . import _core
 
-__all__ = ["BlockPattern", "LDL", "factorize", "minimum_degree_order"]
+__all__ = ["BlockPattern", "LDL", "factorize", "minimum_degree_order", "ORDER_BITSET_MAX"]
 
 _api = _core.pyjam_api
 
@@ -212,8 +212,8 @@ class LDL:
         self._y = np.zeros((nb, nb, n), order="F")
         self._yv = np.zeros((nb, n), order="F")
         self._iwork = np.zeros(3 * n, dtype=np.int32)
-        self.n_negative = None
-        self.zero_pivot = None
+        self.n_negative: int | None = None
+        self.zero_pivot: int | None = None
         self.shift = 0.0
         self.factorizations = 0
 

@@ -309,7 +309,7 @@ class Packing:
         return generalized_force(np.column_stack([g[:, :2], g[:, 2] / rl]), rl)[2]
 
     def mean_contact_force(self) -> float:
-        """Mean magnitude of the contact forces |F_ij| (eps / b); 0 without contacts."""
+        """Mean magnitude of the contact forces ``|F_ij|`` (eps / b); 0 without contacts."""
         c = self.contacts()
         return float(np.mean(np.hypot(c.force[:, 0], c.force[:, 1]))) if len(c) else 0.0
 
@@ -427,6 +427,7 @@ class Packing:
             t = -np.einsum("ka,kb->ab", c.force, c.rij)
         elif kind == "love":
             c = self.contacts(points=True)
+            assert c.p_i is not None and c.p_j is not None   # points=True fills them
             t = np.einsum("ka,kb->ab", c.force, c.p_i) - np.einsum("ka,kb->ab", c.force, c.p_j)
         else:
             raise ValueError(f"kind must be 'virial', 'love' or 'monomer_virial', got {kind!r}")
@@ -438,7 +439,7 @@ class Packing:
         return float(-0.5 * np.trace(self.stress()))
 
     def nematic_order(self) -> float:
-        """S = |mean exp(2 i theta)| (0 for isotropic, 1 for aligned; 0 for disks)."""
+        """``S = |mean exp(2 i theta)|`` (0 for isotropic, 1 for aligned; 0 for disks)."""
         if not self.rotational:
             return 0.0
         return float(np.abs(np.mean(np.exp(2j * self.angles))))

@@ -85,7 +85,7 @@ def generalized_force(gradient, rot_len=None):
     Returns
     -------
     (float, float, float)
-        The largest force |F_i| (eps / b), the largest torque |tau_i| (eps; 0 for
+        The largest force ``|F_i|`` (eps / b), the largest torque ``|tau_i|`` (eps; 0 for
         two columns) and ``max_i max(|F_i|, |tau_i| / l_i)`` (eps / b): the
         quantity every force rule tests.
     """

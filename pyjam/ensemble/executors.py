@@ -80,6 +80,7 @@ class SerialExecutor(_Callbacks):
         self._report = report
 
     def submit(self, fn, *args):
+        """Run ``fn(*args)`` now; return a finished future."""
         fut = concurrent.futures.Future()
         try:
             fut.set_result(fn(*args, report=self._report))
@@ -88,6 +89,7 @@ class SerialExecutor(_Callbacks):
         return self._track(fut)
 
     def close(self, cancel=False):
+        """Nothing to release."""
         pass
 
 
@@ -187,6 +189,7 @@ class ProcessExecutor(_Callbacks):
                                                             initargs=(self.detail_queue, os.getpid()))
 
     def submit(self, fn, *args):
+        """Submit ``fn(*args)`` to the process pool; return its future."""
         return self._track(self._pool.submit(_in_worker, fn, args))
 
     def poll(self):
@@ -200,6 +203,7 @@ class ProcessExecutor(_Callbacks):
                 self._report(key, text)
 
     def close(self, cancel=False):
+        """Shut the pool down; ``cancel=True`` also terminates the running tasks."""
         if cancel:
             procs = list(getattr(self._pool, "_processes", {}).values())
             self._pool.shutdown(wait=False, cancel_futures=True)
@@ -310,6 +314,7 @@ class DaskExecutor(_Callbacks):
         return sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
 
     def submit(self, fn, *args):
+        """Submit ``fn(*args)`` to the Dask client (``pure=False``); return its future."""
         return self._track(self.client.submit(fn, *args, pure=False))
 
     def poll(self, now=None):
@@ -344,6 +349,7 @@ class DaskExecutor(_Callbacks):
         return f"waiting: the Dask cluster has no worker (for {wait:.0f} s){limit}"
 
     def close(self, cancel=False):
+        """Close the client and cluster this executor made or connected to (not a Client object it was given)."""
         for obj in self._own:
             try:
                 obj.close()

@@ -40,7 +40,7 @@ def _too_many(count, spec):
 
 def _repeated(intervals) -> list:
     """The seeds that two of the inclusive intervals ``[(lo, hi), ...]`` share (at most 10)."""
-    out = []
+    out: list[int] = []
     spans = sorted(intervals)
     reach = -1                                     # largest hi so far
     for lo, hi in spans:

@@ -15,6 +15,7 @@ It must depend on nothing else (no global state, no clock, no randomness
 other than seeds in ``params``): then where it runs never changes its
 result. Built in:
 
+==========  ==========================================================================
 ``jam``     ``pyjam.jam(shape, alpha, n, seed, **options)`` -> the onset packing and its record.
 ``ladder``  compress the source through ``dphis`` (:func:`pyjam.compression_ladder`); per rung G
             (:func:`pyjam.shear_modulus`, options ``shear_modulus={...}``), z, pressure, stress, energy,
@@ -24,6 +25,7 @@ result. Built in:
             steps, each stored as the task's checkpoint (resumable).
 ``call``    any importable function ``f(packing, **kwargs) -> dict`` of scalars, arrays, strings,
             nested dicts or packings.
+==========  ==========================================================================
 
 Register more with :func:`register_kind` (the function must be importable by
 the workers: a module-level function, not a lambda).
@@ -53,6 +55,8 @@ import functools
 import importlib
 import json
 import math
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -104,12 +108,13 @@ class Kind:
     """A registered task kind: its function, whether it needs a source packing, whether it resumes, and
     its resolver (``resolve(params) -> params``: validated, defaults filled; None: parameters as given)."""
     name: str
-    run: object
+    run: Callable[..., Any]
     needs_source: bool
     resumable: bool = False
-    resolve: object = None
+    resolve: Callable[[dict], Mapping[str, Any]] | None = None
 
 
+#: The registered task kinds by name (:func:`register_kind` adds to it).
 KINDS: dict = {}
 
 
@@ -156,6 +161,7 @@ RENAMED_TASK_PARAMS = {"shear": {"minimize": "minimize_options"}}
 
 
 def get_kind(name: str) -> Kind:
+    """The registered task kind ``name`` (``ValueError`` if there is none)."""
     try:
         return KINDS[name]
     except KeyError:
@@ -468,7 +474,7 @@ def shear_task_options(params) -> tuple:
 
 
 def _nested(flat) -> dict:
-    out = {}
+    out: dict[str, Any] = {}
     for key, v in flat.items():
         *groups, name = key.split("/")
         d = out
@@ -479,7 +485,7 @@ def _nested(flat) -> dict:
 
 
 def _flat(nested, prefix="") -> dict:
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in nested.items():
         if isinstance(v, dict):
             out.update(_flat(v, f"{prefix}{k}/"))

@@ -97,10 +97,12 @@ class TaskResult:
 
     @property
     def ok(self):
+        """The task finished successfully (not a failure, not a partial checkpoint)."""
         return bool(self.outcome.ok) and not self.partial
 
     @property
     def partial(self):
+        """The outcome is a checkpoint of a resumable task, not its end."""
         return bool(getattr(self.outcome, "partial", False))
 
 
@@ -124,6 +126,7 @@ class Record(TaskGroup):
 
     @property
     def task(self) -> Task:
+        """The :class:`Task` that made this record (kind, params, source)."""
         return Task(self.kind, self.params, self.source)
 
 
@@ -368,6 +371,7 @@ class StoreWriter:
         return self._status.get(key)
 
     def counts(self) -> dict:
+        """Stored tasks by status: ``{"ok": n, "failed": n, "partial": n}``."""
         out = {"ok": 0, "failed": 0, "partial": 0}
         for s in self._status.values():
             out[s] = out.get(s, 0) + 1
@@ -475,6 +479,7 @@ class StoreWriter:
         return len(merged)
 
     def close(self):
+        """Merge the journal into the store and release the writer's lock (again: nothing)."""
         if self._lock is None:
             return
         try:

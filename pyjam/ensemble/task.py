@@ -103,7 +103,7 @@ class Task:
     @property
     def key(self) -> str:
         """:func:`task_key` of the task (computed once: a Task is frozen)."""
-        return self._key
+        return self._key  # type: ignore[attr-defined]  # set in __post_init__ (frozen)
 
     def spec(self) -> dict:
         """``{"kind", "params", "source"}``: what the key hashes and the store records."""

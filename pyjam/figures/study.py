@@ -18,6 +18,7 @@ import dataclasses
 import json
 import math
 import warnings
+from typing import Any
 
 from ..ensemble import jam_protocol, jam_tasks, ladder_tasks, parse_floats, resolve_params, shear_study_tasks
 from .stats import mean_sem
@@ -55,12 +56,14 @@ class ShearSpec:
 
     def shear_params(self) -> dict:
         """The shear-task parameters that select this spec's runs in a store."""
-        out = {"dgamma": self.dgamma, "gamma_max": self.gamma_max, "ftol": self.ftol, "chunk_steps": self.chunk_steps}
+        out: dict[str, Any] = {"dgamma": self.dgamma, "gamma_max": self.gamma_max, "ftol": self.ftol,
+                               "chunk_steps": self.chunk_steps}
         if self.method is not None:
             out["method"] = self.method
         return out
 
     def label(self) -> str:
+        """A one-line description of the study (sizes, seeds, dgamma) for titles."""
         return (f"ellipses N = {self.n_ellipse}, dimers N = {self.n_dimer}, {len(self.seeds)} seeds, "
                 f"dgamma = {self.dgamma:g}")
 
@@ -108,9 +111,11 @@ class ResponseSpec:
     fit: tuple = (1e-3, 1e-2)              # fit window of G and of z - z_J
 
     def replace(self, **kw):
+        """A copy with the given fields replaced (None: kept)."""
         return dataclasses.replace(self, **{k: v for k, v in kw.items() if v is not None})
 
     def dphis(self) -> list:
+        """The compressions of the ladder: ``dphi = (lo, hi, per decade)`` spelled out."""
         lo, hi, per = self.dphi
         return parse_floats(f"{lo!r}:{hi!r}:{int(per)}")
 
@@ -205,7 +210,8 @@ def jam_table(store, **match) -> list:
     Reads the task values only (no packing), so it is quick on a large store. A seed stored twice with
     the same protocol (under an old and a new key: the same computation) counts once.
     """
-    groups, seen = {}, set()
+    groups: dict[tuple, list] = {}
+    seen: set[tuple] = set()
     for r in sorted(store.records(kind="jam"), key=lambda rec: rec.key):
         if not _matches(resolved(r), match):
             continue

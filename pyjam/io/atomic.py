@@ -63,7 +63,7 @@ def _alive(pid: int) -> bool:
 
 
 def _remove_stale(d, base=None) -> list:
-    removed = []
+    removed: list[str] = []
     try:
         names = os.listdir(d)
     except OSError:

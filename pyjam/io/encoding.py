@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import struct
+from typing import Any
 
 import numpy as np
 
@@ -75,7 +76,7 @@ def attr_value(v):
     return None
 
 
-_ATTR_TYPES = {}
+_ATTR_TYPES: dict[np.dtype, Any] = {}   # numpy dtype -> its HDF5 type
 
 
 def set_attrs(obj, values: dict):

@@ -38,6 +38,7 @@ __all__ = ["PACKINGS", "STORE", "SHEAR_RUN", "GSD", "KINDS", "FORMAT_NAME", "FOR
            "open_for_reading", "format_of", "check_version", "kind_of", "file_kind", "describe",
            "check_replaceable", "damaged_as_value_error", "error_text", "HDF5_ERRORS"]
 
+#: The kinds of file pyjam writes, as :func:`kind_of` names them.
 PACKINGS, STORE, SHEAR_RUN, GSD = "packings", "store", "shear-run", "gsd"
 
 #: ``format`` attribute of a packing file (:func:`pyjam.save`).
@@ -47,9 +48,11 @@ FORMAT_NAME = "pyjam"
 FORMAT_VERSION = 2
 #: ``format`` attribute of a result store (:mod:`pyjam.ensemble`).
 STORE_FORMAT_NAME = "pyjam-store"
+#: Newest ``format_version`` of a result store (see :data:`pyjam.io.files.FORMAT_VERSION`).
 STORE_FORMAT_VERSION = 2
 #: ``format`` attribute of a shear-run file (:meth:`pyjam.ShearRun.save`).
 SHEAR_RUN_FORMAT_NAME = "pyjam-shear-run"
+#: Newest ``format_version`` of a shear-run file (see :data:`pyjam.io.files.FORMAT_VERSION`).
 #: 3: every field of :class:`pyjam.ShearRecord` per step (``energy_per_particle``, ``f_r_monomer`` for every
 #: shape, ``stop`` and ``message`` as UTF-8 byte strings); versions 1 and 2 are read
 #: (:meth:`pyjam.ShearRun.from_dict` completes them).

@@ -25,6 +25,7 @@ import operator
 import os
 import shutil
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -90,9 +91,9 @@ def encode_packing(packing, *, history=True, scalars=True) -> EncodedPacking:
              "strain": float(packing.strain), "pw_tol": float(packing.pw_tol),
              "pw_maxit": int(packing.pw_maxit), "skin": float(packing.skin), "pyjam_version": __version__,
              "packing_fraction": float(packing.packing_fraction())}
-    datasets = {"positions": np.ascontiguousarray(packing.positions, dtype=float),
-                "angles": np.ascontiguousarray(packing.angles, dtype=float),
-                "sizes": np.ascontiguousarray(packing.sizes, dtype=float)}
+    datasets: dict[str, Any] = {"positions": np.ascontiguousarray(packing.positions, dtype=float),
+                                "angles": np.ascontiguousarray(packing.angles, dtype=float),
+                                "sizes": np.ascontiguousarray(packing.sizes, dtype=float)}
     result = getattr(packing, "jam_result", None)
     if result is not None:
         for k in _SCALARS if scalars else ():

@@ -38,7 +38,9 @@ __all__ = ["JOURNAL_SUFFIX", "LOCK_SUFFIX", "KEY_LENGTH", "key_of", "write_heade
            "write_values", "read_values", "write_task_group", "write_journal_entry", "journal_entries",
            "TaskGroup", "StoreSnapshot", "read_jam_packings", "STORE_FORMAT_NAME", "STORE_FORMAT_VERSION"]
 
+#: The store's journal directory is the store's path with this suffix (one file per task not yet merged).
 JOURNAL_SUFFIX = ".journal"
+#: The single writer's lock file is the store's path with this suffix.
 LOCK_SUFFIX = ".lock"
 #: Hex digits of SHA-256 kept in a key (80 bits: no collision in any feasible store).
 KEY_LENGTH = 20
@@ -222,6 +224,7 @@ class TaskGroup:
 
     @property
     def ok(self) -> bool:
+        """The task succeeded (``status == "ok"``)."""
         return self.status == "ok"
 
     @property
@@ -325,6 +328,7 @@ class StoreSnapshot:
                 self._bad[key] = f"unreadable (HDF5: {e})"
 
     def close(self):
+        """Close the files this snapshot holds open."""
         for f in self._files:
             try:
                 f.close()
@@ -345,6 +349,7 @@ class StoreSnapshot:
         return key in self._groups
 
     def keys(self):
+        """The keys of the stored tasks, sorted."""
         return sorted(self._groups)
 
     def record(self, key):

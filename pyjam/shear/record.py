@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import Any
 
 import numpy as np
 
@@ -141,7 +142,7 @@ class ShearRecord:
             return NotImplemented
         return all(_same(getattr(self, k), getattr(other, k)) for k in FIELDS if k != "wall_time")
 
-    __hash__ = None
+    __hash__ = None  # type: ignore[assignment]   # a value compared by its fields: unhashable
 
     def to_dict(self) -> dict:
         """``{field: value}`` (Python scalars; None for a stress not measured)."""
@@ -154,7 +155,7 @@ class ShearRecord:
         Values are converted to the field's type (NumPy scalars, the uint8 of a stored bool).
         ValueError names a missing field.
         """
-        kw = {}
+        kw: dict[str, Any] = {}
         for name, (dtype, when, _) in FIELDS.items():
             v = values.get(name)
             if v is None:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from typing import Any
 
 import numpy as np
 
@@ -183,14 +184,17 @@ class ShearRun:
 
     @property
     def shape(self) -> str:
+        """Shape of the particles (of the start packing)."""
         return self.start.shape
 
     @property
     def alpha(self) -> float:
+        """Aspect ratio (of the start packing)."""
         return self.start.alpha
 
     @property
     def n(self) -> int:
+        """Number of particles."""
         return self.start.n
 
     @property
@@ -243,7 +247,7 @@ class ShearRun:
         entries (``packings=False`` leaves these out: the ensemble store keeps the two packings as
         packings, :func:`pyjam.ensemble.kinds.shear_values`). See docs/shear.md. Arrays are copies.
         """
-        d = {}
+        d: dict[str, Any] = {}
         for k, v in self.steps.items():
             d[f"steps/{k}"] = (np.array([x.encode("utf-8") for x in v.tolist()], dtype="S") if k in _TEXT
                                else np.array(v))
