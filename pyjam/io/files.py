@@ -116,16 +116,24 @@ def open_for_reading(path):
     st = os.stat(path)
     if not stat.S_ISREG(st.st_mode):
         raise ValueError(f"{path} is {atomic.node_kind(st.st_mode)}, not a pyjam file")
+    # a file can vanish between these checks (a store's journal entry merged away while a reader lists it):
+    # that is FileNotFoundError, as if it had never been there, not a damaged file
     try:
         hdf5 = h5py.is_hdf5(path)
     except OSError as e:
+        if not os.path.exists(path):
+            raise _missing(path) from None
         raise ValueError(f"{path} cannot be read: {e}") from None
     if not hdf5:
+        if not os.path.exists(path):
+            raise _missing(path)
         what = describe(path)
         raise ValueError(f"{path} is not an HDF5 file ({what}; or corrupt, truncated at its start)")
     try:
         return h5py.File(path, "r", locking=False)
     except OSError as e:
+        if getattr(e, "errno", None) == errno.ENOENT or not os.path.exists(path):
+            raise _missing(path) from None
         msg = str(e)
         if "truncated file" in msg:
             raise ValueError(f"{path} is truncated: it is shorter than its HDF5 header says (an interrupted copy "

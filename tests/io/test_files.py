@@ -181,3 +181,27 @@ def test_info_describes_every_kind(victims, capsys):
     with pytest.raises(ValueError, match="is a pyjam shear-run file, not a packing file nor a result store: read it "
                                          "with pyjam.ShearRun.load"):
         pyjam.load(victims["run.h5"])
+
+
+@pytest.mark.parametrize("stage", ["is_hdf5", "open"])
+def test_a_file_that_vanishes_while_it_is_opened_is_missing_not_damaged(tmp_path, monkeypatch, stage):
+    """A store's journal entry can be merged away between a reader's listing and its open: FileNotFoundError."""
+    import h5py
+
+    from pyjam.io import files
+    path = tmp_path / "gone.h5"
+    pyjam.save(path, [pyjam.random_packing("disk", 1.0, 12, 0.5, 1)])
+    real_is_hdf5, real_file = h5py.is_hdf5, h5py.File
+
+    def vanish_then(fn):
+        def wrapped(*args, **kwargs):
+            os.unlink(path)
+            return fn(*args, **kwargs)
+        return wrapped
+
+    if stage == "is_hdf5":
+        monkeypatch.setattr(h5py, "is_hdf5", vanish_then(real_is_hdf5))
+    else:
+        monkeypatch.setattr(h5py, "File", vanish_then(real_file))
+    with pytest.raises(FileNotFoundError):
+        files.open_for_reading(path)
